@@ -1,0 +1,23 @@
+//! The paper's learner (Section 4): states created incrementally from laser
+//! scans, four discrete actions blended into a continuous one, and a modified
+//! SARSA(lambda) whose reward adds the teacher's.
+//!
+//! Invariant: pure and deterministic for a given seed; no IO, no clocks.
+//!
+//! Read in this order: [`action`], [`similarity`] (Eqs. 3 and 4), [`states`],
+//! [`blend`] (Eq. 5), [`sarsa`] (Eqs. 6-9), [`reward`] (Eq. 10), [`teaching`],
+//! [`learner`] (choosing and updating, step by step).
+
+pub mod action;
+pub mod blend;
+pub mod learner;
+pub mod reward;
+pub mod sarsa;
+pub mod similarity;
+pub mod states;
+pub mod teaching;
+
+pub use action::{Action, ActionVelocities, N_ACTIONS};
+// pub use learner (pending)
+
+pub use teaching::{Qualifier, TeachingEvent, TimedTeachingEvent};
