@@ -1,1 +1,349 @@
-//! Placeholder, filled in shortly.
+//! The learner step by step: perceive a scan as a state, choose an action
+//! (random in a new state, otherwise Eq. 5's blend), and learn from the reward
+//! with the modified SARSA(lambda).
+
+use rand::Rng;
+
+use super::action::{Action, ActionVelocities, N_ACTIONS};
+use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
+use super::reward::RewardParams;
+use super::sarsa::{sarsa_lambda_update, EligibilityTraces, QTable, SarsaParams};
+use super::states::{StateId, StateMatch, StateRepresentation, StateStore};
+use crate::sim::Velocity;
+
+/// Whether actions are blended (the paper's method) or single discrete actions
+/// (its Experiment 1, for Figure 2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActionMode {
+    /// Blend the two best actions by Eq. 5.
+    Continuous,
+    /// Take the best action alone.
+    Discrete,
+}
+
+/// Every tunable of the learner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LearnerParams {
+    /// State representation and its similarity threshold.
+    pub representation: StateRepresentation,
+    /// alpha, gamma, lambda.
+    pub sarsa: SarsaParams,
+    /// Eq. 5's reading and the "all similar" tolerance.
+    pub blend: BlendParams,
+    /// Blended or discrete actions.
+    pub action_mode: ActionMode,
+    /// Probability of a random action in a known state while learning (epsilon).
+    pub exploration_rate: f64,
+    /// The velocity of each discrete action.
+    pub velocities: ActionVelocities,
+    /// The task's rewards.
+    pub rewards: RewardParams,
+}
+
+impl Default for LearnerParams {
+    fn default() -> Self {
+        LearnerParams {
+            representation: StateRepresentation::default(),
+            sarsa: SarsaParams::default(),
+            blend: BlendParams::default(),
+            action_mode: ActionMode::Continuous,
+            exploration_rate: 0.05,
+            velocities: ActionVelocities::default(),
+            rewards: RewardParams::default(),
+        }
+    }
+}
+
+/// Why an action was chosen; shown to the teacher and logged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChoiceReason {
+    /// The state was just created: a random action, as the paper says.
+    NewState,
+    /// Evaluation met a scan like no stored state: a random action.
+    UnknownState,
+    /// Exploration (epsilon).
+    Explore,
+    /// The blend of the two best actions (Eq. 5).
+    Blend,
+    /// The two best were opposite; one of them at random.
+    OppositePickOne,
+    /// All Q-values alike; any action at random.
+    AllSimilar,
+    /// Discrete mode: the best action.
+    Greedy,
+    /// The teacher commanded it.
+    Commanded,
+}
+
+/// The action taken in one step: one or two weighted components and their velocity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActionChoice {
+    /// The main component and its weight.
+    pub first: (Action, f64),
+    /// The second component of a blend, if any.
+    pub second: Option<(Action, f64)>,
+    /// The velocity sent to the robot.
+    pub velocity: Velocity,
+    /// Why this action.
+    pub reason: ChoiceReason,
+}
+
+impl ActionChoice {
+    /// A single discrete action with weight 1.
+    pub fn single(velocities: &ActionVelocities, action: Action, reason: ChoiceReason) -> ActionChoice {
+        ActionChoice {
+            first: (action, 1.0),
+            second: None,
+            velocity: velocities.of(action),
+            reason,
+        }
+    }
+
+    /// The component actions (one or two).
+    pub fn components(&self) -> impl Iterator<Item = Action> + '_ {
+        std::iter::once(self.first.0).chain(self.second.map(|(a, _)| a))
+    }
+
+    /// Q(s, a) of this action in a row: the weighted sum of its components'
+    /// Q-values, so a blend is valued as the mix it is.
+    pub fn q_value(&self, q_row: &[f64; N_ACTIONS]) -> f64 {
+        let mut value = self.first.1 * q_row[self.first.0.index()];
+        if let Some((action, weight)) = self.second {
+            value += weight * q_row[action.index()];
+        }
+        value
+    }
+}
+
+/// What one episode remembers between steps: the eligibility traces and the
+/// step whose reward is still being collected.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodeMemory {
+    /// e(s, a).
+    pub traces: EligibilityTraces,
+    pending: Option<PendingStep>,
+}
+
+/// A step that was taken and is waiting for its update: its reward may still
+/// grow as the teacher's qualifiers arrive (Eq. 10).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PendingStep {
+    state: StateId,
+    choice: ActionChoice,
+    reward: f64,
+}
+
+impl EpisodeMemory {
+    /// A fresh episode: no traces, nothing pending.
+    pub fn new() -> EpisodeMemory {
+        EpisodeMemory::default()
+    }
+
+    /// Records the step just taken in `state` with `choice` and its task reward.
+    pub fn record_step(&mut self, state: StateId, choice: ActionChoice, task_reward: f64) {
+        self.pending = Some(PendingStep {
+            state,
+            choice,
+            reward: task_reward,
+        });
+    }
+
+    /// Adds a user reward R_U to the last step taken (Eq. 10); returns false if
+    /// no step is waiting for its update.
+    pub fn add_user_reward(&mut self, user_reward: f64) -> bool {
+        match self.pending.as_mut() {
+            Some(step) => {
+                step.reward = super::reward::total_reward_eq10(step.reward, user_reward);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Whether a step is waiting for its update.
+    pub fn has_pending_step(&self) -> bool {
+        self.pending.is_some()
+    }
+}
+
+/// What a learner knows: its parameters, its states and their Q-values. This
+/// is what a session keeps from episode to episode and stores.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Learner {
+    /// Tunables.
+    pub params: LearnerParams,
+    /// The states created so far.
+    pub states: StateStore,
+    /// Q(s, a) of every state.
+    pub q: QTable,
+}
+
+impl Learner {
+    /// A learner with no states, for scans of `n_beams` readings.
+    pub fn new(params: LearnerParams, n_beams: usize) -> Learner {
+        Learner {
+            params,
+            states: StateStore::new(params.representation, n_beams),
+            q: QTable::new(),
+        }
+    }
+
+    /// Matches a scan to a state; with `grow`, unknown scans become new states.
+    pub fn perceive(&mut self, readings: &[f32], grow: bool) -> StateMatch {
+        let matched = if grow {
+            self.states.match_or_insert(readings)
+        } else {
+            self.states.lookup(readings)
+        };
+        if let Some(state) = matched.state {
+            self.q.ensure_state(state);
+        }
+        matched
+    }
+
+    /// Chooses an action in `matched` following Section 4.2. `explore` enables
+    /// the epsilon exploration (learning); evaluation passes false.
+    pub fn choose<R: Rng>(&self, matched: &StateMatch, explore: bool, rng: &mut R) -> ActionChoice {
+        let velocities = &self.params.velocities;
+        let random_action =
+            |rng: &mut R| Action::ALL[rng.random_range(0..N_ACTIONS)];
+        let Some(state) = matched.state else {
+            return ActionChoice::single(velocities, random_action(rng), ChoiceReason::UnknownState);
+        };
+        if matched.is_new {
+            return ActionChoice::single(velocities, random_action(rng), ChoiceReason::NewState);
+        }
+        if explore && rng.random::<f64>() < self.params.exploration_rate {
+            return ActionChoice::single(velocities, random_action(rng), ChoiceReason::Explore);
+        }
+        let row = self.q.row(state);
+        match decide_blend(&self.params.blend, &row) {
+            BlendDecision::AllSimilarPickAny => {
+                ActionChoice::single(velocities, random_action(rng), ChoiceReason::AllSimilar)
+            }
+            BlendDecision::OppositePickOne(a, b) => {
+                let pick = if rng.random::<bool>() { a } else { b };
+                ActionChoice::single(velocities, pick, ChoiceReason::OppositePickOne)
+            }
+            BlendDecision::Blend { best, second } => match self.params.action_mode {
+                ActionMode::Discrete => ActionChoice::single(velocities, best.0, ChoiceReason::Greedy),
+                ActionMode::Continuous => ActionChoice {
+                    first: best,
+                    second: Some(second),
+                    velocity: blend_velocity(velocities, best, second),
+                    reason: ChoiceReason::Blend,
+                },
+            },
+        }
+    }
+
+    /// The choice for a commanded action: the teacher's word overrides the policy.
+    pub fn commanded(&self, action: Action) -> ActionChoice {
+        ActionChoice::single(&self.params.velocities, action, ChoiceReason::Commanded)
+    }
+
+    /// Completes the pending step's update with the modified SARSA(lambda).
+    /// `next` is the state and action of the step about to be taken, or `None`
+    /// when the pending step ended the episode (then Q(s', a') = 0). Returns
+    /// delta, or `None` if nothing was pending.
+    pub fn learn(&mut self, memory: &mut EpisodeMemory, next: Option<(StateId, &ActionChoice)>) -> Option<f64> {
+        let pending = memory.pending.take()?;
+        let q_next = next.map_or(0.0, |(state, choice)| choice.q_value(&self.q.row(state)));
+        let q_current = pending.choice.q_value(&self.q.row(pending.state));
+        let mut components = [Action::Forward; 2];
+        let mut n_components = 0;
+        for action in pending.choice.components() {
+            components[n_components] = action;
+            n_components += 1;
+        }
+        Some(sarsa_lambda_update(
+            &self.params.sarsa,
+            &mut self.q,
+            &mut memory.traces,
+            pending.state,
+            &components[..n_components],
+            q_current,
+            pending.reward,
+            q_next,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn scan(values: &[f32]) -> Vec<f32> {
+        values.to_vec()
+    }
+
+    #[test]
+    fn new_state_gets_a_random_single_action() {
+        let mut learner = Learner::new(LearnerParams::default(), 4);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let matched = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        assert!(matched.is_new);
+        let choice = learner.choose(&matched, true, &mut rng);
+        assert_eq!(choice.reason, ChoiceReason::NewState);
+        assert!(choice.second.is_none());
+    }
+
+    #[test]
+    fn known_state_blends_its_two_best_actions() {
+        let params = LearnerParams {
+            exploration_rate: 0.0,
+            ..LearnerParams::default()
+        };
+        let mut learner = Learner::new(params, 4);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        learner.q.set(0, Action::Forward, 4.0);
+        learner.q.set(0, Action::Backward, -2.0);
+        learner.q.set(0, Action::Left, -1.0);
+        learner.q.set(0, Action::Right, 10.0);
+        let matched = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        let choice = learner.choose(&matched, true, &mut rng);
+        assert_eq!(choice.reason, ChoiceReason::Blend);
+        assert_eq!(choice.first.0, Action::Right);
+        assert_eq!(choice.second.map(|(a, _)| a), Some(Action::Forward));
+        // Q of the blend: 2/3 * 10 + 1/3 * 4 = 8.
+        assert!((choice.q_value(&learner.q.row(0)) - 8.0).abs() < 1e-9);
+
+        let discrete = Learner {
+            params: LearnerParams {
+                action_mode: ActionMode::Discrete,
+                ..learner.params
+            },
+            ..learner.clone()
+        };
+        let choice = discrete.choose(&matched, true, &mut rng);
+        assert_eq!((choice.first.0, choice.reason), (Action::Right, ChoiceReason::Greedy));
+    }
+
+    #[test]
+    fn user_reward_joins_the_pending_step_before_its_update() {
+        let params = LearnerParams {
+            sarsa: SarsaParams {
+                alpha: 1.0,
+                gamma: 0.5,
+                lambda: 0.0,
+                min_trace: 1e-9,
+            },
+            ..LearnerParams::default()
+        };
+        let mut learner = Learner::new(params, 4);
+        let s0 = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true).state.expect("state");
+        let forward = learner.commanded(Action::Forward);
+        let mut memory = EpisodeMemory::new();
+        memory.record_step(s0, forward, -1.0);
+        assert!(memory.add_user_reward(10.0));
+        // Terminal: delta = (-1 + 10) + 0 - 0 = 9; alpha 1, e = 1: Q = 9.
+        let delta = learner.learn(&mut memory, None).expect("pending step");
+        assert!((delta - 9.0).abs() < 1e-12);
+        assert!((learner.q.get(s0, Action::Forward) - 9.0).abs() < 1e-12);
+        assert!(!memory.has_pending_step());
+        assert!(!memory.add_user_reward(5.0));
+    }
+}

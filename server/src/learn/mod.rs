@@ -18,6 +18,7 @@ pub mod states;
 pub mod teaching;
 
 pub use action::{Action, ActionVelocities, N_ACTIONS};
-// pub use learner (pending)
+pub use learner::{ActionChoice, ActionMode, ChoiceReason, EpisodeMemory, Learner, LearnerParams};
+pub use reward::RewardParams;
 
 pub use teaching::{Qualifier, TeachingEvent, TimedTeachingEvent};

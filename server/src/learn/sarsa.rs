@@ -1,1 +1,255 @@
-//! Placeholder, filled in shortly.
+//! The modified SARSA(lambda) of the paper (Eqs. 6-9): the eligibility of both
+//! component actions of a blend is raised, so two Q-values learn per step.
+
+use super::action::{Action, N_ACTIONS};
+use super::states::StateId;
+
+/// Step size, discount and trace decay.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SarsaParams {
+    /// alpha: the step size of Eq. 6.
+    pub alpha: f64,
+    /// gamma: the discount rate of Eqs. 7-9.
+    pub gamma: f64,
+    /// lambda: the trace decay of Eqs. 8-9.
+    pub lambda: f64,
+    /// Traces below this are dropped; they would change Q by less than alpha times it.
+    pub min_trace: f64,
+}
+
+impl Default for SarsaParams {
+    fn default() -> Self {
+        SarsaParams {
+            alpha: 0.2,
+            gamma: 0.97,
+            lambda: 0.9,
+            min_trace: 1e-3,
+        }
+    }
+}
+
+/// One Q-value per state and action; rows grow as states are created.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct QTable {
+    rows: Vec<[f64; N_ACTIONS]>,
+}
+
+impl QTable {
+    /// An empty table.
+    pub fn new() -> QTable {
+        QTable::default()
+    }
+
+    /// Makes sure `state` has a row; new rows start at 0.
+    pub fn ensure_state(&mut self, state: StateId) {
+        if self.rows.len() <= state {
+            self.rows.resize(state + 1, [0.0; N_ACTIONS]);
+        }
+    }
+
+    /// The row of `state` (zeros for a state with no row yet).
+    pub fn row(&self, state: StateId) -> [f64; N_ACTIONS] {
+        self.rows.get(state).copied().unwrap_or([0.0; N_ACTIONS])
+    }
+
+    /// Q(s, a).
+    pub fn get(&self, state: StateId, action: Action) -> f64 {
+        self.row(state)[action.index()]
+    }
+
+    /// Sets Q(s, a), growing the table if needed.
+    pub fn set(&mut self, state: StateId, action: Action, value: f64) {
+        self.ensure_state(state);
+        self.rows[state][action.index()] = value;
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// Every row, in state order.
+    pub fn rows(&self) -> &[[f64; N_ACTIONS]] {
+        &self.rows
+    }
+}
+
+/// Eligibility traces, kept sparse: only pairs visited recently carry one.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EligibilityTraces {
+    entries: Vec<(StateId, Action, f64)>,
+}
+
+impl EligibilityTraces {
+    /// No eligible pairs (the start of an episode).
+    pub fn new() -> EligibilityTraces {
+        EligibilityTraces::default()
+    }
+
+    /// e(s, a), 0 when absent.
+    pub fn get(&self, state: StateId, action: Action) -> f64 {
+        self.entries
+            .iter()
+            .find(|(s, a, _)| *s == state && *a == action)
+            .map_or(0.0, |&(_, _, e)| e)
+    }
+
+    /// Number of pairs with a trace.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether no pair has a trace.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+}
+
+/// Eq. 7 of the paper: the temporal-difference error
+/// delta_t = r_{t+1} + gamma Q_t(s_{t+1}, a_{t+1}) - Q_t(s_t, a_t).
+/// `q_next` is 0 after a terminal step.
+pub fn td_error_eq7(reward: f64, gamma: f64, q_next: f64, q_current: f64) -> f64 {
+    reward + gamma * q_next - q_current
+}
+
+/// Eqs. 8 and 9 of the paper: every trace decays by gamma lambda (Eq. 9), and
+/// the pairs of the current state with either component action of the blend,
+/// a_1t and a_2t, also gain 1 (Eq. 8).
+pub fn update_traces_eq8_eq9(
+    params: &SarsaParams,
+    traces: &mut EligibilityTraces,
+    state: StateId,
+    components: &[Action],
+) {
+    let decay = params.gamma * params.lambda;
+    for entry in traces.entries.iter_mut() {
+        entry.2 *= decay;
+    }
+    for &action in components {
+        match traces
+            .entries
+            .iter_mut()
+            .find(|(s, a, _)| *s == state && *a == action)
+        {
+            Some(entry) => entry.2 += 1.0,
+            None => traces.entries.push((state, action, 1.0)),
+        }
+    }
+    traces.entries.retain(|&(_, _, e)| e >= params.min_trace);
+}
+
+/// Eq. 6 of the paper: Q_{t+1}(s, a) = Q_t(s, a) + alpha delta_t e_t(s, a), for
+/// every pair with a trace.
+pub fn apply_update_eq6(params: &SarsaParams, q: &mut QTable, traces: &EligibilityTraces, delta: f64) {
+    for &(state, action, e) in &traces.entries {
+        let value = q.get(state, action) + params.alpha * delta * e;
+        q.set(state, action, value);
+    }
+}
+
+/// One full update of the modified SARSA(lambda): Eq. 7, then Eqs. 8-9 for the
+/// step's components, then Eq. 6. Returns delta.
+pub fn sarsa_lambda_update(
+    params: &SarsaParams,
+    q: &mut QTable,
+    traces: &mut EligibilityTraces,
+    state: StateId,
+    components: &[Action],
+    q_current: f64,
+    reward: f64,
+    q_next: f64,
+) -> f64 {
+    let delta = td_error_eq7(reward, params.gamma, q_next, q_current);
+    update_traces_eq8_eq9(params, traces, state, components);
+    apply_update_eq6(params, q, traces, delta);
+    delta
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_update_by_hand() {
+        // alpha 0.5, gamma 0.9, lambda 0.8. Before the step:
+        //   Q(0, forward) = 2, Q(0, left) = 1, e(1, right) = 1 from an earlier step.
+        // The step in state 0 blends forward (0.6) and left (0.4): Q(s,a) = 0.6*2 + 0.4*1 = 1.6.
+        // r = -1 and Q(s', a') = 3: delta = -1 + 0.9*3 - 1.6 = 0.1.
+        // Traces: e(1, right) = 0.72; e(0, forward) = e(0, left) = 1.
+        // Q(0, forward) = 2 + 0.5*0.1*1 = 2.05; Q(0, left) = 1.05; Q(1, right) = 0 + 0.5*0.1*0.72 = 0.036.
+        let params = SarsaParams {
+            alpha: 0.5,
+            gamma: 0.9,
+            lambda: 0.8,
+            min_trace: 1e-6,
+        };
+        let mut q = QTable::new();
+        q.set(0, Action::Forward, 2.0);
+        q.set(0, Action::Left, 1.0);
+        q.ensure_state(1);
+        let mut traces = EligibilityTraces::new();
+        update_traces_eq8_eq9(
+            &SarsaParams {
+                gamma: 1.0,
+                lambda: 1.0,
+                ..params
+            },
+            &mut traces,
+            1,
+            &[Action::Right],
+        );
+        let q_current = 0.6 * 2.0 + 0.4 * 1.0;
+        let delta = sarsa_lambda_update(
+            &params,
+            &mut q,
+            &mut traces,
+            0,
+            &[Action::Forward, Action::Left],
+            q_current,
+            -1.0,
+            3.0,
+        );
+        assert!((delta - 0.1).abs() < 1e-12);
+        assert!((traces.get(1, Action::Right) - 0.72).abs() < 1e-12);
+        assert!((traces.get(0, Action::Forward) - 1.0).abs() < 1e-12);
+        assert!((q.get(0, Action::Forward) - 2.05).abs() < 1e-12);
+        assert!((q.get(0, Action::Left) - 1.05).abs() < 1e-12);
+        assert!((q.get(1, Action::Right) - 0.036).abs() < 1e-12);
+        assert_eq!(q.get(0, Action::Backward), 0.0);
+    }
+
+    #[test]
+    fn revisiting_a_pair_accumulates_its_trace() {
+        let params = SarsaParams {
+            gamma: 0.5,
+            lambda: 0.5,
+            ..SarsaParams::default()
+        };
+        let mut traces = EligibilityTraces::new();
+        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left]);
+        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left]);
+        // 1 * 0.25 + 1.
+        assert!((traces.get(3, Action::Left) - 1.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tiny_traces_are_dropped() {
+        let params = SarsaParams {
+            gamma: 0.1,
+            lambda: 0.1,
+            min_trace: 0.05,
+            ..SarsaParams::default()
+        };
+        let mut traces = EligibilityTraces::new();
+        update_traces_eq8_eq9(&params, &mut traces, 0, &[Action::Forward]);
+        update_traces_eq8_eq9(&params, &mut traces, 1, &[Action::Forward]);
+        // 1 * 0.01 < 0.05: state 0's trace is gone.
+        assert_eq!(traces.len(), 1);
+        assert_eq!(traces.get(0, Action::Forward), 0.0);
+    }
+}

@@ -1,1 +1,256 @@
-//! Placeholder, filled in shortly.
+//! The incrementally built set of states: each a prototype laser scan. A scan
+//! similar enough to a stored state is that state; otherwise it becomes a new one.
+
+use super::similarity::{dot, gaussian_similarity, unit_centred};
+
+/// Which state representation and similarity the store uses (Section 4.2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StateRepresentation {
+    /// The raw readings, compared by Pearson's correlation (Eq. 4). The paper's choice.
+    Pearson {
+        /// A scan whose best correlation reaches this is that state.
+        threshold: f64,
+    },
+    /// Per-beam mean and standard deviation, compared by a Gaussian (Eq. 3).
+    Gaussian {
+        /// A scan whose best similarity reaches this is that state.
+        threshold: f64,
+        /// Floor on each beam's standard deviation, metres, so a fresh state
+        /// (one scan, zero spread) still accepts nearby scans.
+        min_sigma_m: f32,
+    },
+}
+
+impl Default for StateRepresentation {
+    fn default() -> Self {
+        StateRepresentation::Pearson { threshold: 0.95 }
+    }
+}
+
+/// Index of a stored state.
+pub type StateId = usize;
+
+/// The outcome of matching a scan against the store.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateMatch {
+    /// The state the scan belongs to, or `None` when it matched nothing and
+    /// the store was not allowed to grow (evaluation).
+    pub state: Option<StateId>,
+    /// The scan created this state just now.
+    pub is_new: bool,
+    /// Similarity to the best stored state (before any insertion); 0 for an empty store.
+    pub similarity: f64,
+}
+
+/// Every stored state. Storage is flat (one row of `n_beams` per state) so the
+/// match loop runs over contiguous memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StateStore {
+    representation: StateRepresentation,
+    n_beams: usize,
+    /// The first scan of each state, as the teacher and the page see it.
+    prototypes: Vec<f32>,
+    /// Pearson: each prototype centred and scaled to unit length.
+    unit_prototypes: Vec<f32>,
+    /// Gaussian: running per-beam mean.
+    means: Vec<f32>,
+    /// Gaussian: running per-beam sum of squared deviations (Welford's M2).
+    sq_devs: Vec<f32>,
+    /// Gaussian: scans merged into each state.
+    counts: Vec<u32>,
+    scratch: Vec<f32>,
+}
+
+impl StateStore {
+    /// An empty store for scans of `n_beams` readings.
+    pub fn new(representation: StateRepresentation, n_beams: usize) -> StateStore {
+        StateStore {
+            representation,
+            n_beams,
+            prototypes: Vec::new(),
+            unit_prototypes: Vec::new(),
+            means: Vec::new(),
+            sq_devs: Vec::new(),
+            counts: Vec::new(),
+            scratch: vec![0.0; n_beams],
+        }
+    }
+
+    /// How many states are stored.
+    pub fn len(&self) -> usize {
+        self.prototypes.len() / self.n_beams.max(1)
+    }
+
+    /// Whether no state is stored yet.
+    pub fn is_empty(&self) -> bool {
+        self.prototypes.is_empty()
+    }
+
+    /// Readings per scan.
+    pub fn n_beams(&self) -> usize {
+        self.n_beams
+    }
+
+    /// The representation in use.
+    pub fn representation(&self) -> StateRepresentation {
+        self.representation
+    }
+
+    /// The prototype scan of `state`.
+    pub fn prototype(&self, state: StateId) -> &[f32] {
+        &self.prototypes[state * self.n_beams..(state + 1) * self.n_beams]
+    }
+
+    /// Restores a state from its prototype (for stores rebuilt from disk);
+    /// returns its id. Gaussian statistics restart from the prototype alone.
+    pub fn push_prototype(&mut self, readings: &[f32]) -> StateId {
+        self.insert(readings)
+    }
+
+    /// The best-matching state and its similarity, without changing the store.
+    pub fn best_match(&mut self, readings: &[f32]) -> Option<(StateId, f64)> {
+        debug_assert_eq!(readings.len(), self.n_beams);
+        let n = self.n_beams;
+        let mut best: Option<(StateId, f64)> = None;
+        match self.representation {
+            StateRepresentation::Pearson { .. } => {
+                unit_centred(readings, &mut self.scratch);
+                for (state, row) in self.unit_prototypes.chunks_exact(n).enumerate() {
+                    let r = dot(row, &self.scratch);
+                    if best.is_none_or(|(_, b)| r > b) {
+                        best = Some((state, r));
+                    }
+                }
+            }
+            StateRepresentation::Gaussian { min_sigma_m, .. } => {
+                for state in 0..self.len() {
+                    let mean = &self.means[state * n..(state + 1) * n];
+                    let count = self.counts[state].max(1) as f32;
+                    for (beam, sigma) in self.scratch.iter_mut().enumerate() {
+                        let variance = self.sq_devs[state * n + beam] / count;
+                        *sigma = variance.sqrt().max(min_sigma_m);
+                    }
+                    let s = gaussian_similarity(readings, mean, &self.scratch);
+                    if best.is_none_or(|(_, b)| s > b) {
+                        best = Some((state, s));
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    fn threshold(&self) -> f64 {
+        match self.representation {
+            StateRepresentation::Pearson { threshold } => threshold,
+            StateRepresentation::Gaussian { threshold, .. } => threshold,
+        }
+    }
+
+    fn insert(&mut self, readings: &[f32]) -> StateId {
+        let state = self.len();
+        self.prototypes.extend_from_slice(readings);
+        let start = self.unit_prototypes.len();
+        self.unit_prototypes.resize(start + self.n_beams, 0.0);
+        unit_centred(readings, &mut self.unit_prototypes[start..]);
+        self.means.extend_from_slice(readings);
+        self.sq_devs.resize(self.sq_devs.len() + self.n_beams, 0.0);
+        self.counts.push(1);
+        state
+    }
+
+    /// Gaussian states learn their mean and spread from the scans they accept
+    /// (Welford's update); Pearson prototypes stay as first seen, so a state
+    /// never drifts away from what its Q-values were learned for.
+    fn absorb(&mut self, state: StateId, readings: &[f32]) {
+        if let StateRepresentation::Gaussian { .. } = self.representation {
+            let n = self.n_beams;
+            self.counts[state] += 1;
+            let count = self.counts[state] as f32;
+            for (beam, &x) in readings.iter().enumerate() {
+                let idx = state * n + beam;
+                let delta = x - self.means[idx];
+                self.means[idx] += delta / count;
+                self.sq_devs[idx] += delta * (x - self.means[idx]);
+            }
+        }
+    }
+
+    /// Matches a scan, storing it as a new state when nothing is similar enough.
+    pub fn match_or_insert(&mut self, readings: &[f32]) -> StateMatch {
+        let best = self.best_match(readings);
+        let similarity = best.map_or(0.0, |(_, s)| s);
+        match best {
+            Some((state, s)) if s >= self.threshold() => {
+                self.absorb(state, readings);
+                StateMatch {
+                    state: Some(state),
+                    is_new: false,
+                    similarity: s,
+                }
+            }
+            _ => StateMatch {
+                state: Some(self.insert(readings)),
+                is_new: true,
+                similarity,
+            },
+        }
+    }
+
+    /// Matches a scan without growing or changing the store (evaluation).
+    pub fn lookup(&mut self, readings: &[f32]) -> StateMatch {
+        let best = self.best_match(readings);
+        let similarity = best.map_or(0.0, |(_, s)| s);
+        StateMatch {
+            state: best.filter(|&(_, s)| s >= self.threshold()).map(|(id, _)| id),
+            is_new: false,
+            similarity,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn similar_scans_share_a_state_and_different_ones_do_not() {
+        let mut store = StateStore::new(StateRepresentation::Pearson { threshold: 0.9 }, 4);
+        let first = store.match_or_insert(&[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!((first.state, first.is_new), (Some(0), true));
+        // A scaled copy correlates perfectly: the same state.
+        let again = store.match_or_insert(&[2.0, 4.0, 6.0, 8.0]);
+        assert_eq!((again.state, again.is_new), (Some(0), false));
+        assert!((again.similarity - 1.0).abs() < 1e-6);
+        // A reversed scan correlates at -1: a new state.
+        let other = store.match_or_insert(&[4.0, 3.0, 2.0, 1.0]);
+        assert_eq!((other.state, other.is_new), (Some(1), true));
+        assert_eq!(store.len(), 2);
+        assert_eq!(store.prototype(1), &[4.0, 3.0, 2.0, 1.0]);
+    }
+
+    #[test]
+    fn lookup_never_grows_the_store() {
+        let mut store = StateStore::new(StateRepresentation::Pearson { threshold: 0.9 }, 4);
+        store.match_or_insert(&[1.0, 2.0, 3.0, 4.0]);
+        let unknown = store.lookup(&[4.0, 3.0, 2.0, 1.0]);
+        assert_eq!(unknown.state, None);
+        assert_eq!(store.len(), 1);
+    }
+
+    #[test]
+    fn gaussian_states_widen_with_the_scans_they_accept() {
+        let repr = StateRepresentation::Gaussian {
+            threshold: 0.6,
+            min_sigma_m: 0.5,
+        };
+        let mut store = StateStore::new(repr, 2);
+        store.match_or_insert(&[1.0, 1.0]);
+        // 0.5 m off on one beam: (exp(-0.5) + 1) / 2 = 0.80 >= 0.6, same state.
+        let near = store.match_or_insert(&[1.5, 1.0]);
+        assert_eq!(near.state, Some(0));
+        assert!((near.similarity - 0.803265).abs() < 1e-5);
+        // 3 m off on both beams: a new state.
+        assert!(store.match_or_insert(&[4.0, 4.0]).is_new);
+    }
+}
