@@ -1,1 +1,444 @@
-//! Placeholder, filled in shortly.
+//! One episode, step by step: the robot in its world, the learner choosing and
+//! learning, and the teacher's events applied between steps. The experiment
+//! runner drives it as fast as it can; the server drives it in real time.
+//!
+//! Invariant: pure and deterministic for a given generator; the caller owns the
+//! clock and decides when the next step happens.
+
+use rand::Rng;
+
+use crate::learn::reward::task_reward;
+use crate::learn::states::StateId;
+use crate::learn::{Action, ActionChoice, EpisodeMemory, Learner, TeachingEvent};
+use crate::sim::step::SensorReadings;
+use crate::sim::{sense, step_robot, Pose, RobotState, SimParams, StepReport, Velocity, World};
+
+/// What kind of episode this is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EpisodeMode {
+    /// The robot does what the teacher commands until the next command or the
+    /// end (the paper's initial traces); the learner learns from it.
+    Trace,
+    /// Reinforcement learning with exploration; the teacher's words may join in.
+    Learn,
+    /// The greedy policy, no exploration and no learning.
+    Evaluate,
+}
+
+impl EpisodeMode {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            EpisodeMode::Trace => "trace",
+            EpisodeMode::Learn => "learn",
+            EpisodeMode::Evaluate => "evaluate",
+        }
+    }
+
+    fn learns(self) -> bool {
+        !matches!(self, EpisodeMode::Evaluate)
+    }
+}
+
+/// Why an episode ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EpisodeEnd {
+    /// The robot's centre entered the goal region.
+    ReachedGoal,
+    /// The robot touched a wall.
+    Collided,
+    /// The step limit was reached.
+    StepLimit,
+    /// The teacher said "end" or "stop".
+    TeacherStopped,
+}
+
+impl EpisodeEnd {
+    /// Whether the episode ended in a terminal state of the task (Q(s', .) = 0).
+    fn is_terminal(self) -> bool {
+        matches!(self, EpisodeEnd::ReachedGoal | EpisodeEnd::Collided)
+    }
+}
+
+/// How an episode runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeParams {
+    /// Trace, learn or evaluate.
+    pub mode: EpisodeMode,
+    /// The episode ends after this many steps.
+    pub max_steps: u32,
+    /// During learning, a commanded action overrides the policy for this many
+    /// steps (a spoken command is a short burst of motion, not a single 0.25 s tick).
+    pub command_hold_steps: u32,
+}
+
+impl EpisodeParams {
+    /// Defaults for a mode: 2400 steps (10 simulated minutes), commands held 2 steps.
+    pub fn for_mode(mode: EpisodeMode) -> EpisodeParams {
+        EpisodeParams {
+            mode,
+            max_steps: 2400,
+            command_hold_steps: 2,
+        }
+    }
+}
+
+/// Running totals of an episode.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpisodeTotals {
+    /// Sum of every step's reward, task and user.
+    pub total_reward: f64,
+    /// Sum of the user rewards alone.
+    pub user_reward: f64,
+    /// Teaching events applied (commands and qualifiers).
+    pub feedback_events: u32,
+    /// States created during the episode.
+    pub states_created: u32,
+    /// Distance driven, metres.
+    pub path_length_m: f32,
+}
+
+/// One episode in progress.
+#[derive(Clone, Debug)]
+pub struct Episode {
+    /// How it runs.
+    pub params: EpisodeParams,
+    /// The robot.
+    pub robot: RobotState,
+    /// Traces and the step awaiting its update.
+    pub memory: EpisodeMemory,
+    /// Steps taken so far.
+    pub step_idx: u32,
+    /// Why it ended, once it has.
+    pub ended: Option<EpisodeEnd>,
+    /// Running totals.
+    pub totals: EpisodeTotals,
+    /// Trace mode: the last commanded action, which the robot keeps doing.
+    standing_command: Option<Action>,
+    /// Learn mode: a commanded action and how many more steps it overrides the policy.
+    override_command: Option<(Action, u32)>,
+    readings: SensorReadings,
+}
+
+/// What happened in one step, for logs, the live view and the teacher.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecord {
+    /// Step number within the episode, from 0.
+    pub step_idx: u32,
+    /// Pose before the step.
+    pub pose_before: Pose,
+    /// Pose after the step.
+    pub pose_after: Pose,
+    /// The state the scan was matched to (`None`: unknown during evaluation,
+    /// or a trace waiting for its first command).
+    pub state: Option<StateId>,
+    /// Whether the state was created by this step's scan.
+    pub state_is_new: bool,
+    /// The action taken (`None`: a trace waiting for its first command).
+    pub choice: Option<ActionChoice>,
+    /// The simulator's report.
+    pub report: StepReport,
+    /// R_RL of the step (user rewards given later are added to it in the learner).
+    pub task_reward: f64,
+    /// Set when this step ended the episode.
+    pub ended: Option<EpisodeEnd>,
+}
+
+/// What applying a teaching event did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TeachingOutcome {
+    /// User reward added to the last step (0 if none).
+    pub reward_applied: f64,
+    /// The action that will now be carried out, if the event commanded one.
+    pub action_applied: Option<Action>,
+    /// The event ended the episode.
+    pub ended_episode: bool,
+}
+
+/// Starts an episode with the robot at `start`.
+pub fn start_episode(sim: &SimParams, params: EpisodeParams, start: Pose) -> Episode {
+    Episode {
+        params,
+        robot: RobotState::at(start),
+        memory: EpisodeMemory::new(),
+        step_idx: 0,
+        ended: None,
+        totals: EpisodeTotals::default(),
+        standing_command: None,
+        override_command: None,
+        readings: SensorReadings::for_params(sim),
+    }
+}
+
+/// Applies one teaching event between steps. A qualifier's reward joins the
+/// last step taken (Eq. 10); a command sets what the robot does next; "stop"
+/// ends a trace or a learning episode. Evaluation ignores rewards but obeys
+/// commands and stop, as a robot should.
+pub fn apply_teaching(episode: &mut Episode, event: &TeachingEvent) -> TeachingOutcome {
+    let mut outcome = TeachingOutcome {
+        reward_applied: 0.0,
+        action_applied: None,
+        ended_episode: false,
+    };
+    if episode.ended.is_some() {
+        return outcome;
+    }
+    let mut add_reward = |episode: &mut Episode, reward: f64| {
+        if episode.params.mode.learns() && episode.memory.add_user_reward(reward) {
+            episode.totals.user_reward += reward;
+            episode.totals.total_reward += reward;
+            outcome.reward_applied += reward;
+        }
+    };
+    match *event {
+        TeachingEvent::Qualify { reward, .. } => add_reward(episode, reward),
+        TeachingEvent::Command { action, qualifier } => {
+            if let Some(qualifier) = qualifier {
+                add_reward(episode, qualifier.reward());
+            }
+            match episode.params.mode {
+                EpisodeMode::Trace => episode.standing_command = Some(action),
+                EpisodeMode::Learn | EpisodeMode::Evaluate => {
+                    episode.override_command = Some((action, episode.params.command_hold_steps.max(1)))
+                }
+            }
+            outcome.action_applied = Some(action);
+        }
+        TeachingEvent::Stop => {
+            episode.ended = Some(EpisodeEnd::TeacherStopped);
+            outcome.ended_episode = true;
+        }
+    }
+    episode.totals.feedback_events += 1;
+    outcome
+}
+
+/// Takes one control step: scan, match the state, complete the previous step's
+/// update, choose and carry out the action. Returns `None` once the episode has ended.
+pub fn step_episode<R: Rng>(
+    sim: &SimParams,
+    world: &World,
+    learner: &mut Learner,
+    episode: &mut Episode,
+    rng: &mut R,
+) -> Option<StepRecord> {
+    if episode.ended.is_some() {
+        return None;
+    }
+    let mode = episode.params.mode;
+    let pose_before = episode.robot.pose;
+    sense(sim, world, &pose_before, &mut episode.readings, Some(&mut *rng));
+
+    // A trace with no command yet: the robot waits and learns nothing.
+    let waiting_for_first_command = mode == EpisodeMode::Trace && episode.standing_command.is_none();
+    let (matched, choice) = if waiting_for_first_command {
+        (None, None)
+    } else {
+        let matched = learner.perceive(&episode.readings.laser_m, mode.learns());
+        if matched.is_new {
+            episode.totals.states_created += 1;
+        }
+        let commanded = match mode {
+            EpisodeMode::Trace => episode.standing_command,
+            _ => episode.override_command.map(|(action, _)| action),
+        };
+        if let Some((action, remaining)) = episode.override_command {
+            episode.override_command = (remaining > 1).then_some((action, remaining - 1));
+        }
+        let choice = match commanded {
+            Some(action) => learner.commanded(action),
+            None => learner.choose(&matched, mode == EpisodeMode::Learn, rng),
+        };
+        if let (true, Some(state)) = (mode.learns(), matched.state) {
+            learner.learn(&mut episode.memory, Some((state, &choice)));
+        }
+        (Some(matched), Some(choice))
+    };
+
+    let velocity = choice.map_or(Velocity::default(), |c| c.velocity);
+    let report = step_robot(sim, world, &mut episode.robot, velocity);
+    let reward = task_reward(&learner.params.rewards, &report);
+    let state = matched.and_then(|m| m.state);
+    if let (true, Some(state), Some(choice)) = (mode.learns(), state, choice) {
+        episode.memory.record_step(state, choice, reward);
+    }
+    if choice.is_some() {
+        episode.totals.total_reward += reward;
+    }
+    episode.totals.path_length_m += report.travelled_m;
+    episode.step_idx += 1;
+
+    let ended = if report.collided {
+        Some(EpisodeEnd::Collided)
+    } else if report.reached_goal {
+        Some(EpisodeEnd::ReachedGoal)
+    } else if episode.step_idx >= episode.params.max_steps {
+        Some(EpisodeEnd::StepLimit)
+    } else {
+        None
+    };
+    episode.ended = ended;
+    Some(StepRecord {
+        step_idx: episode.step_idx - 1,
+        pose_before,
+        pose_after: episode.robot.pose,
+        state,
+        state_is_new: matched.is_some_and(|m| m.is_new),
+        choice,
+        report,
+        task_reward: reward,
+        ended,
+    })
+}
+
+/// Completes the last step's update once the episode has ended: with Q(s', .) = 0
+/// after the goal or a collision, and otherwise bootstrapped from the greedy
+/// value of where the robot stands (the task did not end there, only the episode).
+pub fn finish_episode<R: Rng>(
+    sim: &SimParams,
+    world: &World,
+    learner: &mut Learner,
+    episode: &mut Episode,
+    rng: &mut R,
+) {
+    let Some(end) = episode.ended else {
+        return;
+    };
+    if !episode.params.mode.learns() || !episode.memory.has_pending_step() {
+        return;
+    }
+    if end.is_terminal() {
+        learner.learn(&mut episode.memory, None);
+        return;
+    }
+    sense(sim, world, &episode.robot.pose, &mut episode.readings, Some(&mut *rng));
+    let matched = learner.perceive(&episode.readings.laser_m, false);
+    match matched.state {
+        Some(state) => {
+            let greedy = learner.choose(&matched, false, rng);
+            learner.learn(&mut episode.memory, Some((state, &greedy)));
+        }
+        None => {
+            learner.learn(&mut episode.memory, None);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::{LearnerParams, Qualifier};
+    use crate::sim::{Goal, Segment};
+    use nalgebra::Point2;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn corridor() -> World {
+        // A corridor 2 m wide, closed at both ends; the goal 3 m ahead of the start.
+        World::new(
+            "corridor",
+            vec![
+                Segment::new(-5.0, -1.0, 5.0, -1.0),
+                Segment::new(-5.0, 1.0, 5.0, 1.0),
+                Segment::new(5.0, -1.0, 5.0, 1.0),
+                Segment::new(-5.0, -1.0, -5.0, 1.0),
+            ],
+            Pose::new(0.0, 0.0, 0.0),
+            Goal {
+                center: Point2::new(3.0, 0.0),
+                radius_m: 0.5,
+            },
+        )
+        .expect("valid world")
+    }
+
+    #[test]
+    fn a_trace_follows_the_standing_command_to_the_goal_and_learns() {
+        let sim = SimParams::default();
+        let world = corridor();
+        let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut episode = start_episode(&sim, EpisodeParams::for_mode(EpisodeMode::Trace), world.start);
+        // Before the first command the robot waits.
+        let idle = step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        assert_eq!(idle.choice, None);
+        assert_eq!(idle.pose_after, world.start);
+        apply_teaching(
+            &mut episode,
+            &TeachingEvent::Command {
+                action: Action::Forward,
+                qualifier: None,
+            },
+        );
+        let mut steps = 0;
+        while let Some(record) = step_episode(&sim, &world, &mut learner, &mut episode, &mut rng) {
+            steps += 1;
+            assert_eq!(record.choice.map(|c| c.first.0), Some(Action::Forward));
+        }
+        // 2.5 m to the goal's edge at 0.125 m per step: 20 steps.
+        assert_eq!(steps, 20);
+        assert_eq!(episode.ended, Some(EpisodeEnd::ReachedGoal));
+        finish_episode(&sim, &world, &mut learner, &mut episode, &mut rng);
+        // The +100 of the goal reached the forward Q-value of the last state.
+        let best_forward = learner
+            .q
+            .rows()
+            .iter()
+            .map(|row| row[Action::Forward.index()])
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(best_forward > 10.0, "{best_forward}");
+    }
+
+    #[test]
+    fn a_qualifier_adds_to_the_last_step_and_stop_ends_the_episode() {
+        let sim = SimParams::default();
+        let world = corridor();
+        let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut episode = start_episode(&sim, EpisodeParams::for_mode(EpisodeMode::Learn), world.start);
+        // Nothing to reward before the first step.
+        let early = apply_teaching(
+            &mut episode,
+            &TeachingEvent::Qualify {
+                qualifier: Qualifier::Good,
+                reward: 10.0,
+            },
+        );
+        assert_eq!(early.reward_applied, 0.0);
+        step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        let outcome = apply_teaching(
+            &mut episode,
+            &TeachingEvent::Command {
+                action: Action::Left,
+                qualifier: Some(Qualifier::Bad),
+            },
+        );
+        assert_eq!(outcome.reward_applied, -10.0);
+        assert_eq!(outcome.action_applied, Some(Action::Left));
+        let record = step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        assert_eq!(record.choice.map(|c| (c.first.0, c.reason)), Some((Action::Left, crate::learn::ChoiceReason::Commanded)));
+        assert!(apply_teaching(&mut episode, &TeachingEvent::Stop).ended_episode);
+        assert_eq!(episode.ended, Some(EpisodeEnd::TeacherStopped));
+        assert!(step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).is_none());
+        assert_eq!(episode.totals.feedback_events, 3);
+    }
+
+    #[test]
+    fn evaluation_creates_no_states() {
+        let sim = SimParams::default();
+        let world = corridor();
+        let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut episode = start_episode(
+            &sim,
+            EpisodeParams {
+                max_steps: 30,
+                ..EpisodeParams::for_mode(EpisodeMode::Evaluate)
+            },
+            world.start,
+        );
+        while step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).is_some() {}
+        assert!(learner.states.is_empty());
+        assert!(episode.ended.is_some());
+    }
+}
