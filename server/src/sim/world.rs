@@ -106,11 +106,13 @@ impl World {
     ) -> Result<World, WorldError> {
         let name = name.into();
         let finite = |p: &Point2<f32>| p.x.is_finite() && p.y.is_finite();
-        if !walls.iter().all(|s| finite(&s.a) && finite(&s.b))
-            || !(start.x_m.is_finite() && start.y_m.is_finite() && start.heading_rad.is_finite())
-            || !finite(&goal.center)
-            || !goal.radius_m.is_finite()
-        {
+        let all_finite = walls.iter().all(|s| finite(&s.a) && finite(&s.b))
+            && start.x_m.is_finite()
+            && start.y_m.is_finite()
+            && start.heading_rad.is_finite()
+            && finite(&goal.center)
+            && goal.radius_m.is_finite();
+        if !all_finite {
             return Err(WorldError::NotFinite(name));
         }
         if goal.radius_m <= 0.0 {
