@@ -9,7 +9,7 @@ use rand::Rng;
 
 use crate::learn::reward::task_reward;
 use crate::learn::states::StateId;
-use crate::learn::{Action, ActionChoice, EpisodeMemory, Learner, TeachingEvent};
+use crate::learn::{Action, ActionChoice, ChoiceReason, EpisodeMemory, Learner, TeachingEvent};
 use crate::sim::step::SensorReadings;
 use crate::sim::{sense, step_robot, Pose, RobotState, SimParams, StepReport, Velocity, World};
 
@@ -180,9 +180,6 @@ pub fn apply_teaching(episode: &mut Episode, event: &TeachingEvent) -> TeachingO
         action_applied: None,
         ended_episode: false,
     };
-    if episode.ended.is_some() {
-        return outcome;
-    }
     let mut add_reward = |episode: &mut Episode, reward: f64| {
         if episode.params.mode.learns() && episode.memory.add_user_reward(reward) {
             episode.totals.user_reward += reward;
@@ -190,6 +187,15 @@ pub fn apply_teaching(episode: &mut Episode, event: &TeachingEvent) -> TeachingO
             outcome.reward_applied += reward;
         }
     };
+    if episode.ended.is_some() {
+        // The last step still awaits its update, so a qualifier said just after
+        // the end ("objetivo!") still counts; commands have nothing left to move.
+        if let TeachingEvent::Qualify { reward, .. } = *event {
+            add_reward(episode, reward);
+            episode.totals.feedback_events += 1;
+        }
+        return outcome;
+    }
     match *event {
         TeachingEvent::Qualify { reward, .. } => add_reward(episode, reward),
         TeachingEvent::Command { action, qualifier } => {
@@ -199,7 +205,8 @@ pub fn apply_teaching(episode: &mut Episode, event: &TeachingEvent) -> TeachingO
             match episode.params.mode {
                 EpisodeMode::Trace => episode.standing_command = Some(action),
                 EpisodeMode::Learn | EpisodeMode::Evaluate => {
-                    episode.override_command = Some((action, episode.params.command_hold_steps.max(1)))
+                    episode.override_command =
+                        Some((action, episode.params.command_hold_steps.max(1)))
                 }
             }
             outcome.action_applied = Some(action);
@@ -227,10 +234,17 @@ pub fn step_episode<R: Rng>(
     }
     let mode = episode.params.mode;
     let pose_before = episode.robot.pose;
-    sense(sim, world, &pose_before, &mut episode.readings, Some(&mut *rng));
+    sense(
+        sim,
+        world,
+        &pose_before,
+        &mut episode.readings,
+        Some(&mut *rng),
+    );
 
     // A trace with no command yet: the robot waits and learns nothing.
-    let waiting_for_first_command = mode == EpisodeMode::Trace && episode.standing_command.is_none();
+    let waiting_for_first_command =
+        mode == EpisodeMode::Trace && episode.standing_command.is_none();
     let (matched, choice) = if waiting_for_first_command {
         (None, None)
     } else {
@@ -261,6 +275,12 @@ pub fn step_episode<R: Rng>(
     let state = matched.and_then(|m| m.state);
     if let (true, Some(state), Some(choice)) = (mode.learns(), state, choice) {
         episode.memory.record_step(state, choice, reward);
+        if choice.reason == ChoiceReason::Commanded {
+            let commanded_reward = learner.params.rewards.commanded_step;
+            episode.memory.add_user_reward(commanded_reward);
+            episode.totals.user_reward += commanded_reward;
+            episode.totals.total_reward += commanded_reward;
+        }
     }
     if choice.is_some() {
         episode.totals.total_reward += reward;
@@ -311,7 +331,13 @@ pub fn finish_episode<R: Rng>(
         learner.learn(&mut episode.memory, None);
         return;
     }
-    sense(sim, world, &episode.robot.pose, &mut episode.readings, Some(&mut *rng));
+    sense(
+        sim,
+        world,
+        &episode.robot.pose,
+        &mut episode.readings,
+        Some(&mut *rng),
+    );
     let matched = learner.perceive(&episode.readings.laser_m, false);
     match matched.state {
         Some(state) => {
@@ -358,9 +384,14 @@ mod tests {
         let world = corridor();
         let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let mut episode = start_episode(&sim, EpisodeParams::for_mode(EpisodeMode::Trace), world.start);
+        let mut episode = start_episode(
+            &sim,
+            EpisodeParams::for_mode(EpisodeMode::Trace),
+            world.start,
+        );
         // Before the first command the robot waits.
-        let idle = step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        let idle =
+            step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
         assert_eq!(idle.choice, None);
         assert_eq!(idle.pose_after, world.start);
         apply_teaching(
@@ -395,7 +426,11 @@ mod tests {
         let world = corridor();
         let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let mut episode = start_episode(&sim, EpisodeParams::for_mode(EpisodeMode::Learn), world.start);
+        let mut episode = start_episode(
+            &sim,
+            EpisodeParams::for_mode(EpisodeMode::Learn),
+            world.start,
+        );
         // Nothing to reward before the first step.
         let early = apply_teaching(
             &mut episode,
@@ -415,8 +450,12 @@ mod tests {
         );
         assert_eq!(outcome.reward_applied, -10.0);
         assert_eq!(outcome.action_applied, Some(Action::Left));
-        let record = step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
-        assert_eq!(record.choice.map(|c| (c.first.0, c.reason)), Some((Action::Left, crate::learn::ChoiceReason::Commanded)));
+        let record =
+            step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        assert_eq!(
+            record.choice.map(|c| (c.first.0, c.reason)),
+            Some((Action::Left, crate::learn::ChoiceReason::Commanded))
+        );
         assert!(apply_teaching(&mut episode, &TeachingEvent::Stop).ended_episode);
         assert_eq!(episode.ended, Some(EpisodeEnd::TeacherStopped));
         assert!(step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).is_none());

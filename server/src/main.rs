@@ -1,1 +1,120 @@
-fn main() {}
+//! The `teachbot` command: `teachbot experiment ...` runs the headless
+//! experiment that reproduces the paper's Table 2 and Figures 2 and 3.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use clap::{Parser, Subcommand};
+
+use teachbot::experiment::spec::action_mode_from_name;
+use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
+use teachbot::worlds::resolve_world;
+
+#[derive(Parser)]
+#[command(
+    name = "teachbot",
+    version,
+    about = "Teach a simulated robot a navigation task by voice"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train on worlds in teaching modes over several seeds and print Table 2.
+    Experiment {
+        /// Worlds: built-in names (t1..t4) or world-file paths, comma-separated.
+        #[arg(long, default_value = "t1,t2,t3,t4", value_delimiter = ',')]
+        world: Vec<String>,
+        /// Teaching modes: rl, rl-f, rl-t-f, comma-separated.
+        #[arg(long, default_value = "rl,rl-f,rl-t-f", value_delimiter = ',')]
+        mode: Vec<String>,
+        /// Action modes: continuous, discrete, comma-separated.
+        #[arg(long, default_value = "continuous", value_delimiter = ',')]
+        actions: Vec<String>,
+        /// Seeds per combination.
+        #[arg(long, default_value_t = 5)]
+        seeds: u32,
+        /// Output folder for summary.json, curves.png and trajectories.png.
+        #[arg(long, default_value = "out/experiment")]
+        out: PathBuf,
+        /// Training-episode budget per run.
+        #[arg(long)]
+        max_episodes: Option<u32>,
+        /// Initial traces in rl-t-f.
+        #[arg(long)]
+        traces: Option<u32>,
+        /// Worker threads (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+    },
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Experiment {
+            world,
+            mode,
+            actions,
+            seeds,
+            out,
+            max_episodes,
+            traces,
+            jobs,
+        } => {
+            let worlds = world
+                .iter()
+                .map(|name| resolve_world(name).with_context(|| format!("load world {name:?}")))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let modes = mode
+                .iter()
+                .map(|name| {
+                    TeachingMode::from_name(name)
+                        .with_context(|| format!("unknown mode {name:?}; use rl, rl-f or rl-t-f"))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let action_modes = actions
+                .iter()
+                .map(|name| {
+                    action_mode_from_name(name).with_context(|| {
+                        format!("unknown actions {name:?}; use continuous or discrete")
+                    })
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            if seeds == 0 {
+                bail!("--seeds must be at least 1");
+            }
+            let mut spec = ExperimentSpec::new(worlds, modes, action_modes, seeds);
+            spec.jobs = jobs;
+            if let Some(max_episodes) = max_episodes {
+                spec.schedule.max_episodes = max_episodes.max(1);
+            }
+            if let Some(traces) = traces {
+                spec.schedule.n_traces = traces;
+            }
+            let show_progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+            let output = run_experiment(&spec, &out, show_progress)?;
+            print!("{}", output.table);
+            for row in &output.summary.summary {
+                if let Some(path) = row.path_length_m_mean {
+                    println!(
+                        "{} {} {}: learned path {:.2} m, {:.0} states",
+                        row.world, row.mode, row.actions, path, row.states_mean
+                    );
+                }
+            }
+            println!(
+                "{:.0} simulated steps per second; wrote {}",
+                output.summary.sim_steps_per_second,
+                out.display()
+            );
+            for warning in &output.warnings {
+                eprintln!("warning: {warning}");
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,1 +1,17 @@
-//! Placeholder, filled in shortly.
+//! The headless experiment runner: trains the learner on each world in each
+//! teaching mode for several seeds, as the paper's Section 5 does, and writes
+//! Table 2, Figure 2 and Figure 3.
+//!
+//! Read in this order: [`spec`] (what to run), [`run`] (one seeded run, pure),
+//! [`summary`] (aggregates and summary.json), [`table`] (the printed Table 2),
+//! [`plots`] (the figures), [`runner`] (threads, progress bar and files).
+
+pub mod plots;
+pub mod run;
+pub mod runner;
+pub mod spec;
+pub mod summary;
+pub mod table;
+
+pub use runner::{run_experiment, ExperimentOutput};
+pub use spec::{ExperimentSpec, TeachingMode};

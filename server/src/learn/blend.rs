@@ -88,11 +88,22 @@ pub fn blend_velocity(
     }
 }
 
-/// The two actions with the largest Q-values, best first; ties keep column order.
+/// The two actions with the largest Q-values, best first. Among actions tied
+/// for second place, one that is not opposite to the best is taken: untried
+/// actions all sit at 0, and column order alone would pair "forward" with
+/// "backward" and trigger the opposite-actions rule for no reason.
 pub fn two_best_actions(q_row: &[f64; N_ACTIONS]) -> (Action, Action) {
     let mut order = Action::ALL;
     order.sort_by(|a, b| q_row[b.index()].total_cmp(&q_row[a.index()]));
-    (order[0], order[1])
+    let best = order[0];
+    let second_value = q_row[order[1].index()];
+    let second = order[1..]
+        .iter()
+        .copied()
+        .filter(|a| q_row[a.index()] == second_value)
+        .find(|a| *a != best.opposite())
+        .unwrap_or(order[1]);
+    (best, second)
 }
 
 /// What the blend rules decide for one Q-table row before any randomness.
@@ -157,11 +168,13 @@ mod tests {
     fn as_printed_blend_gives_the_lesser_action_the_ratio() {
         // Same row: Q1/Q2 = 6/12 = 0.5 for forward, 1 - 0.5 for right.
         let q = [4.0, -2.0, -1.0, 10.0];
-        let (w_best, w_second) = blend_weights_eq5(BlendRule::AsPrinted, &q, Action::Right, Action::Forward);
+        let (w_best, w_second) =
+            blend_weights_eq5(BlendRule::AsPrinted, &q, Action::Right, Action::Forward);
         assert!((w_best - 0.5).abs() < 1e-12 && (w_second - 0.5).abs() < 1e-12);
         // Q = [9, 0, 0, 10] (floor 0): forward gets 0.9, right 0.1 as printed.
         let q = [9.0, 0.0, 0.0, 10.0];
-        let (w_best, w_second) = blend_weights_eq5(BlendRule::AsPrinted, &q, Action::Right, Action::Forward);
+        let (w_best, w_second) =
+            blend_weights_eq5(BlendRule::AsPrinted, &q, Action::Right, Action::Forward);
         assert!((w_best - 0.1).abs() < 1e-12 && (w_second - 0.9).abs() < 1e-12);
     }
 
@@ -180,6 +193,25 @@ mod tests {
     }
 
     #[test]
+    fn a_tie_for_second_place_avoids_the_opposite_action() {
+        // Backward, left and right all untried at 0: forward pairs with left, not backward.
+        assert_eq!(
+            two_best_actions(&[9.6, 0.0, 0.0, 0.0]),
+            (Action::Forward, Action::Left)
+        );
+        // Left best, the rest tied: pairs with forward, not right.
+        assert_eq!(
+            two_best_actions(&[0.0, 0.0, 3.0, 0.0]),
+            (Action::Left, Action::Forward)
+        );
+        // A real second place is kept even when opposite.
+        assert_eq!(
+            two_best_actions(&[5.0, 4.0, 0.0, 0.0]),
+            (Action::Forward, Action::Backward)
+        );
+    }
+
+    #[test]
     fn similar_q_values_pick_any_action() {
         let q = [-1.0, -1.2, -0.9, -1.1];
         assert_eq!(
@@ -188,6 +220,9 @@ mod tests {
         );
         // Spread 0.6 is above the 0.5 tolerance: ranked and blended.
         let q = [-0.4, -1.0, -0.5, -1.0];
-        assert!(matches!(decide_blend(&BlendParams::default(), &q), BlendDecision::Blend { .. }));
+        assert!(matches!(
+            decide_blend(&BlendParams::default(), &q),
+            BlendDecision::Blend { .. }
+        ));
     }
 }

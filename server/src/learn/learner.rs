@@ -21,6 +21,30 @@ pub enum ActionMode {
     Discrete,
 }
 
+/// How a laser scan is transformed before it is matched to states.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScanTransform {
+    /// The readings as they are, as the paper uses them.
+    Raw,
+    /// The logarithm of each reading: near walls, which matter for steering,
+    /// weigh as much as the far ones that dominate raw ranges.
+    Log,
+    /// The inverse of each reading (nearness).
+    Inverse,
+}
+
+impl ScanTransform {
+    /// Applies the transform, reading by reading.
+    pub fn apply(self, readings: &[f32], out: &mut Vec<f32>) {
+        out.clear();
+        match self {
+            ScanTransform::Raw => out.extend_from_slice(readings),
+            ScanTransform::Log => out.extend(readings.iter().map(|&r| r.max(0.05).ln())),
+            ScanTransform::Inverse => out.extend(readings.iter().map(|&r| 1.0 / r.max(0.05))),
+        }
+    }
+}
+
 /// Every tunable of the learner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LearnerParams {
@@ -38,6 +62,12 @@ pub struct LearnerParams {
     pub velocities: ActionVelocities,
     /// The task's rewards.
     pub rewards: RewardParams,
+    /// A new state starts with the Q-values of the state it was most similar
+    /// to, instead of zeros: what the robot learned in the most alike place is
+    /// its best guess for a new one. (The paper starts states at zero.)
+    pub inherit_q_from_nearest: bool,
+    /// The transform applied to each scan before matching.
+    pub scan_transform: ScanTransform,
 }
 
 impl Default for LearnerParams {
@@ -50,6 +80,8 @@ impl Default for LearnerParams {
             exploration_rate: 0.05,
             velocities: ActionVelocities::default(),
             rewards: RewardParams::default(),
+            inherit_q_from_nearest: false,
+            scan_transform: ScanTransform::Raw,
         }
     }
 }
@@ -75,6 +107,20 @@ pub enum ChoiceReason {
     Commanded,
 }
 
+impl ChoiceReason {
+    /// Whether the action was drawn at random rather than chosen from Q-values
+    /// or commanded.
+    pub fn is_random(self) -> bool {
+        matches!(
+            self,
+            ChoiceReason::NewState
+                | ChoiceReason::UnknownState
+                | ChoiceReason::Explore
+                | ChoiceReason::AllSimilar
+        )
+    }
+}
+
 /// The action taken in one step: one or two weighted components and their velocity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ActionChoice {
@@ -90,7 +136,11 @@ pub struct ActionChoice {
 
 impl ActionChoice {
     /// A single discrete action with weight 1.
-    pub fn single(velocities: &ActionVelocities, action: Action, reason: ChoiceReason) -> ActionChoice {
+    pub fn single(
+        velocities: &ActionVelocities,
+        action: Action,
+        reason: ChoiceReason,
+    ) -> ActionChoice {
         ActionChoice {
             first: (action, 1.0),
             second: None,
@@ -176,6 +226,7 @@ pub struct Learner {
     pub states: StateStore,
     /// Q(s, a) of every state.
     pub q: QTable,
+    transformed: Vec<f32>,
 }
 
 impl Learner {
@@ -185,18 +236,32 @@ impl Learner {
             params,
             states: StateStore::new(params.representation, n_beams),
             q: QTable::new(),
+            transformed: Vec::with_capacity(n_beams),
         }
     }
 
     /// Matches a scan to a state; with `grow`, unknown scans become new states.
     pub fn perceive(&mut self, readings: &[f32], grow: bool) -> StateMatch {
+        self.params
+            .scan_transform
+            .apply(readings, &mut self.transformed);
         let matched = if grow {
-            self.states.match_or_insert(readings)
+            self.states.match_or_insert(&self.transformed)
         } else {
-            self.states.lookup(readings)
+            self.states.lookup(&self.transformed)
         };
         if let Some(state) = matched.state {
             self.q.ensure_state(state);
+            if let (true, true, Some(nearest)) = (
+                matched.is_new,
+                self.params.inherit_q_from_nearest,
+                matched.nearest,
+            ) {
+                let row = self.q.row(nearest);
+                for action in Action::ALL {
+                    self.q.set(state, action, row[action.index()]);
+                }
+            }
         }
         matched
     }
@@ -205,10 +270,13 @@ impl Learner {
     /// the epsilon exploration (learning); evaluation passes false.
     pub fn choose<R: Rng>(&self, matched: &StateMatch, explore: bool, rng: &mut R) -> ActionChoice {
         let velocities = &self.params.velocities;
-        let random_action =
-            |rng: &mut R| Action::ALL[rng.random_range(0..N_ACTIONS)];
+        let random_action = |rng: &mut R| Action::ALL[rng.random_range(0..N_ACTIONS)];
         let Some(state) = matched.state else {
-            return ActionChoice::single(velocities, random_action(rng), ChoiceReason::UnknownState);
+            return ActionChoice::single(
+                velocities,
+                random_action(rng),
+                ChoiceReason::UnknownState,
+            );
         };
         if matched.is_new {
             return ActionChoice::single(velocities, random_action(rng), ChoiceReason::NewState);
@@ -226,7 +294,9 @@ impl Learner {
                 ActionChoice::single(velocities, pick, ChoiceReason::OppositePickOne)
             }
             BlendDecision::Blend { best, second } => match self.params.action_mode {
-                ActionMode::Discrete => ActionChoice::single(velocities, best.0, ChoiceReason::Greedy),
+                ActionMode::Discrete => {
+                    ActionChoice::single(velocities, best.0, ChoiceReason::Greedy)
+                }
                 ActionMode::Continuous => ActionChoice {
                     first: best,
                     second: Some(second),
@@ -246,10 +316,17 @@ impl Learner {
     /// `next` is the state and action of the step about to be taken, or `None`
     /// when the pending step ended the episode (then Q(s', a') = 0). Returns
     /// delta, or `None` if nothing was pending.
-    pub fn learn(&mut self, memory: &mut EpisodeMemory, next: Option<(StateId, &ActionChoice)>) -> Option<f64> {
+    pub fn learn(
+        &mut self,
+        memory: &mut EpisodeMemory,
+        next: Option<(StateId, &ActionChoice)>,
+    ) -> Option<f64> {
         let pending = memory.pending.take()?;
         let q_next = next.map_or(0.0, |(state, choice)| choice.q_value(&self.q.row(state)));
         let q_current = pending.choice.q_value(&self.q.row(pending.state));
+        if self.params.sarsa.cut_traces_after_random_actions && pending.choice.reason.is_random() {
+            memory.traces.clear();
+        }
         let mut components = [Action::Forward; 2];
         let mut n_components = 0;
         for action in pending.choice.components() {
@@ -319,7 +396,10 @@ mod tests {
             ..learner.clone()
         };
         let choice = discrete.choose(&matched, true, &mut rng);
-        assert_eq!((choice.first.0, choice.reason), (Action::Right, ChoiceReason::Greedy));
+        assert_eq!(
+            (choice.first.0, choice.reason),
+            (Action::Right, ChoiceReason::Greedy)
+        );
     }
 
     #[test]
@@ -330,11 +410,16 @@ mod tests {
                 gamma: 0.5,
                 lambda: 0.0,
                 min_trace: 1e-9,
+                replacing_traces: false,
+                cut_traces_after_random_actions: false,
             },
             ..LearnerParams::default()
         };
         let mut learner = Learner::new(params, 4);
-        let s0 = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true).state.expect("state");
+        let s0 = learner
+            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
+            .state
+            .expect("state");
         let forward = learner.commanded(Action::Forward);
         let mut memory = EpisodeMemory::new();
         memory.record_step(s0, forward, -1.0);

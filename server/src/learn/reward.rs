@@ -15,6 +15,11 @@ pub struct RewardParams {
     pub step: f64,
     /// Footprint clearance under which a step counts as close to a wall, metres.
     pub near_wall_clearance_m: f32,
+    /// R_U of a step whose action the teacher specified: the paper gives a user
+    /// reward "when the user specifies an action or qualifies the behavior of
+    /// the robot" (Section 4.2). It is what makes a demonstrated action worth
+    /// more than an untried one (Q = 0) after a trace of -1 steps.
+    pub commanded_step: f64,
 }
 
 impl Default for RewardParams {
@@ -25,6 +30,7 @@ impl Default for RewardParams {
             near_wall: -100.0,
             step: -1.0,
             near_wall_clearance_m: 0.08,
+            commanded_step: 5.0,
         }
     }
 }

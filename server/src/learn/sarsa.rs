@@ -15,6 +15,16 @@ pub struct SarsaParams {
     pub lambda: f64,
     /// Traces below this are dropped; they would change Q by less than alpha times it.
     pub min_trace: f64,
+    /// Eq. 8 accumulates: a pair visited again gains another 1. With this set,
+    /// its trace is reset to 1 instead (a replacing trace, Singh and Sutton
+    /// 1996), which keeps a robot that lingers in one state from piling up
+    /// credit there.
+    pub replacing_traces: bool,
+    /// Clear every trace before the update of a step whose action was random
+    /// (exploration, a new state, Q-values too alike to rank), as Watkins's
+    /// Q(lambda) does. Plain SARSA(lambda) blames a random slip into a wall on
+    /// the good actions that led there; with this, only the slip is blamed.
+    pub cut_traces_after_random_actions: bool,
 }
 
 impl Default for SarsaParams {
@@ -24,6 +34,8 @@ impl Default for SarsaParams {
             gamma: 0.97,
             lambda: 0.9,
             min_trace: 1e-3,
+            replacing_traces: false,
+            cut_traces_after_random_actions: false,
         }
     }
 }
@@ -99,6 +111,11 @@ impl EligibilityTraces {
             .map_or(0.0, |&(_, _, e)| e)
     }
 
+    /// Forgets every trace.
+    pub fn clear(&mut self) {
+        self.entries.clear();
+    }
+
     /// Number of pairs with a trace.
     pub fn len(&self) -> usize {
         self.entries.len()
@@ -136,6 +153,7 @@ pub fn update_traces_eq8_eq9(
             .iter_mut()
             .find(|(s, a, _)| *s == state && *a == action)
         {
+            Some(entry) if params.replacing_traces => entry.2 = 1.0,
             Some(entry) => entry.2 += 1.0,
             None => traces.entries.push((state, action, 1.0)),
         }
@@ -145,7 +163,12 @@ pub fn update_traces_eq8_eq9(
 
 /// Eq. 6 of the paper: Q_{t+1}(s, a) = Q_t(s, a) + alpha delta_t e_t(s, a), for
 /// every pair with a trace.
-pub fn apply_update_eq6(params: &SarsaParams, q: &mut QTable, traces: &EligibilityTraces, delta: f64) {
+pub fn apply_update_eq6(
+    params: &SarsaParams,
+    q: &mut QTable,
+    traces: &EligibilityTraces,
+    delta: f64,
+) {
     for &(state, action, e) in &traces.entries {
         let value = q.get(state, action) + params.alpha * delta * e;
         q.set(state, action, value);
@@ -187,6 +210,8 @@ mod tests {
             gamma: 0.9,
             lambda: 0.8,
             min_trace: 1e-6,
+            replacing_traces: false,
+            cut_traces_after_random_actions: false,
         };
         let mut q = QTable::new();
         q.set(0, Action::Forward, 2.0);

@@ -135,8 +135,12 @@ mod tests {
 
     #[test]
     fn dot_of_unit_centred_scans_equals_eq4() {
-        let x: Vec<f32> = (0..180).map(|i| (i as f32 * 0.1).sin() * 3.0 + 4.0).collect();
-        let y: Vec<f32> = (0..180).map(|i| (i as f32 * 0.13).cos() * 2.0 + 5.0).collect();
+        let x: Vec<f32> = (0..180)
+            .map(|i| (i as f32 * 0.1).sin() * 3.0 + 4.0)
+            .collect();
+        let y: Vec<f32> = (0..180)
+            .map(|i| (i as f32 * 0.13).cos() * 2.0 + 5.0)
+            .collect();
         let mut ux = vec![0.0; 180];
         let mut uy = vec![0.0; 180];
         assert!(unit_centred(&x, &mut ux) && unit_centred(&y, &mut uy));

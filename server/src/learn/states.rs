@@ -10,6 +10,12 @@ pub enum StateRepresentation {
     Pearson {
         /// A scan whose best correlation reaches this is that state.
         threshold: f64,
+        /// Pearson's r ignores scale: a wall seen at 0.4 m and the same wall at
+        /// 3 m are scaled copies (range = d / cos(angle)) and correlate at 1.
+        /// A scan therefore only matches a state whose nearest reading is
+        /// within this ratio of its own (0.3: within 30%), so the robot can tell
+        /// "about to touch" from "far away". `None` is the paper's plain Eq. 4.
+        nearest_reading_tolerance: Option<f32>,
     },
     /// Per-beam mean and standard deviation, compared by a Gaussian (Eq. 3).
     Gaussian {
@@ -23,7 +29,10 @@ pub enum StateRepresentation {
 
 impl Default for StateRepresentation {
     fn default() -> Self {
-        StateRepresentation::Pearson { threshold: 0.95 }
+        StateRepresentation::Pearson {
+            threshold: 0.7,
+            nearest_reading_tolerance: Some(0.3),
+        }
     }
 }
 
@@ -40,6 +49,9 @@ pub struct StateMatch {
     pub is_new: bool,
     /// Similarity to the best stored state (before any insertion); 0 for an empty store.
     pub similarity: f64,
+    /// The most similar state stored before this scan (for a new state: the
+    /// one it was nearest to; `None` for an empty store).
+    pub nearest: Option<StateId>,
 }
 
 /// Every stored state. Storage is flat (one row of `n_beams` per state) so the
@@ -58,6 +70,8 @@ pub struct StateStore {
     sq_devs: Vec<f32>,
     /// Gaussian: scans merged into each state.
     counts: Vec<u32>,
+    /// The smallest reading of each prototype.
+    nearest_readings: Vec<f32>,
     scratch: Vec<f32>,
 }
 
@@ -72,6 +86,7 @@ impl StateStore {
             means: Vec::new(),
             sq_devs: Vec::new(),
             counts: Vec::new(),
+            nearest_readings: Vec::new(),
             scratch: vec![0.0; n_beams],
         }
     }
@@ -113,9 +128,19 @@ impl StateStore {
         let n = self.n_beams;
         let mut best: Option<(StateId, f64)> = None;
         match self.representation {
-            StateRepresentation::Pearson { .. } => {
+            StateRepresentation::Pearson {
+                nearest_reading_tolerance,
+                ..
+            } => {
                 unit_centred(readings, &mut self.scratch);
+                let nearest = nearest_reading(readings);
                 for (state, row) in self.unit_prototypes.chunks_exact(n).enumerate() {
+                    if let Some(tolerance) = nearest_reading_tolerance {
+                        let ratio = nearest.max(1e-3) / self.nearest_readings[state].max(1e-3);
+                        if ratio > 1.0 + tolerance || ratio < 1.0 / (1.0 + tolerance) {
+                            continue;
+                        }
+                    }
                     let r = dot(row, &self.scratch);
                     if best.is_none_or(|(_, b)| r > b) {
                         best = Some((state, r));
@@ -142,7 +167,7 @@ impl StateStore {
 
     fn threshold(&self) -> f64 {
         match self.representation {
-            StateRepresentation::Pearson { threshold } => threshold,
+            StateRepresentation::Pearson { threshold, .. } => threshold,
             StateRepresentation::Gaussian { threshold, .. } => threshold,
         }
     }
@@ -156,6 +181,7 @@ impl StateStore {
         self.means.extend_from_slice(readings);
         self.sq_devs.resize(self.sq_devs.len() + self.n_beams, 0.0);
         self.counts.push(1);
+        self.nearest_readings.push(nearest_reading(readings));
         state
     }
 
@@ -187,26 +213,49 @@ impl StateStore {
                     state: Some(state),
                     is_new: false,
                     similarity: s,
+                    nearest: Some(state),
                 }
             }
             _ => StateMatch {
                 state: Some(self.insert(readings)),
                 is_new: true,
                 similarity,
+                nearest: best.map(|(id, _)| id),
             },
         }
     }
 
-    /// Matches a scan without growing or changing the store (evaluation).
+    /// Matches a scan to its most similar state without growing or changing
+    /// the store (evaluation): a policy that may not learn acts in a new place
+    /// as it would in the most alike place it knows, rather than at random.
+    /// `state` is `None` only for an empty store.
     pub fn lookup(&mut self, readings: &[f32]) -> StateMatch {
-        let best = self.best_match(readings);
+        let mut best = self.best_match(readings);
+        if best.is_none() {
+            // Nothing passed the nearest-reading gate: take the best by shape alone.
+            let representation = self.representation;
+            if let StateRepresentation::Pearson { threshold, .. } = representation {
+                self.representation = StateRepresentation::Pearson {
+                    threshold,
+                    nearest_reading_tolerance: None,
+                };
+                best = self.best_match(readings);
+                self.representation = representation;
+            }
+        }
         let similarity = best.map_or(0.0, |(_, s)| s);
         StateMatch {
-            state: best.filter(|&(_, s)| s >= self.threshold()).map(|(id, _)| id),
+            state: best.map(|(id, _)| id),
             is_new: false,
             similarity,
+            nearest: best.map(|(id, _)| id),
         }
     }
+}
+
+/// The smallest reading of a scan: how near the nearest obstacle is.
+fn nearest_reading(readings: &[f32]) -> f32 {
+    readings.iter().copied().fold(f32::INFINITY, f32::min)
 }
 
 #[cfg(test)]
@@ -215,7 +264,13 @@ mod tests {
 
     #[test]
     fn similar_scans_share_a_state_and_different_ones_do_not() {
-        let mut store = StateStore::new(StateRepresentation::Pearson { threshold: 0.9 }, 4);
+        let mut store = StateStore::new(
+            StateRepresentation::Pearson {
+                threshold: 0.9,
+                nearest_reading_tolerance: None,
+            },
+            4,
+        );
         let first = store.match_or_insert(&[1.0, 2.0, 3.0, 4.0]);
         assert_eq!((first.state, first.is_new), (Some(0), true));
         // A scaled copy correlates perfectly: the same state.
@@ -231,11 +286,31 @@ mod tests {
 
     #[test]
     fn lookup_never_grows_the_store() {
-        let mut store = StateStore::new(StateRepresentation::Pearson { threshold: 0.9 }, 4);
+        let mut store = StateStore::new(
+            StateRepresentation::Pearson {
+                threshold: 0.9,
+                nearest_reading_tolerance: None,
+            },
+            4,
+        );
         store.match_or_insert(&[1.0, 2.0, 3.0, 4.0]);
+        store.match_or_insert(&[1.0, 3.0, 2.0, 4.0]);
+        // Correlations with the reversed scan: -1 with state 0, -4/5 = -0.8 with state 1
+        // (deviations -1.5 0.5 -0.5 1.5 against 1.5 0.5 -0.5 -1.5).
         let unknown = store.lookup(&[4.0, 3.0, 2.0, 1.0]);
-        assert_eq!(unknown.state, None);
-        assert_eq!(store.len(), 1);
+        assert_eq!(unknown.state, Some(1));
+        assert!(
+            (unknown.similarity + 0.8).abs() < 1e-6,
+            "{}",
+            unknown.similarity
+        );
+        assert_eq!(store.len(), 2);
+        assert_eq!(
+            StateStore::new(StateRepresentation::default(), 4)
+                .lookup(&[1.0; 4])
+                .state,
+            None
+        );
     }
 
     #[test]

@@ -105,10 +105,20 @@ mod tests {
         .expect("valid world");
         let params = LaserParams::default();
         let mut ranges = vec![0.0; params.n_beams];
-        scan_laser::<ChaCha8Rng>(&params, &world, &Pose::new(0.0, 0.0, 0.0), &mut ranges, None);
+        scan_laser::<ChaCha8Rng>(
+            &params,
+            &world,
+            &Pose::new(0.0, 0.0, 0.0),
+            &mut ranges,
+            None,
+        );
         // The two central beams sit at +-0.5 degrees: 2.85 / cos(0.5 deg).
         let expected_centre = 2.85 / 0.5f32.to_radians().cos();
-        assert!((ranges[90] - expected_centre).abs() < 1e-3, "{}", ranges[90]);
+        assert!(
+            (ranges[90] - expected_centre).abs() < 1e-3,
+            "{}",
+            ranges[90]
+        );
         // Beam 30 is at -59.5 degrees: 2.85 / cos(59.5 deg) = 5.62 m, within range.
         let expected_side = 2.85 / 59.5f32.to_radians().cos();
         assert!((ranges[30] - expected_side).abs() < 1e-2, "{}", ranges[30]);

@@ -206,7 +206,11 @@ mod tests {
         let mut robot = RobotState::at(Pose::new(0.0, 0.0, 0.0));
         let report = step_robot(&params, &world, &mut robot, Velocity::default());
         // Half width 0.19 m of a 2 m corridor: 1 - 0.19 = 0.81 m.
-        assert!((report.clearance_m - 0.81).abs() < 1e-4, "{}", report.clearance_m);
+        assert!(
+            (report.clearance_m - 0.81).abs() < 1e-4,
+            "{}",
+            report.clearance_m
+        );
         assert!(!report.collided && !report.reached_goal);
     }
 

@@ -1,0 +1,156 @@
+//! What an experiment runs: worlds, teaching modes, action modes and seeds,
+//! with every tunable of the robot, learner and teacher.
+
+use crate::learn::{ActionMode, LearnerParams};
+use crate::sim::{SimParams, World};
+use crate::teacher::TeacherParams;
+
+/// How the teacher takes part: the paper's three columns of Table 2.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TeachingMode {
+    /// RL: learning alone.
+    Rl,
+    /// RL + F: learning with the teacher's feedback.
+    RlF,
+    /// RL + T + F: initial traces by the teacher, then learning with feedback.
+    RlTF,
+}
+
+impl TeachingMode {
+    /// Every mode, in Table 2's column order.
+    pub const ALL: [TeachingMode; 3] = [TeachingMode::Rl, TeachingMode::RlF, TeachingMode::RlTF];
+
+    /// The command-line name: `rl`, `rl-f`, `rl-t-f`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TeachingMode::Rl => "rl",
+            TeachingMode::RlF => "rl-f",
+            TeachingMode::RlTF => "rl-t-f",
+        }
+    }
+
+    /// Table 2's column heading.
+    pub fn heading(self) -> &'static str {
+        match self {
+            TeachingMode::Rl => "RL",
+            TeachingMode::RlF => "RL+F",
+            TeachingMode::RlTF => "RL+T+F",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn from_name(name: &str) -> Option<TeachingMode> {
+        TeachingMode::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// Whether the teacher gives feedback during learning.
+    pub fn has_feedback(self) -> bool {
+        !matches!(self, TeachingMode::Rl)
+    }
+
+    /// Whether the teacher gives initial traces.
+    pub fn has_traces(self) -> bool {
+        matches!(self, TeachingMode::RlTF)
+    }
+}
+
+/// Command-line name of an action mode.
+pub fn action_mode_name(mode: ActionMode) -> &'static str {
+    match mode {
+        ActionMode::Continuous => "continuous",
+        ActionMode::Discrete => "discrete",
+    }
+}
+
+/// Parses an action mode's command-line name.
+pub fn action_mode_from_name(name: &str) -> Option<ActionMode> {
+    match name {
+        "continuous" => Some(ActionMode::Continuous),
+        "discrete" => Some(ActionMode::Discrete),
+        _ => None,
+    }
+}
+
+/// How a run is judged and bounded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainingSchedule {
+    /// Initial traces given in RL + T + F.
+    pub n_traces: u32,
+    /// A run that has not learned after this many training episodes (traces
+    /// included) has failed.
+    pub max_episodes: u32,
+    /// Step limit of a training episode (2400 steps of 0.25 s: 10 minutes).
+    pub max_steps_per_episode: u32,
+    /// "Learned": the greedy policy reaches the goal without a collision in this
+    /// many consecutive evaluation episodes, each from a jittered start with
+    /// sensor noise, run after a training episode.
+    pub evaluations_to_pass: u32,
+    /// Step limit of an evaluation episode.
+    pub max_steps_per_evaluation: u32,
+    /// Largest start offset, metres, in each of x and y.
+    pub start_jitter_m: f32,
+    /// Largest start heading offset, degrees.
+    pub start_jitter_deg: f32,
+}
+
+impl Default for TrainingSchedule {
+    fn default() -> Self {
+        TrainingSchedule {
+            n_traces: 1,
+            max_episodes: 60,
+            max_steps_per_episode: 2400,
+            evaluations_to_pass: 3,
+            max_steps_per_evaluation: 800,
+            start_jitter_m: 0.15,
+            start_jitter_deg: 10.0,
+        }
+    }
+}
+
+/// One experiment: the cross product of worlds, teaching modes, action modes and seeds.
+#[derive(Clone, Debug)]
+pub struct ExperimentSpec {
+    /// The worlds, each already loaded.
+    pub worlds: Vec<World>,
+    /// The teaching modes.
+    pub modes: Vec<TeachingMode>,
+    /// The action modes.
+    pub action_modes: Vec<ActionMode>,
+    /// Seeds 0..n_seeds are run for every combination.
+    pub n_seeds: u32,
+    /// The robot and its sensors.
+    pub sim: SimParams,
+    /// The learner (its action mode is set per run).
+    pub learner: LearnerParams,
+    /// The simulated teacher.
+    pub teacher: TeacherParams,
+    /// Episode limits and the definition of "learned".
+    pub schedule: TrainingSchedule,
+    /// Worker threads; 0 means one per core.
+    pub jobs: usize,
+}
+
+impl ExperimentSpec {
+    /// Defaults for the given worlds and modes.
+    pub fn new(
+        worlds: Vec<World>,
+        modes: Vec<TeachingMode>,
+        action_modes: Vec<ActionMode>,
+        n_seeds: u32,
+    ) -> ExperimentSpec {
+        let mut sim = SimParams::default();
+        // A real LMS200 is accurate to about a centimetre.
+        sim.laser.noise_std_m = 0.01;
+        ExperimentSpec {
+            worlds,
+            modes,
+            action_modes,
+            n_seeds,
+            sim,
+            learner: LearnerParams::default(),
+            teacher: TeacherParams::default(),
+            schedule: TrainingSchedule::default(),
+            jobs: 0,
+        }
+    }
+}

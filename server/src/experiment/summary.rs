@@ -1,0 +1,147 @@
+//! Aggregates of many runs and the summary.json written beside the figures.
+//! The JSON rows are their own structs: run outcomes stay free to change.
+
+use serde::Serialize;
+
+use super::run::RunOutcome;
+use super::spec::{action_mode_name, TeachingMode};
+use crate::learn::ActionMode;
+
+/// One run, as written to summary.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunRow {
+    /// World name.
+    pub world: String,
+    /// `rl`, `rl-f` or `rl-t-f`.
+    pub mode: String,
+    /// `continuous` or `discrete`.
+    pub actions: String,
+    /// Seed.
+    pub seed: u64,
+    /// Whether it learned within the budget.
+    pub learned: bool,
+    /// Training episodes until learned (null if it did not learn).
+    pub episodes_to_learn: Option<u32>,
+    /// Simulated minutes of training.
+    pub sim_minutes: f64,
+    /// Wall-clock seconds the run took.
+    pub wall_seconds: f64,
+    /// Simulated steps, training and evaluation.
+    pub steps: u64,
+    /// Teaching events.
+    pub feedback_events: u32,
+    /// States created.
+    pub states: usize,
+    /// Learned greedy path length, metres (null if it did not learn).
+    pub path_length_m: Option<f32>,
+}
+
+/// One world, mode and action mode, over its seeds.
+#[derive(Clone, Debug, Serialize)]
+pub struct SummaryRow {
+    /// World name.
+    pub world: String,
+    /// Teaching mode name.
+    pub mode: String,
+    /// Action mode name.
+    pub actions: String,
+    /// Mean training episodes over all seeds (a run that did not learn counts its whole budget).
+    pub episodes_mean: f64,
+    /// Standard deviation of the same.
+    pub episodes_std: f64,
+    /// Mean simulated minutes of training over all seeds.
+    pub sim_minutes_mean: f64,
+    /// Fraction of seeds that learned.
+    pub learned_fraction: f64,
+    /// Mean learned path length over the seeds that learned (null if none).
+    pub path_length_m_mean: Option<f64>,
+    /// Mean states created.
+    pub states_mean: f64,
+}
+
+/// The whole summary.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct SummaryFile {
+    /// Every run.
+    pub runs: Vec<RunRow>,
+    /// Aggregates per world, mode and action mode.
+    pub summary: Vec<SummaryRow>,
+    /// Simulated steps per second of wall time over the whole experiment.
+    pub sim_steps_per_second: f64,
+    /// The definition of "learned" used for every mode.
+    pub learned_definition: String,
+}
+
+/// Converts one outcome (with its wall time) into its JSON row.
+pub fn run_row(outcome: &RunOutcome, wall_seconds: f64) -> RunRow {
+    RunRow {
+        world: outcome.world.clone(),
+        mode: outcome.mode.name().to_string(),
+        actions: action_mode_name(outcome.action_mode).to_string(),
+        seed: outcome.seed,
+        learned: outcome.learned,
+        episodes_to_learn: outcome.learned.then_some(outcome.episodes),
+        sim_minutes: outcome.sim_minutes,
+        wall_seconds,
+        steps: outcome.steps,
+        feedback_events: outcome.feedback_events,
+        states: outcome.states,
+        path_length_m: outcome.path_length_m,
+    }
+}
+
+/// Mean and population standard deviation; (0, 0) for no values.
+pub fn mean_and_std(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let variance = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+    (mean, variance.sqrt())
+}
+
+/// Aggregates the outcomes of one world, mode and action mode.
+pub fn summarize(
+    world: &str,
+    mode: TeachingMode,
+    action_mode: ActionMode,
+    outcomes: &[&RunOutcome],
+) -> SummaryRow {
+    let episodes: Vec<f64> = outcomes.iter().map(|o| o.episodes as f64).collect();
+    let minutes: Vec<f64> = outcomes.iter().map(|o| o.sim_minutes).collect();
+    let states: Vec<f64> = outcomes.iter().map(|o| o.states as f64).collect();
+    let paths: Vec<f64> = outcomes
+        .iter()
+        .filter_map(|o| o.path_length_m.map(f64::from))
+        .collect();
+    let (episodes_mean, episodes_std) = mean_and_std(&episodes);
+    SummaryRow {
+        world: world.to_string(),
+        mode: mode.name().to_string(),
+        actions: action_mode_name(action_mode).to_string(),
+        episodes_mean,
+        episodes_std,
+        sim_minutes_mean: mean_and_std(&minutes).0,
+        learned_fraction: if outcomes.is_empty() {
+            0.0
+        } else {
+            outcomes.iter().filter(|o| o.learned).count() as f64 / outcomes.len() as f64
+        },
+        path_length_m_mean: (!paths.is_empty()).then(|| mean_and_std(&paths).0),
+        states_mean: mean_and_std(&states).0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_and_std_of_a_small_sample() {
+        // 2, 4, 4, 4, 5, 5, 7, 9: mean 5, population std 2.
+        let (mean, std) = mean_and_std(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]);
+        assert!((mean - 5.0).abs() < 1e-12 && (std - 2.0).abs() < 1e-12);
+        assert_eq!(mean_and_std(&[]), (0.0, 0.0));
+    }
+}
