@@ -89,6 +89,9 @@ fn main() {
     if let Some(t) = env("CUT") {
         spec.learner.sarsa.cut_traces_after_random_actions = t;
     }
+    if let Some(t) = env("HOLD") {
+        spec.schedule.max_hold_steps = t;
+    }
     if let Some(t) = env("MAXEP") {
         spec.schedule.max_episodes = t;
     }

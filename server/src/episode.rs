@@ -70,6 +70,11 @@ pub struct EpisodeParams {
     /// During learning, a commanded action overrides the policy for this many
     /// steps (a spoken command is a short burst of motion, not a single 0.25 s tick).
     pub command_hold_steps: u32,
+    /// The robot keeps its action while its scan stays in the same state, up to
+    /// this many control steps, and decides (and learns) again when the state
+    /// changes: the paper's "if its current state is similar enough to a known
+    /// state, the robot continues". 1 decides at every control step.
+    pub max_hold_steps: u32,
 }
 
 impl EpisodeParams {
@@ -79,6 +84,7 @@ impl EpisodeParams {
             mode,
             max_steps: 2400,
             command_hold_steps: 2,
+            max_hold_steps: 8,
         }
     }
 }
@@ -117,6 +123,9 @@ pub struct Episode {
     standing_command: Option<Action>,
     /// Learn mode: a commanded action and how many more steps it overrides the policy.
     override_command: Option<(Action, u32)>,
+    /// The decision being carried out: its state, its action and the control
+    /// steps it has lasted.
+    current_decision: Option<(StateId, ActionChoice, u32)>,
     readings: SensorReadings,
 }
 
@@ -166,6 +175,7 @@ pub fn start_episode(sim: &SimParams, params: EpisodeParams, start: Pose) -> Epi
         totals: EpisodeTotals::default(),
         standing_command: None,
         override_command: None,
+        current_decision: None,
         readings: SensorReadings::for_params(sim),
     }
 }
@@ -243,6 +253,7 @@ pub fn step_episode<R: Rng>(
     );
 
     // A trace with no command yet: the robot waits and learns nothing.
+    let mut decision_continues = false;
     let waiting_for_first_command =
         mode == EpisodeMode::Trace && episode.standing_command.is_none();
     let (matched, choice) = if waiting_for_first_command {
@@ -259,13 +270,34 @@ pub fn step_episode<R: Rng>(
         if let Some((action, remaining)) = episode.override_command {
             episode.override_command = (remaining > 1).then_some((action, remaining - 1));
         }
-        let choice = match commanded {
-            Some(action) => learner.commanded(action),
-            None => learner.choose(&matched, mode == EpisodeMode::Learn, rng),
+        let max_hold_steps = episode.params.max_hold_steps;
+        let held = episode.current_decision.filter(|&(state, choice, steps)| {
+            let same_command = match commanded {
+                Some(action) => {
+                    choice.reason == ChoiceReason::Commanded && choice.first.0 == action
+                }
+                None => choice.reason != ChoiceReason::Commanded,
+            };
+            matched.state == Some(state) && steps < max_hold_steps && same_command
+        });
+        let choice = match held {
+            Some((state, choice, steps)) => {
+                episode.current_decision = Some((state, choice, steps + 1));
+                choice
+            }
+            None => {
+                let choice = match commanded {
+                    Some(action) => learner.commanded(action),
+                    None => learner.choose(&matched, mode == EpisodeMode::Learn, rng),
+                };
+                if let (true, Some(state)) = (mode.learns(), matched.state) {
+                    learner.learn(&mut episode.memory, Some((state, &choice)));
+                }
+                episode.current_decision = matched.state.map(|state| (state, choice, 1));
+                choice
+            }
         };
-        if let (true, Some(state)) = (mode.learns(), matched.state) {
-            learner.learn(&mut episode.memory, Some((state, &choice)));
-        }
+        decision_continues = held.is_some();
         (Some(matched), Some(choice))
     };
 
@@ -274,7 +306,12 @@ pub fn step_episode<R: Rng>(
     let reward = task_reward(&learner.params.rewards, &report);
     let state = matched.and_then(|m| m.state);
     if let (true, Some(state), Some(choice)) = (mode.learns(), state, choice) {
-        episode.memory.record_step(state, choice, reward);
+        if decision_continues {
+            // The same decision goes on: its reward is the sum over its steps.
+            episode.memory.add_task_reward(reward);
+        } else {
+            episode.memory.record_step(state, choice, reward);
+        }
         if choice.reason == ChoiceReason::Commanded {
             let commanded_reward = learner.params.rewards.commanded_step;
             episode.memory.add_user_reward(commanded_reward);

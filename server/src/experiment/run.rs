@@ -144,6 +144,7 @@ fn run_training_episode<R: Rng>(
     };
     let params = EpisodeParams {
         max_steps: spec.schedule.max_steps_per_episode,
+        max_hold_steps: spec.schedule.max_hold_steps,
         ..EpisodeParams::for_mode(mode)
     };
     let start = jittered_start(spec.schedule, spec.world.start, rng);
@@ -209,6 +210,7 @@ fn run_evaluation<R: Rng>(
 ) -> (Option<EpisodeEnd>, Vec<(f32, f32)>, f32, u64) {
     let params = EpisodeParams {
         max_steps: spec.schedule.max_steps_per_evaluation,
+        max_hold_steps: spec.schedule.max_hold_steps,
         ..EpisodeParams::for_mode(EpisodeMode::Evaluate)
     };
     let start = jittered_start(spec.schedule, spec.world.start, rng);

@@ -87,6 +87,8 @@ pub struct TrainingSchedule {
     pub evaluations_to_pass: u32,
     /// Step limit of an evaluation episode.
     pub max_steps_per_evaluation: u32,
+    /// Control steps a decision may last while the state stays the same.
+    pub max_hold_steps: u32,
     /// Largest start offset, metres, in each of x and y.
     pub start_jitter_m: f32,
     /// Largest start heading offset, degrees.
@@ -96,13 +98,14 @@ pub struct TrainingSchedule {
 impl Default for TrainingSchedule {
     fn default() -> Self {
         TrainingSchedule {
-            n_traces: 1,
+            n_traces: 2,
             max_episodes: 60,
             max_steps_per_episode: 2400,
             evaluations_to_pass: 3,
             max_steps_per_evaluation: 800,
-            start_jitter_m: 0.15,
-            start_jitter_deg: 10.0,
+            max_hold_steps: 8,
+            start_jitter_m: 0.1,
+            start_jitter_deg: 5.0,
         }
     }
 }

@@ -80,7 +80,7 @@ impl Default for LearnerParams {
             exploration_rate: 0.05,
             velocities: ActionVelocities::default(),
             rewards: RewardParams::default(),
-            inherit_q_from_nearest: false,
+            inherit_q_from_nearest: true,
             scan_transform: ScanTransform::Raw,
         }
     }
@@ -210,6 +210,18 @@ impl EpisodeMemory {
         }
     }
 
+    /// Adds the task reward of one more control step to the decision still
+    /// being carried out (a decision may last several steps).
+    pub fn add_task_reward(&mut self, task_reward: f64) -> bool {
+        match self.pending.as_mut() {
+            Some(step) => {
+                step.reward += task_reward;
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Whether a step is waiting for its update.
     pub fn has_pending_step(&self) -> bool {
         self.pending.is_some()
@@ -278,7 +290,10 @@ impl Learner {
                 ChoiceReason::UnknownState,
             );
         };
-        if matched.is_new {
+        // The paper acts at random in a new state. A state that inherited the
+        // Q-values of its nearest neighbour has something better to go on.
+        let has_inherited = self.params.inherit_q_from_nearest && matched.nearest.is_some();
+        if matched.is_new && !has_inherited {
             return ActionChoice::single(velocities, random_action(rng), ChoiceReason::NewState);
         }
         if explore && rng.random::<f64>() < self.params.exploration_rate {

@@ -35,7 +35,7 @@ impl Default for SarsaParams {
             lambda: 0.9,
             min_trace: 1e-3,
             replacing_traces: false,
-            cut_traces_after_random_actions: false,
+            cut_traces_after_random_actions: true,
         }
     }
 }

@@ -1,0 +1,208 @@
+//! `teachbot experiment` end to end: the real binary, small experiments, and
+//! what it writes and prints.
+
+use anyhow::Context;
+use serde_json::Value;
+use teachbot_e2e::{is_png_file, read_summary, run_experiment};
+
+/// The fields of every row of `runs` in summary.json.
+const RUN_FIELDS: [&str; 12] = [
+    "world",
+    "mode",
+    "actions",
+    "seed",
+    "learned",
+    "episodes_to_learn",
+    "sim_minutes",
+    "wall_seconds",
+    "steps",
+    "feedback_events",
+    "states",
+    "path_length_m",
+];
+
+/// The fields of every row of `summary` in summary.json.
+const SUMMARY_FIELDS: [&str; 8] = [
+    "world",
+    "mode",
+    "actions",
+    "episodes_mean",
+    "episodes_std",
+    "sim_minutes_mean",
+    "learned_fraction",
+    "path_length_m_mean",
+];
+
+/// A small experiment: two seeds of RL+T+F on t1, six episodes at most.
+const SMALL_EXPERIMENT: [&str; 8] = [
+    "--world",
+    "t1",
+    "--mode",
+    "rl-t-f",
+    "--seeds",
+    "2",
+    "--max-episodes",
+    "6",
+];
+
+/// The `runs` array of a summary, or an error naming what is missing.
+fn runs(summary: &Value) -> anyhow::Result<&Vec<Value>> {
+    summary["runs"]
+        .as_array()
+        .context("summary.json has no runs array")
+}
+
+#[test]
+fn experiment_writes_summary_curves_and_trajectories() -> anyhow::Result<()> {
+    let out = tempfile::tempdir()?;
+    let run = run_experiment(&SMALL_EXPERIMENT, out.path())?;
+    assert!(run.succeeded, "{}", run.transcript());
+    assert!(
+        run.stdout.contains("Episodes to learn"),
+        "{}",
+        run.transcript()
+    );
+
+    let summary = read_summary(out.path())?;
+    let runs = runs(&summary)?;
+    assert_eq!(runs.len(), 2, "{summary:#}");
+    for (seed, row) in runs.iter().enumerate() {
+        for field in RUN_FIELDS {
+            assert!(row.get(field).is_some(), "run row lacks {field}: {row:#}");
+        }
+        assert_eq!(row["world"], "t1");
+        assert_eq!(row["mode"], "rl-t-f");
+        assert_eq!(row["actions"], "continuous");
+        assert_eq!(row["seed"], seed as u64);
+        assert!(
+            row["steps"].as_u64().is_some_and(|steps| steps > 0),
+            "{row:#}"
+        );
+    }
+
+    let summary_rows = summary["summary"]
+        .as_array()
+        .context("summary.json has no summary array")?;
+    assert_eq!(summary_rows.len(), 1, "{summary:#}");
+    for field in SUMMARY_FIELDS {
+        assert!(
+            summary_rows[0].get(field).is_some(),
+            "summary row lacks {field}: {:#}",
+            summary_rows[0]
+        );
+    }
+    assert_eq!(summary_rows[0]["world"], "t1");
+    assert_eq!(summary_rows[0]["mode"], "rl-t-f");
+    let steps_per_second = summary["sim_steps_per_second"]
+        .as_f64()
+        .context("summary.json has no sim_steps_per_second number")?;
+    assert!(steps_per_second > 0.0, "{steps_per_second}");
+
+    for figure in ["curves.png", "trajectories.png"] {
+        assert!(
+            is_png_file(&out.path().join(figure)),
+            "{figure} is missing or not a PNG"
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn experiment_is_deterministic_for_a_seed() -> anyhow::Result<()> {
+    let mut all_runs = Vec::new();
+    for _ in 0..2 {
+        let out = tempfile::tempdir()?;
+        let run = run_experiment(&SMALL_EXPERIMENT, out.path())?;
+        assert!(run.succeeded, "{}", run.transcript());
+        let summary = read_summary(out.path())?;
+        let mut rows = runs(&summary)?.clone();
+        // Wall time is the one thing a seed does not fix.
+        for row in &mut rows {
+            row.as_object_mut()
+                .context("a run row is not an object")?
+                .remove("wall_seconds");
+        }
+        all_runs.push(rows);
+    }
+    assert_eq!(all_runs[0], all_runs[1]);
+    Ok(())
+}
+
+#[test]
+fn unknown_world_is_rejected_with_a_clear_message() -> anyhow::Result<()> {
+    let out = tempfile::tempdir()?;
+    let run = run_experiment(&["--world", "t9", "--seeds", "1"], out.path())?;
+    assert!(!run.succeeded, "{}", run.transcript());
+    // The message names the world, says it is unknown and lists the built-ins.
+    for expected in ["unknown world", "\"t9\"", "t1, t2, t3, t4"] {
+        assert!(run.stderr.contains(expected), "{}", run.transcript());
+    }
+    assert!(!out.path().join("summary.json").exists());
+    Ok(())
+}
+
+#[test]
+fn unknown_mode_is_rejected_with_a_clear_message() -> anyhow::Result<()> {
+    let out = tempfile::tempdir()?;
+    let run = run_experiment(
+        &["--world", "t1", "--mode", "rl-x", "--seeds", "1"],
+        out.path(),
+    )?;
+    assert!(!run.succeeded, "{}", run.transcript());
+    // The message names the mode and lists the valid ones.
+    for expected in ["unknown mode", "\"rl-x\"", "rl, rl-f or rl-t-f"] {
+        assert!(run.stderr.contains(expected), "{}", run.transcript());
+    }
+    assert!(!out.path().join("summary.json").exists());
+    Ok(())
+}
+
+#[test]
+fn world_file_path_is_accepted() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    // A 6 x 4 m room; the robot starts near the west wall facing east and the
+    // goal is near the east wall.
+    let world_path = dir.path().join("room.toml");
+    std::fs::write(
+        &world_path,
+        r#"name = "e2e-room"
+walls = [
+    [0.0, 0.0, 6.0, 0.0],
+    [6.0, 0.0, 6.0, 4.0],
+    [6.0, 4.0, 0.0, 4.0],
+    [0.0, 4.0, 0.0, 0.0],
+]
+
+[start]
+pose = [0.8, 2.0, 0.0]
+
+[goal]
+center = [5.2, 2.0]
+radius = 0.6
+"#,
+    )?;
+    let out = dir.path().join("out");
+    let world_arg = world_path
+        .to_str()
+        .context("the temporary path is not UTF-8")?;
+    let run = run_experiment(
+        &[
+            "--world",
+            world_arg,
+            "--mode",
+            "rl-t-f",
+            "--seeds",
+            "1",
+            "--max-episodes",
+            "3",
+        ],
+        &out,
+    )?;
+    assert!(run.succeeded, "{}", run.transcript());
+    let summary = read_summary(&out)?;
+    let runs = runs(&summary)?;
+    assert_eq!(runs.len(), 1, "{summary:#}");
+    assert_eq!(runs[0]["world"], "e2e-room");
+    assert_eq!(summary["summary"][0]["world"], "e2e-room");
+    Ok(())
+}
