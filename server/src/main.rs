@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 
+use teachbot::experiment::overrides::{apply_override, OVERRIDE_KEYS};
 use teachbot::experiment::spec::action_mode_from_name;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
 use teachbot::worlds::resolve_world;
@@ -49,6 +50,10 @@ enum Command {
         /// Worker threads (0: one per core).
         #[arg(long, default_value_t = 0)]
         jobs: usize,
+        /// Override a tunable, `key=value` (repeatable), for example `--set alpha=0.3`;
+        /// `--set help=1` lists the keys.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
     },
 }
 
@@ -64,7 +69,14 @@ fn main() -> anyhow::Result<()> {
             max_episodes,
             traces,
             jobs,
+            overrides,
         } => {
+            if overrides.iter().any(|o| o.starts_with("help")) {
+                for (key, meaning) in OVERRIDE_KEYS {
+                    println!("{key:<32} {meaning}");
+                }
+                return Ok(());
+            }
             let worlds = world
                 .iter()
                 .map(|name| resolve_world(name).with_context(|| format!("load world {name:?}")))
@@ -95,6 +107,9 @@ fn main() -> anyhow::Result<()> {
             if let Some(traces) = traces {
                 spec.schedule.n_traces = traces;
             }
+            for assignment in &overrides {
+                apply_override(&mut spec, assignment)?;
+            }
             let show_progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let output = run_experiment(&spec, &out, show_progress)?;
             print!("{}", output.table);
@@ -105,6 +120,16 @@ fn main() -> anyhow::Result<()> {
                         row.world, row.mode, row.actions, path, row.states_mean
                     );
                 }
+            }
+            for comparison in &output.path_comparisons {
+                println!(
+                    "{} {}: median learned path with continuous actions {:.2} m, with discrete {:.2} m ({} seeds where both learned)",
+                    comparison.world,
+                    comparison.mode.name(),
+                    comparison.continuous_median_m,
+                    comparison.discrete_median_m,
+                    comparison.n_pairs
+                );
             }
             println!(
                 "{:.0} simulated steps per second; wrote {}",

@@ -6,6 +6,7 @@
 //! [`summary`] (aggregates and summary.json), [`table`] (the printed Table 2),
 //! [`plots`] (the figures), [`runner`] (threads, progress bar and files).
 
+pub mod overrides;
 pub mod plots;
 pub mod run;
 pub mod runner;

@@ -43,6 +43,89 @@ pub struct ExperimentOutput {
     pub warnings: Vec<String>,
     /// Every run's outcome, in job order.
     pub outcomes: Vec<RunOutcome>,
+    /// Figure 2's comparison: learned path lengths of continuous and discrete
+    /// actions on the seeds where both learned.
+    pub path_comparisons: Vec<PathComparison>,
+}
+
+/// Learned path lengths with continuous and with discrete actions, paired by
+/// world, mode and seed so each pair faced the same teacher and starts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathComparison {
+    /// World name.
+    pub world: String,
+    /// Teaching mode.
+    pub mode: TeachingMode,
+    /// Seeds where both action modes learned.
+    pub n_pairs: usize,
+    /// Median learned path with continuous actions, metres.
+    pub continuous_median_m: f64,
+    /// Median learned path with discrete actions, metres.
+    pub discrete_median_m: f64,
+}
+
+/// The median of a sample (0 for none); medians, because one policy that
+/// dithers on its way to the goal would dominate a mean of five.
+pub fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        0.5 * (values[mid - 1] + values[mid])
+    }
+}
+
+/// Pairs the learned path lengths of the two action modes seed by seed.
+pub fn compare_paths(outcomes: &[RunOutcome]) -> Vec<PathComparison> {
+    use crate::learn::ActionMode;
+    let mut groups: Vec<(String, TeachingMode, Vec<f64>, Vec<f64>)> = Vec::new();
+    for continuous in outcomes
+        .iter()
+        .filter(|o| o.action_mode == ActionMode::Continuous)
+    {
+        let Some(discrete) = outcomes.iter().find(|o| {
+            o.action_mode == ActionMode::Discrete
+                && o.world == continuous.world
+                && o.mode == continuous.mode
+                && o.seed == continuous.seed
+        }) else {
+            continue;
+        };
+        let (Some(c), Some(d)) = (continuous.path_length_m, discrete.path_length_m) else {
+            continue;
+        };
+        match groups
+            .iter_mut()
+            .find(|(world, mode, _, _)| *world == continuous.world && *mode == continuous.mode)
+        {
+            Some(group) => {
+                group.2.push(c as f64);
+                group.3.push(d as f64);
+            }
+            None => groups.push((
+                continuous.world.clone(),
+                continuous.mode,
+                vec![c as f64],
+                vec![d as f64],
+            )),
+        }
+    }
+    groups
+        .into_iter()
+        .map(
+            |(world, mode, mut continuous, mut discrete)| PathComparison {
+                world,
+                mode,
+                n_pairs: continuous.len(),
+                continuous_median_m: median(&mut continuous),
+                discrete_median_m: median(&mut discrete),
+            },
+        )
+        .collect()
 }
 
 /// One job of the cross product.
@@ -189,11 +272,13 @@ pub fn run_experiment(
         &trajectory_panels(spec, &outcomes),
     )?);
     let table = render_table2(&summary.summary, &spec.modes);
+    let path_comparisons = compare_paths(&outcomes);
     Ok(ExperimentOutput {
         summary,
         table,
         warnings,
         outcomes,
+        path_comparisons,
     })
 }
 

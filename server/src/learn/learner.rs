@@ -80,7 +80,7 @@ impl Default for LearnerParams {
             exploration_rate: 0.05,
             velocities: ActionVelocities::default(),
             rewards: RewardParams::default(),
-            inherit_q_from_nearest: true,
+            inherit_q_from_nearest: false,
             scan_transform: ScanTransform::Raw,
         }
     }

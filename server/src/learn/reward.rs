@@ -29,7 +29,7 @@ impl Default for RewardParams {
             collision: -100.0,
             near_wall: -100.0,
             step: -1.0,
-            near_wall_clearance_m: 0.15,
+            near_wall_clearance_m: 0.08,
             commanded_step: 5.0,
         }
     }

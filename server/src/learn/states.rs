@@ -30,7 +30,7 @@ pub enum StateRepresentation {
 impl Default for StateRepresentation {
     fn default() -> Self {
         StateRepresentation::Pearson {
-            threshold: 0.8,
+            threshold: 0.7,
             nearest_reading_tolerance: Some(0.3),
         }
     }

@@ -1,0 +1,320 @@
+//! `--set key=value` overrides of the learner, teacher and schedule tunables,
+//! so an experiment can vary one parameter without a rebuild.
+
+use super::spec::ExperimentSpec;
+use crate::learn::blend::BlendRule;
+use crate::learn::states::StateRepresentation;
+
+/// Why an override was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum OverrideError {
+    /// Not of the form key=value.
+    #[error("override {0:?} is not of the form key=value")]
+    NotKeyValue(String),
+    /// The key names no tunable.
+    #[error("unknown parameter {key:?}; known parameters: {known}")]
+    UnknownKey {
+        /// The key given.
+        key: String,
+        /// Every key accepted.
+        known: String,
+    },
+    /// The value does not parse or is out of range.
+    #[error("parameter {key}: {reason} (got {value:?})")]
+    BadValue {
+        /// The key.
+        key: String,
+        /// The value given.
+        value: String,
+        /// What is expected.
+        reason: &'static str,
+    },
+}
+
+/// Every key `apply_override` accepts, with what it sets.
+pub const OVERRIDE_KEYS: [(&str, &str); 22] = [
+    (
+        "states",
+        "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
+    ),
+    (
+        "threshold",
+        "similarity at which a scan is an existing state, in (0, 1]",
+    ),
+    (
+        "nearest_reading_tolerance",
+        "ratio gate on the nearest reading for Pearson states; 0 turns it off",
+    ),
+    ("alpha", "SARSA step size, in (0, 1]"),
+    ("gamma", "discount rate, in [0, 1]"),
+    ("lambda", "trace decay, in [0, 1]"),
+    ("replacing_traces", "true or false"),
+    ("cut_traces_after_random_actions", "true or false"),
+    ("epsilon", "exploration rate, in [0, 1]"),
+    ("blend", "proportional or as-printed: the reading of Eq. 5"),
+    (
+        "similar_q_tolerance",
+        "Q spread under which an action is drawn at random, >= 0",
+    ),
+    ("inherit_q_from_nearest", "true or false"),
+    (
+        "near_wall_m",
+        "clearance under which a step earns the near-wall reward, >= 0",
+    ),
+    (
+        "commanded_reward",
+        "R_U of a step whose action the teacher commanded",
+    ),
+    (
+        "feedback_fraction",
+        "share of learning steps the teacher qualifies, in [0, 1]",
+    ),
+    (
+        "wrong_command_rate",
+        "share of the teacher's commands that are wrong, in [0, 1]",
+    ),
+    (
+        "wrong_qualifier_rate",
+        "share of the teacher's qualifiers that are flipped, in [0, 1]",
+    ),
+    ("traces", "initial traces in rl-t-f, >= 0"),
+    (
+        "max_hold_steps",
+        "control steps a decision may last in one state, >= 1",
+    ),
+    (
+        "evaluations",
+        "consecutive greedy successes that count as learned, >= 1",
+    ),
+    ("max_steps", "step limit of a training episode, >= 1"),
+    ("laser_noise_m", "standard deviation of laser noise, >= 0"),
+];
+
+fn parse_number(
+    key: &str,
+    value: &str,
+    min: f64,
+    max: f64,
+    reason: &'static str,
+) -> Result<f64, OverrideError> {
+    match value.parse::<f64>() {
+        Ok(number) if number.is_finite() && number >= min && number <= max => Ok(number),
+        _ => Err(OverrideError::BadValue {
+            key: key.to_string(),
+            value: value.to_string(),
+            reason,
+        }),
+    }
+}
+
+fn parse_bool(key: &str, value: &str) -> Result<bool, OverrideError> {
+    match value {
+        "true" => Ok(true),
+        "false" => Ok(false),
+        _ => Err(OverrideError::BadValue {
+            key: key.to_string(),
+            value: value.to_string(),
+            reason: "expected true or false",
+        }),
+    }
+}
+
+/// Applies one `key=value` override to `spec`.
+pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(), OverrideError> {
+    let (key, value) = assignment
+        .split_once('=')
+        .map(|(k, v)| (k.trim(), v.trim()))
+        .ok_or_else(|| OverrideError::NotKeyValue(assignment.to_string()))?;
+    let unit = |reason| parse_number(key, value, 0.0, 1.0, reason);
+    let learner = &mut spec.learner;
+    match key {
+        "states" => {
+            let threshold = match learner.representation {
+                StateRepresentation::Pearson { threshold, .. }
+                | StateRepresentation::Gaussian { threshold, .. } => threshold,
+            };
+            learner.representation = match value {
+                "pearson" => StateRepresentation::Pearson {
+                    threshold,
+                    nearest_reading_tolerance: Some(0.3),
+                },
+                "gaussian" => StateRepresentation::Gaussian {
+                    threshold,
+                    min_sigma_m: 0.5,
+                },
+                _ => {
+                    return Err(OverrideError::BadValue {
+                        key: key.into(),
+                        value: value.into(),
+                        reason: "expected pearson or gaussian",
+                    })
+                }
+            };
+        }
+        "threshold" => {
+            let new = parse_number(key, value, 1e-9, 1.0, "expected a number in (0, 1]")?;
+            match &mut learner.representation {
+                StateRepresentation::Pearson { threshold, .. }
+                | StateRepresentation::Gaussian { threshold, .. } => *threshold = new,
+            }
+        }
+        "nearest_reading_tolerance" => {
+            let new = parse_number(key, value, 0.0, 100.0, "expected a ratio >= 0")?;
+            if let StateRepresentation::Pearson {
+                nearest_reading_tolerance,
+                ..
+            } = &mut learner.representation
+            {
+                *nearest_reading_tolerance = (new > 0.0).then_some(new as f32);
+            }
+        }
+        "alpha" => {
+            learner.sarsa.alpha =
+                parse_number(key, value, 1e-9, 1.0, "expected a number in (0, 1]")?
+        }
+        "gamma" => learner.sarsa.gamma = unit("expected a number in [0, 1]")?,
+        "lambda" => learner.sarsa.lambda = unit("expected a number in [0, 1]")?,
+        "replacing_traces" => learner.sarsa.replacing_traces = parse_bool(key, value)?,
+        "cut_traces_after_random_actions" => {
+            learner.sarsa.cut_traces_after_random_actions = parse_bool(key, value)?
+        }
+        "epsilon" => learner.exploration_rate = unit("expected a number in [0, 1]")?,
+        "blend" => {
+            learner.blend.rule = match value {
+                "proportional" => BlendRule::Proportional,
+                "as-printed" => BlendRule::AsPrinted,
+                _ => {
+                    return Err(OverrideError::BadValue {
+                        key: key.into(),
+                        value: value.into(),
+                        reason: "expected proportional or as-printed",
+                    })
+                }
+            }
+        }
+        "similar_q_tolerance" => {
+            learner.blend.similar_q_tolerance =
+                parse_number(key, value, 0.0, 1e6, "expected a number >= 0")?
+        }
+        "inherit_q_from_nearest" => learner.inherit_q_from_nearest = parse_bool(key, value)?,
+        "near_wall_m" => {
+            learner.rewards.near_wall_clearance_m =
+                parse_number(key, value, 0.0, 10.0, "expected metres >= 0")? as f32
+        }
+        "commanded_reward" => {
+            learner.rewards.commanded_step =
+                parse_number(key, value, -1e6, 1e6, "expected a number")?
+        }
+        "feedback_fraction" => {
+            spec.teacher.feedback_fraction = unit("expected a number in [0, 1]")?
+        }
+        "wrong_command_rate" => {
+            spec.teacher.wrong_command_rate = unit("expected a number in [0, 1]")?
+        }
+        "wrong_qualifier_rate" => {
+            spec.teacher.wrong_qualifier_rate = unit("expected a number in [0, 1]")?
+        }
+        "traces" => {
+            spec.schedule.n_traces =
+                parse_number(key, value, 0.0, 1000.0, "expected a count >= 0")? as u32
+        }
+        "max_hold_steps" => {
+            spec.schedule.max_hold_steps =
+                parse_number(key, value, 1.0, 1e6, "expected a count >= 1")? as u32
+        }
+        "evaluations" => {
+            spec.schedule.evaluations_to_pass =
+                parse_number(key, value, 1.0, 1000.0, "expected a count >= 1")? as u32
+        }
+        "max_steps" => {
+            spec.schedule.max_steps_per_episode =
+                parse_number(key, value, 1.0, 1e7, "expected a count >= 1")? as u32
+        }
+        "laser_noise_m" => {
+            spec.sim.laser.noise_std_m =
+                parse_number(key, value, 0.0, 10.0, "expected metres >= 0")? as f32
+        }
+        _ => {
+            return Err(OverrideError::UnknownKey {
+                key: key.to_string(),
+                known: OVERRIDE_KEYS
+                    .iter()
+                    .map(|(k, _)| *k)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::spec::TeachingMode;
+    use crate::learn::ActionMode;
+
+    fn spec() -> ExperimentSpec {
+        ExperimentSpec::new(
+            Vec::new(),
+            vec![TeachingMode::Rl],
+            vec![ActionMode::Continuous],
+            1,
+        )
+    }
+
+    #[test]
+    fn overrides_set_the_named_tunables() {
+        let mut spec = spec();
+        apply_override(&mut spec, "alpha=0.5").unwrap();
+        apply_override(&mut spec, "threshold = 0.9").unwrap();
+        apply_override(&mut spec, "traces=4").unwrap();
+        apply_override(&mut spec, "blend=as-printed").unwrap();
+        apply_override(&mut spec, "nearest_reading_tolerance=0").unwrap();
+        assert_eq!(spec.learner.sarsa.alpha, 0.5);
+        assert_eq!(spec.schedule.n_traces, 4);
+        assert_eq!(spec.learner.blend.rule, BlendRule::AsPrinted);
+        assert_eq!(
+            spec.learner.representation,
+            StateRepresentation::Pearson {
+                threshold: 0.9,
+                nearest_reading_tolerance: None
+            }
+        );
+        apply_override(&mut spec, "states=gaussian").unwrap();
+        assert!(matches!(
+            spec.learner.representation,
+            StateRepresentation::Gaussian { threshold, .. } if threshold == 0.9
+        ));
+    }
+
+    #[test]
+    fn rejects_unknown_keys_bad_values_and_missing_equals() {
+        let mut spec = spec();
+        assert!(matches!(
+            apply_override(&mut spec, "alpah=0.5"),
+            Err(OverrideError::UnknownKey { .. })
+        ));
+        assert!(matches!(
+            apply_override(&mut spec, "alpha=2"),
+            Err(OverrideError::BadValue { .. })
+        ));
+        assert!(matches!(
+            apply_override(&mut spec, "gamma=NaN"),
+            Err(OverrideError::BadValue { .. })
+        ));
+        assert!(matches!(
+            apply_override(&mut spec, "alpha"),
+            Err(OverrideError::NotKeyValue(_))
+        ));
+        assert!(matches!(
+            apply_override(&mut spec, "replacing_traces=yes"),
+            Err(OverrideError::BadValue { .. })
+        ));
+        // Nothing changed.
+        assert_eq!(
+            spec.learner,
+            ExperimentSpec::new(Vec::new(), vec![], vec![], 1).learner
+        );
+    }
+}
