@@ -294,3 +294,63 @@ pub fn run_one(spec: &RunSpec) -> RunOutcome {
     outcome.states = learner.states.len();
     outcome
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::spec::ExperimentSpec;
+    use crate::teacher::plan_route;
+    use crate::worlds::builtin_world;
+
+    fn outcome(world: &World, mode: TeachingMode, seed: u64, max_episodes: u32) -> RunOutcome {
+        let mut spec = ExperimentSpec::new(
+            vec![world.clone()],
+            vec![mode],
+            vec![ActionMode::Continuous],
+            1,
+        );
+        spec.schedule.max_episodes = max_episodes;
+        let route = plan_route(world, &spec.sim.robot, &spec.teacher).expect("route");
+        run_one(&RunSpec {
+            world,
+            route: &route,
+            mode,
+            action_mode: ActionMode::Continuous,
+            seed,
+            sim: &spec.sim,
+            learner: &spec.learner,
+            teacher: &spec.teacher,
+            schedule: &spec.schedule,
+        })
+    }
+
+    #[test]
+    fn a_run_is_deterministic_for_its_seed() {
+        let world = builtin_world("t1").expect("t1");
+        let first = outcome(&world, TeachingMode::RlTF, 3, 4);
+        let second = outcome(&world, TeachingMode::RlTF, 3, 4);
+        assert_eq!(first, second);
+    }
+
+    #[test]
+    fn traces_and_feedback_teach_t1_in_fewer_episodes_than_learning_alone() {
+        let world = builtin_world("t1").expect("t1");
+        let budget = 20;
+        let mut taught_episodes = 0;
+        let mut alone_episodes = 0;
+        for seed in 0..3 {
+            let taught = outcome(&world, TeachingMode::RlTF, seed, budget);
+            assert!(
+                taught.learned,
+                "rl-t-f seed {seed} did not learn t1: {taught:?}"
+            );
+            assert!(taught.path_length_m.is_some_and(|m| m > 5.0));
+            taught_episodes += taught.episodes;
+            alone_episodes += outcome(&world, TeachingMode::Rl, seed, budget).episodes;
+        }
+        assert!(
+            taught_episodes < alone_episodes,
+            "rl-t-f {taught_episodes} episodes vs rl {alone_episodes}"
+        );
+    }
+}
