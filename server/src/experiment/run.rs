@@ -353,4 +353,19 @@ mod tests {
             "rl-t-f {taught_episodes} episodes vs rl {alone_episodes}"
         );
     }
+
+    #[test]
+    fn traces_and_feedback_teach_every_builtin_world_within_ten_episodes() {
+        for name in crate::worlds::BUILTIN_WORLD_NAMES {
+            let world = builtin_world(name).expect("built-in world");
+            for seed in 0..2 {
+                let taught = outcome(&world, TeachingMode::RlTF, seed, 10);
+                assert!(
+                    taught.learned,
+                    "rl-t-f did not learn {name} with seed {seed}: {:?}",
+                    taught.episode_figures
+                );
+            }
+        }
+    }
 }

@@ -58,7 +58,9 @@ pub struct TeacherParams {
     /// cannot speak, and a recogniser cannot decode, four commands a second.
     pub min_steps_between_commands: u32,
     /// Fraction of learning steps on which the teacher judges the robot aloud.
-    /// Default 0.25: about one word a second, a busy but plausible teacher.
+    /// Default 0.5: two short words a second of robot time ("bien", "mal"),
+    /// an eager teacher. Measured on t1-t4 (README): at 0.25 traces plus
+    /// feedback learn 3 of 4 worlds for every seed, at 0.5 all 4 in 2-3 episodes.
     pub feedback_fraction: f64,
     /// Share of excellent-grade steps (fast, well aligned progress) that are
     /// called "excellent" rather than "good". Default 0.3: praise is kept
@@ -116,7 +118,7 @@ impl Default for TeacherParams {
             heading_tolerance_rad: 20f32.to_radians(),
             heading_release_rad: 7f32.to_radians(),
             min_steps_between_commands: 2,
-            feedback_fraction: 0.25,
+            feedback_fraction: 0.5,
             excellent_share: 0.3,
             wrong_command_rate: 0.05,
             wrong_qualifier_rate: 0.05,
