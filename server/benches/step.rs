@@ -137,6 +137,21 @@ fn bench_laser_scan(c: &mut Criterion) {
             black_box(&ranges_m);
         })
     });
+    // The reference form, one parry ray cast per beam, for comparison.
+    group.bench_function("t4_by_ray_casts", |b| {
+        b.iter(|| {
+            let pose = poses[pose_idx % N_POSES];
+            pose_idx += 1;
+            teachbot::sim::laser::scan_laser_by_ray_casts::<ChaCha8Rng>(
+                &sim.laser,
+                &world,
+                black_box(&pose),
+                &mut ranges_m,
+                None,
+            );
+            black_box(&ranges_m);
+        })
+    });
     group.finish();
 }
 

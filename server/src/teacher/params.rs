@@ -60,7 +60,7 @@ pub struct TeacherParams {
     /// Fraction of learning steps on which the teacher judges the robot aloud.
     /// Default 0.5: two short words a second of robot time ("bien", "mal"),
     /// an eager teacher. Measured on t1-t4 (README): at 0.25 traces plus
-    /// feedback learn 3 of 4 worlds for every seed, at 0.5 all 4 in 2-3 episodes.
+    /// feedback learn 2 of 4 worlds for every seed, at 0.5 all 4 in 2-3 episodes.
     pub feedback_fraction: f64,
     /// Share of excellent-grade steps (fast, well aligned progress) that are
     /// called "excellent" rather than "good". Default 0.3: praise is kept
