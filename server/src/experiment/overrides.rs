@@ -3,6 +3,7 @@
 
 use super::spec::ExperimentSpec;
 use crate::learn::blend::BlendRule;
+use crate::learn::learner::ScanTransform;
 use crate::learn::states::StateRepresentation;
 
 /// Why an override was refused.
@@ -32,7 +33,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 22] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 23] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -57,6 +58,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 22] = [
         "Q spread under which an action is drawn at random, >= 0",
     ),
     ("inherit_q_from_nearest", "true or false"),
+    (
+        "scan_transform",
+        "raw, log or inverse: how a scan is transformed before matching",
+    ),
     (
         "near_wall_m",
         "clearance under which a step earns the near-wall reward, >= 0",
@@ -197,6 +202,20 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
                 parse_number(key, value, 0.0, 1e6, "expected a number >= 0")?
         }
         "inherit_q_from_nearest" => learner.inherit_q_from_nearest = parse_bool(key, value)?,
+        "scan_transform" => {
+            learner.scan_transform = match value {
+                "raw" => ScanTransform::Raw,
+                "log" => ScanTransform::Log,
+                "inverse" => ScanTransform::Inverse,
+                _ => {
+                    return Err(OverrideError::BadValue {
+                        key: key.into(),
+                        value: value.into(),
+                        reason: "expected raw, log or inverse",
+                    })
+                }
+            }
+        }
         "near_wall_m" => {
             learner.rewards.near_wall_clearance_m =
                 parse_number(key, value, 0.0, 10.0, "expected metres >= 0")? as f32
@@ -271,6 +290,8 @@ mod tests {
         apply_override(&mut spec, "traces=4").unwrap();
         apply_override(&mut spec, "blend=as-printed").unwrap();
         apply_override(&mut spec, "nearest_reading_tolerance=0").unwrap();
+        apply_override(&mut spec, "scan_transform=log").unwrap();
+        assert_eq!(spec.learner.scan_transform, ScanTransform::Log);
         assert_eq!(spec.learner.sarsa.alpha, 0.5);
         assert_eq!(spec.schedule.n_traces, 4);
         assert_eq!(spec.learner.blend.rule, BlendRule::AsPrinted);

@@ -124,6 +124,12 @@ impl StateStore {
 
     /// The best-matching state and its similarity, without changing the store.
     pub fn best_match(&mut self, readings: &[f32]) -> Option<(StateId, f64)> {
+        self.best_match_gated(readings, true)
+    }
+
+    /// `best_match`, with the nearest-reading gate of Pearson states applied
+    /// or not (`use_gate`).
+    fn best_match_gated(&mut self, readings: &[f32], use_gate: bool) -> Option<(StateId, f64)> {
         debug_assert_eq!(readings.len(), self.n_beams);
         let n = self.n_beams;
         let mut best: Option<(StateId, f64)> = None;
@@ -135,7 +141,7 @@ impl StateStore {
                 unit_centred(readings, &mut self.scratch);
                 let nearest = nearest_reading(readings);
                 for (state, row) in self.unit_prototypes.chunks_exact(n).enumerate() {
-                    if let Some(tolerance) = nearest_reading_tolerance {
+                    if let (true, Some(tolerance)) = (use_gate, nearest_reading_tolerance) {
                         let ratio = nearest.max(1e-3) / self.nearest_readings[state].max(1e-3);
                         if ratio > 1.0 + tolerance || ratio < 1.0 / (1.0 + tolerance) {
                             continue;
@@ -230,19 +236,10 @@ impl StateStore {
     /// as it would in the most alike place it knows, rather than at random.
     /// `state` is `None` only for an empty store.
     pub fn lookup(&mut self, readings: &[f32]) -> StateMatch {
-        let mut best = self.best_match(readings);
-        if best.is_none() {
-            // Nothing passed the nearest-reading gate: take the best by shape alone.
-            let representation = self.representation;
-            if let StateRepresentation::Pearson { threshold, .. } = representation {
-                self.representation = StateRepresentation::Pearson {
-                    threshold,
-                    nearest_reading_tolerance: None,
-                };
-                best = self.best_match(readings);
-                self.representation = representation;
-            }
-        }
+        // When nothing passes the nearest-reading gate, take the best by shape alone.
+        let best = self
+            .best_match_gated(readings, true)
+            .or_else(|| self.best_match_gated(readings, false));
         let similarity = best.map_or(0.0, |(_, s)| s);
         StateMatch {
             state: best.map(|(id, _)| id),
