@@ -154,13 +154,16 @@ pub fn scan_laser<R: Rng>(
             if last < first as isize {
                 continue;
             }
-            for beam_idx in first..=last as usize {
+            for (beam_idx, range) in ranges_m
+                .iter_mut()
+                .enumerate()
+                .take(last as usize + 1)
+                .skip(first)
+            {
                 let angle = heading + params.beam_angle_rad(beam_idx);
                 let direction = Vector2::new(angle.cos(), angle.sin());
                 if let Some(t) = ray_segment_distance_m(origin, direction, segment.a, segment.b) {
-                    if t < ranges_m[beam_idx] {
-                        ranges_m[beam_idx] = t;
-                    }
+                    *range = range.min(t);
                 }
             }
         }
