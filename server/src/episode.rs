@@ -262,6 +262,11 @@ pub fn step_episode<R: Rng>(
         let matched = learner.perceive(&episode.readings.laser_m, mode.learns());
         if matched.is_new {
             episode.totals.states_created += 1;
+            // The decision that found a new state earns the novelty bonus.
+            let bonus = learner.params.rewards.new_state_bonus;
+            if bonus != 0.0 && episode.memory.add_task_reward(bonus) {
+                episode.totals.total_reward += bonus;
+            }
         }
         let commanded = match mode {
             EpisodeMode::Trace => episode.standing_command,
@@ -516,5 +521,36 @@ mod tests {
         while step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).is_some() {}
         assert!(learner.states.is_empty());
         assert!(episode.ended.is_some());
+    }
+
+    #[test]
+    fn a_decision_that_finds_a_new_state_earns_the_novelty_bonus() {
+        let sim = SimParams::default();
+        let world = corridor();
+        let mut params = LearnerParams::default();
+        params.rewards.new_state_bonus = 7.0;
+        let mut learner = Learner::new(params, sim.laser.n_beams);
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut episode = start_episode(
+            &sim,
+            EpisodeParams::for_mode(EpisodeMode::Learn),
+            world.start,
+        );
+        let first =
+            step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        // The very first state is new, but no decision led to it: no bonus.
+        assert!(first.state_is_new);
+        assert_eq!(episode.totals.total_reward, first.task_reward);
+        // Carry the robot to face the corridor's end wall up close: a scan unlike the first.
+        episode.robot.pose = Pose::new(4.0, 0.0, 0.0);
+        let second =
+            step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        assert!(second.state_is_new);
+        let expected = first.task_reward + 7.0 + second.task_reward;
+        assert!(
+            (episode.totals.total_reward - expected).abs() < 1e-9,
+            "{}",
+            episode.totals.total_reward
+        );
     }
 }

@@ -33,7 +33,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 23] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 24] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -69,6 +69,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 23] = [
     (
         "commanded_reward",
         "R_U of a step whose action the teacher commanded",
+    ),
+    (
+        "new_state_bonus",
+        "reward for a decision that reaches a never-seen state",
     ),
     (
         "feedback_fraction",
@@ -222,6 +226,10 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
         }
         "commanded_reward" => {
             learner.rewards.commanded_step =
+                parse_number(key, value, -1e6, 1e6, "expected a number")?
+        }
+        "new_state_bonus" => {
+            learner.rewards.new_state_bonus =
                 parse_number(key, value, -1e6, 1e6, "expected a number")?
         }
         "feedback_fraction" => {

@@ -20,6 +20,9 @@ pub struct RewardParams {
     /// the robot" (Section 4.2). It is what makes a demonstrated action worth
     /// more than an untried one (Q = 0) after a trace of -1 steps.
     pub commanded_step: f64,
+    /// Reward for a decision that led the robot into a state it had never
+    /// seen (novelty-driven exploration); 0, the paper's, gives none.
+    pub new_state_bonus: f64,
 }
 
 impl Default for RewardParams {
@@ -31,6 +34,7 @@ impl Default for RewardParams {
             step: -1.0,
             near_wall_clearance_m: 0.08,
             commanded_step: 5.0,
+            new_state_bonus: 0.0,
         }
     }
 }
