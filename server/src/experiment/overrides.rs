@@ -116,16 +116,31 @@ fn parse_number(
     }
 }
 
-fn parse_bool(key: &str, value: &str) -> Result<bool, OverrideError> {
-    match value {
-        "true" => Ok(true),
-        "false" => Ok(false),
-        _ => Err(OverrideError::BadValue {
+/// One of a fixed set of named values.
+fn parse_choice<T: Copy>(
+    key: &str,
+    value: &str,
+    choices: &[(&str, T)],
+    reason: &'static str,
+) -> Result<T, OverrideError> {
+    choices
+        .iter()
+        .find(|(name, _)| *name == value)
+        .map(|&(_, choice)| choice)
+        .ok_or_else(|| OverrideError::BadValue {
             key: key.to_string(),
             value: value.to_string(),
-            reason: "expected true or false",
-        }),
-    }
+            reason,
+        })
+}
+
+fn parse_bool(key: &str, value: &str) -> Result<bool, OverrideError> {
+    parse_choice(
+        key,
+        value,
+        &[("true", true), ("false", false)],
+        "expected true or false",
+    )
 }
 
 /// Applies one `key=value` override to `spec`.
@@ -142,21 +157,21 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
                 StateRepresentation::Pearson { threshold, .. }
                 | StateRepresentation::Gaussian { threshold, .. } => threshold,
             };
-            learner.representation = match value {
-                "pearson" => StateRepresentation::Pearson {
-                    threshold,
-                    nearest_reading_tolerance: Some(0.3),
-                },
-                "gaussian" => StateRepresentation::Gaussian {
+            let gaussian = parse_choice(
+                key,
+                value,
+                &[("pearson", false), ("gaussian", true)],
+                "expected pearson or gaussian",
+            )?;
+            learner.representation = if gaussian {
+                StateRepresentation::Gaussian {
                     threshold,
                     min_sigma_m: 0.5,
-                },
-                _ => {
-                    return Err(OverrideError::BadValue {
-                        key: key.into(),
-                        value: value.into(),
-                        reason: "expected pearson or gaussian",
-                    })
+                }
+            } else {
+                StateRepresentation::Pearson {
+                    threshold,
+                    nearest_reading_tolerance: Some(0.3),
                 }
             };
         }
@@ -189,17 +204,15 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
         }
         "epsilon" => learner.exploration_rate = unit("expected a number in [0, 1]")?,
         "blend" => {
-            learner.blend.rule = match value {
-                "proportional" => BlendRule::Proportional,
-                "as-printed" => BlendRule::AsPrinted,
-                _ => {
-                    return Err(OverrideError::BadValue {
-                        key: key.into(),
-                        value: value.into(),
-                        reason: "expected proportional or as-printed",
-                    })
-                }
-            }
+            learner.blend.rule = parse_choice(
+                key,
+                value,
+                &[
+                    ("proportional", BlendRule::Proportional),
+                    ("as-printed", BlendRule::AsPrinted),
+                ],
+                "expected proportional or as-printed",
+            )?
         }
         "similar_q_tolerance" => {
             learner.blend.similar_q_tolerance =
@@ -207,18 +220,16 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
         }
         "inherit_q_from_nearest" => learner.inherit_q_from_nearest = parse_bool(key, value)?,
         "scan_transform" => {
-            learner.scan_transform = match value {
-                "raw" => ScanTransform::Raw,
-                "log" => ScanTransform::Log,
-                "inverse" => ScanTransform::Inverse,
-                _ => {
-                    return Err(OverrideError::BadValue {
-                        key: key.into(),
-                        value: value.into(),
-                        reason: "expected raw, log or inverse",
-                    })
-                }
-            }
+            learner.scan_transform = parse_choice(
+                key,
+                value,
+                &[
+                    ("raw", ScanTransform::Raw),
+                    ("log", ScanTransform::Log),
+                    ("inverse", ScanTransform::Inverse),
+                ],
+                "expected raw, log or inverse",
+            )?
         }
         "near_wall_m" => {
             learner.rewards.near_wall_clearance_m =

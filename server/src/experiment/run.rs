@@ -136,7 +136,7 @@ fn run_training_episode<R: Rng>(
     learner: &mut Learner,
     is_trace: bool,
     rng: &mut R,
-) -> (EpisodeFigures, u64) {
+) -> EpisodeFigures {
     let mode = if is_trace {
         EpisodeMode::Trace
     } else {
@@ -189,7 +189,7 @@ fn run_training_episode<R: Rng>(
         }
     }
     finish_episode(spec.sim, spec.world, learner, &mut episode, rng);
-    let figures = EpisodeFigures {
+    EpisodeFigures {
         is_trace,
         steps: episode.step_idx,
         sim_seconds: episode.step_idx as f64 * spec.sim.control_step_s as f64,
@@ -198,8 +198,7 @@ fn run_training_episode<R: Rng>(
         states_after: learner.states.len(),
         feedback_events: episode.totals.feedback_events,
         evaluation_end: None,
-    };
-    (figures, episode.step_idx as u64)
+    }
 }
 
 /// One greedy evaluation episode: whether it reached the goal, its path and steps.
@@ -257,10 +256,10 @@ pub fn run_one(spec: &RunSpec) -> RunOutcome {
     };
     for episode_idx in 0..spec.schedule.max_episodes {
         let is_trace = spec.mode.has_traces() && episode_idx < spec.schedule.n_traces;
-        let (figures, steps) = run_training_episode(spec, &mut learner, is_trace, &mut rng);
+        let figures = run_training_episode(spec, &mut learner, is_trace, &mut rng);
         outcome.episodes += 1;
         outcome.sim_minutes += figures.sim_seconds / 60.0;
-        outcome.steps += steps;
+        outcome.steps += figures.steps as u64;
         outcome.feedback_events += figures.feedback_events;
         outcome.episode_figures.push(figures);
         // A policy is only tested once the traces are over: a person would
