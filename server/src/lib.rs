@@ -18,7 +18,9 @@
 
 pub mod episode;
 pub mod experiment;
+pub mod interpret;
 pub mod learn;
 pub mod sim;
+pub mod store;
 pub mod teacher;
 pub mod worlds;

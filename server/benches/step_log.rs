@@ -1,0 +1,2 @@
+//! Step-log writes per second (filled in by the store work).
+fn main() {}
