@@ -54,9 +54,34 @@ pub struct StateMatch {
     pub nearest: Option<StateId>,
 }
 
+/// One state as saved to disk: its prototype and, for Gaussian states, the
+/// running statistics (for Pearson states `mean` is the prototype and
+/// `sq_dev` zeros).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StoredState {
+    /// The first scan of the state.
+    pub prototype: Vec<f32>,
+    /// Per-beam running mean.
+    pub mean: Vec<f32>,
+    /// Per-beam running sum of squared deviations.
+    pub sq_dev: Vec<f32>,
+    /// Scans merged into the state.
+    pub count: u32,
+}
+
+/// A saved state whose readings do not fit the store.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("a stored state has {got} readings where {expected} were expected")]
+pub struct WrongBeamCount {
+    /// Readings per scan of the store.
+    pub expected: usize,
+    /// Readings in the saved state.
+    pub got: usize,
+}
+
 /// Every stored state. Storage is flat (one row of `n_beams` per state) so the
 /// match loop runs over contiguous memory.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct StateStore {
     representation: StateRepresentation,
     n_beams: usize,
@@ -73,6 +98,21 @@ pub struct StateStore {
     /// The smallest reading of each prototype.
     nearest_readings: Vec<f32>,
     scratch: Vec<f32>,
+}
+
+/// Two stores are equal when they hold the same states; the scratch buffer
+/// is working memory, not content.
+impl PartialEq for StateStore {
+    fn eq(&self, other: &StateStore) -> bool {
+        self.representation == other.representation
+            && self.n_beams == other.n_beams
+            && self.prototypes == other.prototypes
+            && self.unit_prototypes == other.unit_prototypes
+            && self.means == other.means
+            && self.sq_devs == other.sq_devs
+            && self.counts == other.counts
+            && self.nearest_readings == other.nearest_readings
+    }
 }
 
 impl StateStore {
@@ -116,10 +156,34 @@ impl StateStore {
         &self.prototypes[state * self.n_beams..(state + 1) * self.n_beams]
     }
 
-    /// Restores a state from its prototype (for stores rebuilt from disk);
-    /// returns its id. Gaussian statistics restart from the prototype alone.
-    pub fn push_prototype(&mut self, readings: &[f32]) -> StateId {
-        self.insert(readings)
+    /// Everything stored about `state`, so it can be saved and restored exactly.
+    pub fn export_state(&self, state: StateId) -> StoredState {
+        let range = state * self.n_beams..(state + 1) * self.n_beams;
+        StoredState {
+            prototype: self.prototypes[range.clone()].to_vec(),
+            mean: self.means[range.clone()].to_vec(),
+            sq_dev: self.sq_devs[range].to_vec(),
+            count: self.counts[state],
+        }
+    }
+
+    /// Appends a state saved by [`StateStore::export_state`], Gaussian
+    /// statistics included; returns its id. Refuses readings of the wrong length.
+    pub fn restore_state(&mut self, stored: &StoredState) -> Result<StateId, WrongBeamCount> {
+        let n = self.n_beams;
+        for len in [stored.prototype.len(), stored.mean.len(), stored.sq_dev.len()] {
+            if len != n {
+                return Err(WrongBeamCount {
+                    expected: n,
+                    got: len,
+                });
+            }
+        }
+        let state = self.insert(&stored.prototype);
+        self.means[state * n..(state + 1) * n].copy_from_slice(&stored.mean);
+        self.sq_devs[state * n..(state + 1) * n].copy_from_slice(&stored.sq_dev);
+        self.counts[state] = stored.count.max(1);
+        Ok(state)
     }
 
     /// The best-matching state and its similarity, without changing the store.
@@ -325,4 +389,37 @@ mod tests {
         // 3 m off on both beams: a new state.
         assert!(store.match_or_insert(&[4.0, 4.0]).is_new);
     }
+
+    #[test]
+    fn an_exported_state_restores_to_an_identical_store() {
+        let representation = StateRepresentation::Gaussian {
+            threshold: 0.5,
+            min_sigma_m: 0.05,
+        };
+        let mut store = StateStore::new(representation, 4);
+        store.match_or_insert(&[1.0, 2.0, 3.0, 4.0]);
+        store.match_or_insert(&[1.02, 2.01, 2.98, 4.0]);
+        store.match_or_insert(&[5.0, 0.5, 0.5, 5.0]);
+        let mut restored = StateStore::new(representation, 4);
+        for state in 0..store.len() {
+            restored
+                .restore_state(&store.export_state(state))
+                .expect("same beam count");
+        }
+        assert_eq!(restored, store);
+        let short = StoredState {
+            prototype: vec![1.0],
+            mean: vec![1.0],
+            sq_dev: vec![0.0],
+            count: 1,
+        };
+        assert_eq!(
+            restored.restore_state(&short),
+            Err(WrongBeamCount {
+                expected: 4,
+                got: 1
+            })
+        );
+    }
+
 }
