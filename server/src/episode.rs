@@ -164,6 +164,13 @@ pub struct TeachingOutcome {
     pub ended_episode: bool,
 }
 
+impl Episode {
+    /// The sensor readings of the last step's scan.
+    pub fn readings(&self) -> &SensorReadings {
+        &self.readings
+    }
+}
+
 /// Starts an episode with the robot at `start`.
 pub fn start_episode(sim: &SimParams, params: EpisodeParams, start: Pose) -> Episode {
     Episode {

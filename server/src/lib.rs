@@ -12,14 +12,19 @@
 //! - [`episode`]: one episode of trace, learning or evaluation, tying sim, learner and teacher.
 //! - [`worlds`]: world files (TOML plus an optional Player/Stage bitmap) and the built-in tasks t1-t4.
 //! - [`experiment`]: the headless runner that reproduces Table 2 and Figures 2 and 3.
+//! - [`interpret`]: the teacher's words (Table 1, per-language vocabulary files) into teaching events.
+//! - [`store`]: SQLite persistence of sessions, states, Q-values, episodes, steps and utterances.
+//! - [`service`]: the axum server: sessions, REST, live WebSocket.
 //!
-//! Invariant: `sim`, `learn`, `teacher` and `episode` are pure and deterministic
-//! for a given seed; files, threads and the terminal live in `worlds` and `experiment`.
+//! Invariant: `sim`, `learn`, `interpret`, `teacher` and `episode` are pure and
+//! deterministic for a given seed; files, threads and the terminal live in
+//! `worlds` and `experiment`; sockets and SQL in `service` and `store`.
 
 pub mod episode;
 pub mod experiment;
 pub mod interpret;
 pub mod learn;
+pub mod service;
 pub mod sim;
 pub mod store;
 pub mod teacher;

@@ -1,5 +1,6 @@
-//! The `teachbot` command: `teachbot experiment ...` runs the headless
-//! experiment that reproduces the paper's Table 2 and Figures 2 and 3.
+//! The `teachbot` command: `teachbot serve` runs the training service;
+//! `teachbot experiment ...` runs the headless experiment that reproduces the
+//! paper's Table 2 and Figures 2 and 3.
 
 use std::path::PathBuf;
 
@@ -24,6 +25,15 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the training service: REST API, live WebSocket, SQLite persistence.
+    Serve {
+        /// Address to listen on (port 0 picks a free port).
+        #[arg(long, env = "TEACHBOT_ADDR", default_value = "127.0.0.1:8080")]
+        addr: String,
+        /// SQLite database, created and migrated at start.
+        #[arg(long, env = "TEACHBOT_DB", default_value = "sqlite://data/teachbot.db")]
+        db: String,
+    },
     /// Train on worlds in teaching modes over several seeds and print Table 2.
     Experiment {
         /// Worlds: built-in names (t1..t4) or world-file paths, comma-separated.
@@ -60,6 +70,7 @@ enum Command {
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Serve { addr, db } => serve(&addr, &db),
         Command::Experiment {
             world,
             mode,
@@ -141,5 +152,48 @@ fn main() -> anyhow::Result<()> {
             }
             Ok(())
         }
+    }
+}
+
+/// Starts the service and runs it until Ctrl-C or SIGTERM.
+fn serve(addr: &str, db: &str) -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "teachbot=info,tower_http=warn".into()),
+        )
+        .init();
+    let runtime = tokio::runtime::Runtime::new().context("start the async runtime")?;
+    runtime.block_on(async {
+        let service = teachbot::service::open_service(db).await?;
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("listen on {addr}"))?;
+        let address = listener.local_addr().context("listener address")?;
+        // Tests and scripts read this line to learn the port.
+        println!("teachbot listening on http://{address}/");
+        teachbot::service::serve(listener, service, shutdown_signal()).await
+    })
+}
+
+/// Resolves on Ctrl-C or SIGTERM.
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut signal) => {
+                signal.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = terminate => {},
     }
 }

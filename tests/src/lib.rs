@@ -13,6 +13,8 @@ use std::sync::OnceLock;
 
 use anyhow::Context;
 
+pub mod server;
+
 /// The workspace root: the parent of this crate's folder.
 pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -171,7 +171,11 @@ impl StateStore {
     /// statistics included; returns its id. Refuses readings of the wrong length.
     pub fn restore_state(&mut self, stored: &StoredState) -> Result<StateId, WrongBeamCount> {
         let n = self.n_beams;
-        for len in [stored.prototype.len(), stored.mean.len(), stored.sq_dev.len()] {
+        for len in [
+            stored.prototype.len(),
+            stored.mean.len(),
+            stored.sq_dev.len(),
+        ] {
             if len != n {
                 return Err(WrongBeamCount {
                     expected: n,
@@ -421,5 +425,4 @@ mod tests {
             })
         );
     }
-
 }

@@ -1,1 +1,284 @@
-//! SQLite persistence (filled in by the store work).
+//! SQLite persistence of sessions, episodes, steps, states and utterances.
+//!
+//! Read in this order:
+//! - [`rows`]: the plain structs that cross the boundary.
+//! - `Store::open` below: the pool, its pragmas and the migrations.
+//! - `sessions.rs`, `episodes.rs`, `steps.rs`, `states.rs`, `utterances.rs`:
+//!   the statements, one table a file, each an `impl Store` block.
+//! - [`writer`]: a task that batches step rows so logging never slows learning.
+//!
+//! **Invariant:** only this module writes SQL. Rows hold no core types; the
+//! service converts them by hand.
+//!
+//! **Durability:** the database runs in WAL mode with `synchronous=NORMAL`. A
+//! committed transaction survives the process being killed (even `kill -9`);
+//! the last few may be lost to a power cut, which we do not promise to survive.
+//! An episode's end, its last steps and the session's whole state table commit
+//! in one transaction, so after a crash the Q-table on disk is the one of the
+//! last ended episode.
+
+mod episodes;
+mod error;
+#[cfg(test)]
+mod fixtures;
+mod readings;
+pub mod rows;
+mod sessions;
+mod states;
+mod steps;
+mod utterances;
+pub mod writer;
+
+use std::str::FromStr;
+use std::time::Duration;
+
+use sqlx::migrate::Migrator;
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::SqlitePool;
+
+pub use error::StoreError;
+pub use rows::{
+    EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, SessionRow, StateRow, StepRow,
+    UtteranceRow,
+};
+pub use writer::{spawn_writer, WriteCommand, WriterHandle, WriterParams};
+
+/// The schema, embedded at build time from the workspace's `migrations/`.
+static MIGRATOR: Migrator = sqlx::migrate!("../migrations");
+
+/// How long a statement waits for another connection's write lock before it
+/// fails with "database is locked".
+const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Connections in the pool. SQLite writes one transaction at a time however
+/// many there are; the rest serve readers, which WAL lets run beside a writer.
+const MAX_CONNECTIONS: u32 = 8;
+
+/// The statement that opens every writing transaction. `IMMEDIATE` takes the
+/// write lock up front, so a transaction waits (up to `BUSY_TIMEOUT`) for
+/// another writer instead of failing when it upgrades from reading.
+const BEGIN_WRITE: &str = "BEGIN IMMEDIATE";
+
+/// A handle on the database: a pool of connections, cheap to clone.
+#[derive(Clone, Debug)]
+pub struct Store {
+    pool: SqlitePool,
+}
+
+impl Store {
+    /// Opens the database at `url` and brings its schema up to date.
+    ///
+    /// `url` is a `sqlite://` URL (`sqlite://data/teachbot.db`) or a plain
+    /// path. The file and its parent folder are created if missing. Every
+    /// connection runs in WAL mode with `synchronous=NORMAL`, enforces
+    /// foreign keys and waits for locks up to a busy timeout.
+    pub async fn open(url: &str) -> Result<Store, StoreError> {
+        let options = SqliteConnectOptions::from_str(url)
+            .map_err(|source| StoreError::InvalidUrl {
+                url: url.to_owned(),
+                source,
+            })?
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Normal)
+            .foreign_keys(true)
+            .busy_timeout(BUSY_TIMEOUT);
+        let path = options.get_filename().to_path_buf();
+        // An in-memory name such as `file:sqlx-in-memory-0` has an empty parent.
+        if let Some(folder) = path
+            .parent()
+            .filter(|folder| !folder.as_os_str().is_empty())
+        {
+            tokio::fs::create_dir_all(folder).await.map_err(|source| {
+                StoreError::CreateDirectory {
+                    path: folder.to_path_buf(),
+                    source,
+                }
+            })?;
+        }
+        let pool = SqlitePoolOptions::new()
+            .max_connections(MAX_CONNECTIONS)
+            .connect_with(options)
+            .await
+            .map_err(|source| StoreError::Connect { path, source })?;
+        MIGRATOR.run(&pool).await.map_err(StoreError::Migrate)?;
+        Ok(Store { pool })
+    }
+
+    /// Closes every connection, waiting for those in use to be returned.
+    /// Later calls on this store or its clones fail.
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+
+    use super::fixtures::{
+        episode_end, episode_start, open_fresh, session_row, state_rows, step_row, url_of,
+        utterance_row,
+    };
+    use super::*;
+
+    /// What the child prints once it has committed. libtest may print the
+    /// test's name on the same line, so the parent looks for it within one.
+    const CRASH_CHILD_COMMITTED: &str = "crash child: committed";
+
+    /// Environment variable that turns `committed_rows_survive_the_process_being_killed`
+    /// into the child process it kills.
+    const CRASH_CHILD_DB: &str = "TEACHBOT_STORE_CRASH_CHILD_DB";
+
+    /// Writes one ended episode with states, a running one with steps and an
+    /// utterance of session `"s1"`: what a live session leaves behind.
+    async fn write_a_session(store: &Store) {
+        store.insert_session(&session_row("s1")).await.unwrap();
+        store.start_episode(&episode_start("s1", 1)).await.unwrap();
+        store.append_steps(&[step_row("s1", 1, 0)]).await.unwrap();
+        store
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[step_row("s1", 1, 1)],
+                &state_rows("s1", 3, 2.0),
+            )
+            .await
+            .unwrap();
+        store.start_episode(&episode_start("s1", 2)).await.unwrap();
+        store
+            .append_steps(&[step_row("s1", 2, 0), step_row("s1", 2, 1)])
+            .await
+            .unwrap();
+        store
+            .insert_utterance(&utterance_row("s1", Some(2), "go left"))
+            .await
+            .unwrap();
+    }
+
+    /// Checks that `store` holds what `write_a_session` wrote, the running
+    /// episode marked interrupted as a restart does.
+    async fn check_the_session_after_a_restart(store: &Store) {
+        assert_eq!(store.mark_running_episodes_interrupted().await.unwrap(), 1);
+        assert_eq!(store.sessions().await.unwrap(), vec![session_row("s1")]);
+        let episodes = store.episodes("s1").await.unwrap();
+        assert_eq!(episodes[0].status, EpisodeStatus::Ended);
+        assert_eq!(episodes[0].end, Some(episode_end("s1", 1)));
+        assert_eq!(episodes[1].status, EpisodeStatus::Interrupted);
+        assert_eq!(
+            store.steps("s1", 1).await.unwrap(),
+            vec![step_row("s1", 1, 0), step_row("s1", 1, 1)]
+        );
+        assert_eq!(store.steps("s1", 2).await.unwrap().len(), 2);
+        assert_eq!(store.states("s1").await.unwrap(), state_rows("s1", 3, 2.0));
+        assert_eq!(
+            store.utterances("s1").await.unwrap(),
+            vec![utterance_row("s1", Some(2), "go left")]
+        );
+        assert_eq!(store.last_episode_number("s1").await.unwrap(), 2);
+    }
+
+    #[tokio::test]
+    async fn reopening_the_file_sees_everything_committed() {
+        let (dir, store) = open_fresh().await;
+        write_a_session(&store).await;
+        drop(store);
+        let reopened = Store::open(&url_of(&dir)).await.unwrap();
+        check_the_session_after_a_restart(&reopened).await;
+    }
+
+    #[tokio::test]
+    async fn committed_rows_survive_the_process_being_killed() {
+        if let Ok(url) = std::env::var(CRASH_CHILD_DB) {
+            // The child: commit, say so, and wait to be killed.
+            let store = Store::open(&url).await.unwrap();
+            write_a_session(&store).await;
+            println!("{CRASH_CHILD_COMMITTED}");
+            tokio::time::sleep(std::time::Duration::from_secs(60)).await;
+            return;
+        }
+        let dir = tempfile::TempDir::new().unwrap();
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "store::tests::committed_rows_survive_the_process_being_killed",
+            ])
+            .args(["--nocapture", "--test-threads", "1"])
+            .env(CRASH_CHILD_DB, url_of(&dir))
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let stdout = BufReader::new(child.stdout.take().unwrap());
+        let committed = stdout
+            .lines()
+            .map_while(Result::ok)
+            .any(|line| line.contains(CRASH_CHILD_COMMITTED));
+        // SIGKILL, as `kill -9`: no destructor runs, the pool is never closed.
+        child.kill().unwrap();
+        child.wait().unwrap();
+        assert!(committed, "the child process never committed");
+        let reopened = Store::open(&url_of(&dir)).await.unwrap();
+        check_the_session_after_a_restart(&reopened).await;
+    }
+
+    #[tokio::test]
+    async fn opening_creates_a_missing_parent_directory() {
+        let dir = tempfile::TempDir::new().unwrap();
+        let path = dir.path().join("nested").join("deeper").join("teachbot.db");
+        let store = Store::open(&format!("sqlite://{}", path.display()))
+            .await
+            .unwrap();
+        store.insert_session(&session_row("s1")).await.unwrap();
+        assert!(path.exists());
+    }
+
+    #[tokio::test]
+    async fn opening_accepts_a_plain_path() {
+        let dir = tempfile::TempDir::new().unwrap();
+        let path = dir.path().join("plain.db");
+        let store = Store::open(path.to_str().unwrap()).await.unwrap();
+        store.insert_session(&session_row("s1")).await.unwrap();
+        assert!(path.exists());
+    }
+
+    #[tokio::test]
+    async fn the_database_runs_in_wal_mode_with_foreign_keys() {
+        let (_dir, store) = open_fresh().await;
+        let journal_mode: String = sqlx::query_scalar("PRAGMA journal_mode")
+            .fetch_one(&store.pool)
+            .await
+            .unwrap();
+        let foreign_keys: i64 = sqlx::query_scalar("PRAGMA foreign_keys")
+            .fetch_one(&store.pool)
+            .await
+            .unwrap();
+        // 1 is NORMAL.
+        let synchronous: i64 = sqlx::query_scalar("PRAGMA synchronous")
+            .fetch_one(&store.pool)
+            .await
+            .unwrap();
+        assert_eq!(journal_mode, "wal");
+        assert_eq!(foreign_keys, 1);
+        assert_eq!(synchronous, 1);
+    }
+
+    #[tokio::test]
+    async fn reopening_an_opened_database_runs_no_migration_twice() {
+        let (dir, store) = open_fresh().await;
+        store.close().await;
+        let again = Store::open(&url_of(&dir)).await.unwrap();
+        let applied: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM _sqlx_migrations")
+            .fetch_one(&again.pool)
+            .await
+            .unwrap();
+        assert_eq!(applied, 1);
+    }
+
+    #[tokio::test]
+    async fn rejects_a_url_with_an_unknown_mode() {
+        let error = Store::open("sqlite://x.db?mode=nonsense")
+            .await
+            .unwrap_err();
+        assert!(matches!(error, StoreError::InvalidUrl { .. }));
+    }
+}

@@ -1,0 +1,403 @@
+//! One utterance interpreted in the light of the learning phase: what was said
+//! (a command, a qualifier, both, or nothing) and what the episode should apply.
+
+use crate::learn::{Qualifier, TeachingEvent};
+
+use super::matching::find_phrases;
+use super::meaning::{CommandWord, Meaning};
+use super::vocabulary::Vocabulary;
+
+/// The stage of the learning process the words arrive in (the paper's
+/// interpreter looks for words "considering the stage of the learning process").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Phase {
+    /// No episode is running.
+    Idle,
+    /// The teacher drives the robot through an initial trace (Section 4.1).
+    Trace,
+    /// The robot learns by SARSA(lambda) while the teacher may correct and judge it.
+    Learn,
+    /// The robot runs its learned policy; nothing is learned.
+    Evaluate,
+}
+
+impl Phase {
+    /// Every phase.
+    pub const ALL: [Phase; 4] = [Phase::Idle, Phase::Trace, Phase::Learn, Phase::Evaluate];
+
+    /// Lower-case name, as used on the wire: `"idle"`, `"trace"`, `"learn"`, `"evaluate"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Idle => "idle",
+            Phase::Trace => "trace",
+            Phase::Learn => "learn",
+            Phase::Evaluate => "evaluate",
+        }
+    }
+
+    /// Parses a name given by [`Phase::name`].
+    pub fn from_name(name: &str) -> Option<Phase> {
+        Phase::ALL.into_iter().find(|phase| phase.name() == name)
+    }
+
+    /// Whether qualifiers said in this phase become rewards: in a trace and
+    /// while learning, not when idle or evaluating.
+    pub fn teaches(self) -> bool {
+        matches!(self, Phase::Trace | Phase::Learn)
+    }
+}
+
+/// What an utterance turned out to be.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum InterpretationKind {
+    /// A command was said (an action or stop), perhaps with a qualifier.
+    Command,
+    /// Only a qualifier was said.
+    Qualifier,
+    /// No word of interest was found.
+    Unknown,
+}
+
+impl InterpretationKind {
+    /// Lower-case name, as used on the wire: `"command"`, `"qualifier"`, `"unknown"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            InterpretationKind::Command => "command",
+            InterpretationKind::Qualifier => "qualifier",
+            InterpretationKind::Unknown => "unknown",
+        }
+    }
+}
+
+/// One utterance, interpreted.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Interpretation {
+    /// Command, qualifier or unknown.
+    pub kind: InterpretationKind,
+    /// Every phrase found, normalized, in the order spoken, including any that a
+    /// later one overrides; a negated qualifier appears with its negation
+    /// ("no esta bien").
+    pub words: Vec<String>,
+    /// The command understood: the last one said.
+    pub action: Option<CommandWord>,
+    /// The qualifier understood: the last one said.
+    pub qualifier: Option<Qualifier>,
+    /// The reward R_U of `qualifier`, from the vocabulary.
+    pub reward: Option<f64>,
+    /// What to apply to the episode, in order; empty when idle or evaluating.
+    pub events: Vec<TeachingEvent>,
+}
+
+/// Interprets the teacher's `text` with `vocabulary` during `phase`.
+///
+/// The phrases are found as [`super::matching`] describes. Then:
+/// - One utterance yields at most one command and at most one qualifier. If
+///   several commands are said the last wins ("izquierda... no, derecha" is
+///   right: the teacher corrected themselves); likewise for qualifiers.
+/// - Kind is [`InterpretationKind::Command`] when there is a command (stop
+///   included), [`InterpretationKind::Qualifier`] when there is only a
+///   qualifier, [`InterpretationKind::Unknown`] when nothing was found.
+/// - In [`Phase::Trace`] and [`Phase::Learn`] the events are: for an action,
+///   `Command { action, qualifier }`; for stop, `Stop`, preceded by
+///   `Qualify { qualifier, reward }` if a qualifier was said too (the judgement
+///   is of the last step, before the episode ends); for a lone qualifier,
+///   `Qualify { qualifier, reward }`. A `Command` event can only carry the
+///   qualifier's default reward, so when the vocabulary overrides it the
+///   qualifier goes out as a `Qualify` with its reward, just before a `Command`
+///   without qualifier.
+/// - In [`Phase::Evaluate`] only the command goes out (`Command` without
+///   qualifier, or `Stop`): nothing is learned, but the robot still obeys.
+/// - In [`Phase::Idle`] everything above is reported but there are no events.
+pub fn interpret(vocabulary: &Vocabulary, text: &str, phase: Phase) -> Interpretation {
+    let found = find_phrases(vocabulary, text);
+    let action = found.iter().rev().find_map(|phrase| match phrase.meaning {
+        Meaning::Command(command) => Some(command),
+        Meaning::Qualifier(_) => None,
+    });
+    let judged = found.iter().rev().find_map(|phrase| match phrase.meaning {
+        Meaning::Qualifier(qualifier) => {
+            Some((qualifier, phrase.reward.unwrap_or(qualifier.reward())))
+        }
+        Meaning::Command(_) => None,
+    });
+    let kind = match (action, judged) {
+        (Some(_), _) => InterpretationKind::Command,
+        (None, Some(_)) => InterpretationKind::Qualifier,
+        (None, None) => InterpretationKind::Unknown,
+    };
+    let events = match phase {
+        Phase::Trace | Phase::Learn => teaching_events(action, judged),
+        // Evaluation learns nothing, but a robot obeys "stop" and a command.
+        Phase::Evaluate => teaching_events(action, None),
+        Phase::Idle => Vec::new(),
+    };
+    Interpretation {
+        kind,
+        words: found.into_iter().map(|phrase| phrase.words).collect(),
+        action,
+        qualifier: judged.map(|(qualifier, _)| qualifier),
+        reward: judged.map(|(_, reward)| reward),
+        events,
+    }
+}
+
+/// The events of a command and a qualifier with its reward, as [`interpret`]
+/// describes for a phase that teaches.
+fn teaching_events(
+    action: Option<CommandWord>,
+    judged: Option<(Qualifier, f64)>,
+) -> Vec<TeachingEvent> {
+    let qualify =
+        |(qualifier, reward): (Qualifier, f64)| TeachingEvent::Qualify { qualifier, reward };
+    match (action, judged) {
+        (Some(CommandWord::Action(action)), Some((qualifier, reward)))
+            if reward != qualifier.reward() =>
+        {
+            vec![
+                qualify((qualifier, reward)),
+                TeachingEvent::Command {
+                    action,
+                    qualifier: None,
+                },
+            ]
+        }
+        (Some(CommandWord::Action(action)), judged) => vec![TeachingEvent::Command {
+            action,
+            qualifier: judged.map(|(qualifier, _)| qualifier),
+        }],
+        (Some(CommandWord::Stop), judged) => judged
+            .map(qualify)
+            .into_iter()
+            .chain([TeachingEvent::Stop])
+            .collect(),
+        (None, judged) => judged.map(qualify).into_iter().collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::Action;
+
+    /// A small vocabulary for the rules, independent of the built-in files.
+    fn vocabulary() -> Vocabulary {
+        Vocabulary::parse(
+            r#"
+            language = "es"
+            negations = ["no"]
+            [[entry]]
+            meaning = "left"
+            phrases = ["izquierda"]
+            [[entry]]
+            meaning = "right"
+            phrases = ["derecha"]
+            [[entry]]
+            meaning = "stop"
+            phrases = ["fin"]
+            [[entry]]
+            meaning = "good"
+            phrases = ["bien"]
+            [[entry]]
+            meaning = "bad"
+            phrases = ["mal", "no"]
+            [[entry]]
+            meaning = "excellent"
+            phrases = ["genial"]
+            reward = 30.0
+            [[entry]]
+            meaning = "goal"
+            phrases = ["objetivo"]
+            "#,
+        )
+        .expect("valid vocabulary")
+    }
+
+    #[test]
+    fn a_command_with_a_qualifier_while_learning_is_one_command_event() {
+        let heard = interpret(&vocabulary(), "bien, a la izquierda", Phase::Learn);
+        assert_eq!(heard.kind, InterpretationKind::Command);
+        assert_eq!(heard.words, ["bien", "izquierda"]);
+        assert_eq!(heard.action, Some(CommandWord::Action(Action::Left)));
+        assert_eq!(heard.qualifier, Some(Qualifier::Good));
+        assert_eq!(heard.reward, Some(10.0));
+        assert_eq!(
+            heard.events,
+            [TeachingEvent::Command {
+                action: Action::Left,
+                qualifier: Some(Qualifier::Good),
+            }]
+        );
+    }
+
+    #[test]
+    fn a_lone_qualifier_while_learning_is_a_qualify_event_with_its_reward() {
+        let heard = interpret(&vocabulary(), "mal", Phase::Learn);
+        assert_eq!(heard.kind, InterpretationKind::Qualifier);
+        assert_eq!(heard.action, None);
+        assert_eq!(
+            heard.events,
+            [TeachingEvent::Qualify {
+                qualifier: Qualifier::Bad,
+                reward: -10.0,
+            }]
+        );
+    }
+
+    #[test]
+    fn the_goal_is_a_qualify_event_worth_one_hundred() {
+        let heard = interpret(&vocabulary(), "objetivo", Phase::Learn);
+        assert_eq!(
+            heard.events,
+            [TeachingEvent::Qualify {
+                qualifier: Qualifier::Goal,
+                reward: 100.0,
+            }]
+        );
+    }
+
+    #[test]
+    fn stop_during_a_trace_ends_it_and_a_qualifier_said_with_it_comes_first() {
+        let heard = interpret(&vocabulary(), "fin", Phase::Trace);
+        assert_eq!(heard.kind, InterpretationKind::Command);
+        assert_eq!(heard.action, Some(CommandWord::Stop));
+        assert_eq!(heard.events, [TeachingEvent::Stop]);
+
+        let heard = interpret(&vocabulary(), "fin, bien", Phase::Trace);
+        assert_eq!(
+            heard.events,
+            [
+                TeachingEvent::Qualify {
+                    qualifier: Qualifier::Good,
+                    reward: 10.0,
+                },
+                TeachingEvent::Stop,
+            ]
+        );
+    }
+
+    #[test]
+    fn a_lone_qualifier_during_a_trace_is_still_a_qualify_event() {
+        let heard = interpret(&vocabulary(), "bien", Phase::Trace);
+        assert_eq!(heard.kind, InterpretationKind::Qualifier);
+        assert_eq!(
+            heard.events,
+            [TeachingEvent::Qualify {
+                qualifier: Qualifier::Good,
+                reward: 10.0,
+            }]
+        );
+    }
+
+    #[test]
+    fn a_command_during_a_trace_is_a_command_event() {
+        let heard = interpret(&vocabulary(), "derecha", Phase::Trace);
+        assert_eq!(
+            heard.events,
+            [TeachingEvent::Command {
+                action: Action::Right,
+                qualifier: None,
+            }]
+        );
+    }
+
+    #[test]
+    fn words_are_interpreted_but_yield_no_events_when_idle() {
+        let heard = interpret(&vocabulary(), "bien, izquierda", Phase::Idle);
+        assert_eq!(heard.kind, InterpretationKind::Command);
+        assert_eq!(heard.action, Some(CommandWord::Action(Action::Left)));
+        assert_eq!(heard.qualifier, Some(Qualifier::Good));
+        assert_eq!(heard.reward, Some(10.0));
+        assert!(heard.events.is_empty());
+        let heard = interpret(&vocabulary(), "fin", Phase::Idle);
+        assert_eq!(heard.action, Some(CommandWord::Stop));
+        assert!(heard.events.is_empty());
+    }
+
+    #[test]
+    fn an_evaluated_robot_obeys_commands_but_learns_no_rewards() {
+        let heard = interpret(&vocabulary(), "bien, izquierda", Phase::Evaluate);
+        assert_eq!(heard.qualifier, Some(Qualifier::Good));
+        assert_eq!(
+            heard.events,
+            [TeachingEvent::Command {
+                action: Action::Left,
+                qualifier: None,
+            }]
+        );
+        let heard = interpret(&vocabulary(), "fin", Phase::Evaluate);
+        assert_eq!(heard.events, [TeachingEvent::Stop]);
+        let heard = interpret(&vocabulary(), "bien", Phase::Evaluate);
+        assert!(heard.events.is_empty());
+    }
+
+    #[test]
+    fn the_last_command_and_the_last_qualifier_win() {
+        let heard = interpret(&vocabulary(), "izquierda, no, derecha", Phase::Learn);
+        assert_eq!(heard.words, ["izquierda", "no", "derecha"]);
+        assert_eq!(heard.action, Some(CommandWord::Action(Action::Right)));
+        assert_eq!(heard.qualifier, Some(Qualifier::Bad));
+        assert_eq!(
+            heard.events,
+            [TeachingEvent::Command {
+                action: Action::Right,
+                qualifier: Some(Qualifier::Bad),
+            }]
+        );
+        let heard = interpret(&vocabulary(), "mal... bien", Phase::Learn);
+        assert_eq!(heard.qualifier, Some(Qualifier::Good));
+        assert_eq!(heard.reward, Some(10.0));
+    }
+
+    #[test]
+    fn stop_said_last_overrides_an_earlier_action() {
+        let heard = interpret(&vocabulary(), "izquierda fin", Phase::Trace);
+        assert_eq!(heard.action, Some(CommandWord::Stop));
+        assert_eq!(heard.events, [TeachingEvent::Stop]);
+    }
+
+    #[test]
+    fn an_overridden_reward_said_with_a_command_goes_out_as_its_own_qualify_event() {
+        let heard = interpret(&vocabulary(), "genial, izquierda", Phase::Learn);
+        assert_eq!(heard.qualifier, Some(Qualifier::Excellent));
+        assert_eq!(heard.reward, Some(30.0));
+        assert_eq!(
+            heard.events,
+            [
+                TeachingEvent::Qualify {
+                    qualifier: Qualifier::Excellent,
+                    reward: 30.0,
+                },
+                TeachingEvent::Command {
+                    action: Action::Left,
+                    qualifier: None,
+                },
+            ]
+        );
+    }
+
+    #[test]
+    fn nothing_of_interest_is_unknown_with_no_events() {
+        let heard = interpret(&vocabulary(), "¿qué hora es?", Phase::Learn);
+        assert_eq!(heard.kind, InterpretationKind::Unknown);
+        assert!(heard.words.is_empty());
+        assert_eq!(
+            (heard.action, heard.qualifier, heard.reward),
+            (None, None, None)
+        );
+        assert!(heard.events.is_empty());
+        assert_eq!(
+            interpret(&vocabulary(), "", Phase::Trace).kind,
+            InterpretationKind::Unknown
+        );
+    }
+
+    #[test]
+    fn phases_and_kinds_have_wire_names() {
+        for phase in Phase::ALL {
+            assert_eq!(Phase::from_name(phase.name()), Some(phase));
+        }
+        assert_eq!(InterpretationKind::Command.name(), "command");
+        assert_eq!(InterpretationKind::Qualifier.name(), "qualifier");
+        assert_eq!(InterpretationKind::Unknown.name(), "unknown");
+    }
+}

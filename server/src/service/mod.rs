@@ -1,0 +1,129 @@
+//! The training service: an axum server that runs one simulated robot and
+//! learner per teaching session, takes the teacher's words over REST and a
+//! WebSocket, streams what the robot does, and keeps everything in SQLite.
+//!
+//! Read in this order: [`wire`] (the JSON), [`routes`] and [`ws`] (the
+//! handlers), [`registry`] (sessions and tokens), [`session`] (the task that
+//! owns a session), [`convert`] (core <-> rows <-> wire).
+//!
+//! Invariant: handlers never touch a learner; they ask the session's task.
+//! Only [`crate::store`] writes SQL.
+
+pub mod auth;
+pub mod clock;
+pub mod convert;
+pub mod error;
+pub mod openapi;
+pub mod params;
+pub mod registry;
+pub mod routes;
+pub mod session;
+pub mod wire;
+pub mod ws;
+
+use std::collections::HashMap;
+use std::future::Future;
+use std::sync::Arc;
+
+use anyhow::Context;
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use tokio::net::TcpListener;
+use tower_http::trace::TraceLayer;
+
+use crate::interpret::Vocabulary;
+use crate::store::{spawn_writer, Store, WriterHandle, WriterParams};
+use registry::Registry;
+use routes::AppState;
+
+/// Everything `serve` needs besides its listener.
+pub struct Service {
+    /// Shared by every handler.
+    pub state: AppState,
+    /// The store's writer, to flush on shutdown.
+    pub writer: WriterHandle,
+}
+
+/// Opens (creating and migrating) the database and loads the sessions it holds.
+pub async fn open_service(database_url: &str) -> anyhow::Result<Service> {
+    let store = Store::open(database_url)
+        .await
+        .with_context(|| format!("open database {database_url}"))?;
+    let interrupted = store
+        .mark_running_episodes_interrupted()
+        .await
+        .context("mark interrupted episodes")?;
+    if interrupted > 0 {
+        tracing::warn!(
+            interrupted,
+            "episodes were running when the server last stopped"
+        );
+    }
+    let writer = spawn_writer(store.clone(), WriterParams::default());
+    let mut vocabularies = HashMap::new();
+    for language in Vocabulary::BUILTIN_LANGUAGES {
+        let vocabulary = Vocabulary::builtin(language)
+            .with_context(|| format!("built-in vocabulary {language}"))?;
+        vocabularies.insert(language.to_string(), Arc::new(vocabulary));
+    }
+    let registry = Registry::load(store, writer.clone(), vocabularies)
+        .await
+        .context("load sessions")?;
+    Ok(Service {
+        state: Arc::new(registry),
+        writer,
+    })
+}
+
+/// The router of every endpoint.
+pub fn router(state: AppState) -> Router {
+    Router::new()
+        .route("/", get(routes::index_page))
+        .route("/healthz", get(routes::healthz))
+        .route(
+            "/api/openapi.json",
+            get(|| async { Json(openapi::openapi_json()) }),
+        )
+        .route("/api/worlds", get(routes::list_worlds))
+        .route("/api/sessions", post(routes::create_session))
+        .route("/api/sessions/{id}", get(routes::get_session))
+        .route(
+            "/api/sessions/{id}/episodes",
+            post(routes::start_episode).get(routes::list_episodes),
+        )
+        .route(
+            "/api/sessions/{id}/episodes/current/stop",
+            post(routes::stop_episode),
+        )
+        .route(
+            "/api/sessions/{id}/episodes/{n}/steps",
+            get(routes::episode_steps),
+        )
+        .route("/api/sessions/{id}/policy", get(routes::policy))
+        .route(
+            "/api/sessions/{id}/utterances",
+            post(routes::post_utterance),
+        )
+        .route("/api/sessions/{id}/ws", get(ws::session_socket))
+        .fallback(routes::not_found)
+        .method_not_allowed_fallback(routes::method_not_allowed)
+        .layer(TraceLayer::new_for_http())
+        .with_state(state)
+}
+
+/// Serves on a bound listener until `shutdown` resolves, then flushes the
+/// store's writer.
+pub async fn serve(
+    listener: TcpListener,
+    service: Service,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    let address = listener.local_addr().context("listener address")?;
+    tracing::info!(%address, "teachbot listening");
+    axum::serve(listener, router(service.state))
+        .with_graceful_shutdown(shutdown)
+        .await
+        .context("serve")?;
+    service.writer.flush().await.context("flush the store")?;
+    Ok(())
+}

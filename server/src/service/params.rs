@@ -1,0 +1,175 @@
+//! A session's tunables, given as a JSON object at creation
+//! (`"params": {"alpha": 0.3, "actions": "discrete"}`) and stored with it, so
+//! a restarted server rebuilds the same learner.
+
+use serde_json::{Map, Value};
+
+use crate::experiment::overrides::{apply_override, OverrideError, OVERRIDE_KEYS};
+use crate::experiment::spec::action_mode_from_name;
+use crate::experiment::ExperimentSpec;
+use crate::learn::LearnerParams;
+use crate::sim::SimParams;
+
+/// Everything a session's robot and learner are built from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SessionParams {
+    /// The robot and its sensors.
+    pub sim: SimParams,
+    /// The learner.
+    pub learner: LearnerParams,
+    /// Control steps a decision may last while the state stays the same.
+    pub max_hold_steps: u32,
+    /// Seed of the session's random numbers (exploration, sensor noise).
+    pub seed: u64,
+}
+
+/// Keys of the experiment's overrides that describe the robot or the learner;
+/// the rest (the simulated teacher, the experiment's schedule) mean nothing
+/// for a session taught by a person.
+const SESSION_OVERRIDE_KEYS: [&str; 18] = [
+    "states",
+    "threshold",
+    "nearest_reading_tolerance",
+    "alpha",
+    "gamma",
+    "lambda",
+    "replacing_traces",
+    "cut_traces_after_random_actions",
+    "epsilon",
+    "blend",
+    "similar_q_tolerance",
+    "inherit_q_from_nearest",
+    "scan_transform",
+    "near_wall_m",
+    "commanded_reward",
+    "new_state_bonus",
+    "max_hold_steps",
+    "laser_noise_m",
+];
+
+/// Why a session's parameters were refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ParamsError {
+    /// The key is not a session parameter.
+    #[error("unknown parameter {key:?}; session parameters: actions, seed, {known}")]
+    UnknownKey {
+        /// The key given.
+        key: String,
+        /// The keys accepted.
+        known: String,
+    },
+    /// A value of the wrong type or out of range.
+    #[error("{0}")]
+    BadValue(String),
+}
+
+/// Every key a session accepts, with its meaning, for documentation.
+pub fn session_param_keys() -> Vec<(&'static str, &'static str)> {
+    let mut keys = vec![
+        ("actions", "continuous or discrete"),
+        ("seed", "a non-negative integer: the session's random seed"),
+    ];
+    keys.extend(
+        OVERRIDE_KEYS
+            .iter()
+            .filter(|(key, _)| SESSION_OVERRIDE_KEYS.contains(key))
+            .copied(),
+    );
+    keys
+}
+
+/// Builds a session's parameters from its JSON object (`None`: the defaults).
+pub fn session_params_from_json(
+    params: Option<&Map<String, Value>>,
+) -> Result<SessionParams, ParamsError> {
+    let mut spec = ExperimentSpec::new(Vec::new(), Vec::new(), Vec::new(), 1);
+    let mut seed = 0u64;
+    for (key, value) in params.into_iter().flatten() {
+        let text = match value {
+            Value::String(text) => text.clone(),
+            Value::Number(number) => number.to_string(),
+            Value::Bool(flag) => flag.to_string(),
+            _ => {
+                return Err(ParamsError::BadValue(format!(
+                    "parameter {key}: expected a number, a string or a boolean"
+                )))
+            }
+        };
+        match key.as_str() {
+            "actions" => {
+                spec.learner.action_mode = action_mode_from_name(&text).ok_or_else(|| {
+                    ParamsError::BadValue(format!(
+                        "parameter actions: expected continuous or discrete (got {text:?})"
+                    ))
+                })?;
+            }
+            "seed" => {
+                seed = value.as_u64().ok_or_else(|| {
+                    ParamsError::BadValue(format!(
+                        "parameter seed: expected a non-negative integer (got {text})"
+                    ))
+                })?;
+            }
+            key if SESSION_OVERRIDE_KEYS.contains(&key) => {
+                apply_override(&mut spec, &format!("{key}={text}")).map_err(
+                    |error| match error {
+                        OverrideError::BadValue { .. } => ParamsError::BadValue(error.to_string()),
+                        other => ParamsError::BadValue(other.to_string()),
+                    },
+                )?;
+            }
+            _ => {
+                return Err(ParamsError::UnknownKey {
+                    key: key.clone(),
+                    known: SESSION_OVERRIDE_KEYS.join(", "),
+                })
+            }
+        }
+    }
+    Ok(SessionParams {
+        sim: spec.sim,
+        learner: spec.learner,
+        max_hold_steps: spec.schedule.max_hold_steps,
+        seed,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::ActionMode;
+    use serde_json::json;
+
+    fn params(value: Value) -> Result<SessionParams, ParamsError> {
+        session_params_from_json(value.as_object())
+    }
+
+    #[test]
+    fn no_params_give_the_experiment_defaults() {
+        let defaults = params(json!({})).expect("defaults");
+        let spec = ExperimentSpec::new(Vec::new(), Vec::new(), Vec::new(), 1);
+        assert_eq!(defaults.learner, spec.learner);
+        assert_eq!(defaults.sim, spec.sim);
+        assert_eq!(defaults.seed, 0);
+    }
+
+    #[test]
+    fn named_params_change_the_learner() {
+        let set = params(json!({"alpha": 0.3, "actions": "discrete", "seed": 7})).expect("valid");
+        assert_eq!(set.learner.sarsa.alpha, 0.3);
+        assert_eq!(set.learner.action_mode, ActionMode::Discrete);
+        assert_eq!(set.seed, 7);
+    }
+
+    #[test]
+    fn out_of_range_and_unknown_params_are_refused_with_their_name() {
+        let error = params(json!({"alpha": 3.0})).expect_err("alpha > 1");
+        assert!(error.to_string().contains("alpha"), "{error}");
+        let error = params(json!({"feedback_fraction": 0.5})).expect_err("a teacher key");
+        assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
+        let error = params(json!({"gamma": [1]})).expect_err("an array");
+        assert!(error.to_string().contains("gamma"), "{error}");
+        let error = params(json!({"seed": -1})).expect_err("negative seed");
+        assert!(error.to_string().contains("seed"), "{error}");
+    }
+}

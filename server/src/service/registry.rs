@@ -1,0 +1,248 @@
+//! Which sessions exist and who may open them. Session tasks are started on
+//! first use, from the store, so a restarted server picks up where it was.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use serde_json::{Map, Value};
+use tokio::sync::Mutex;
+
+use crate::interpret::Vocabulary;
+use crate::learn::Learner;
+use crate::service::auth::{new_session_id, new_token, token_sha256, watch_token};
+use crate::service::clock::now_rfc3339;
+use crate::service::convert::learner_from_rows;
+use crate::service::error::ApiError;
+use crate::service::params::{session_params_from_json, SessionParams};
+use crate::service::session::{spawn_session, SessionHandle, SessionSetup};
+use crate::service::wire::{CreateSessionRequest, SessionCreated};
+use crate::sim::World;
+use crate::store::{SessionRow, Store, WriterHandle};
+use crate::worlds::{builtin_world, BUILTIN_WORLD_NAMES};
+
+/// What a token allows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    /// The session token: everything.
+    Teacher,
+    /// The watch token: the live view only.
+    Watcher,
+}
+
+struct SessionEntry {
+    row: SessionRow,
+    task: Option<SessionHandle>,
+}
+
+/// Every session of the server.
+pub struct Registry {
+    store: Store,
+    writer: WriterHandle,
+    worlds: HashMap<String, Arc<World>>,
+    vocabularies: HashMap<String, Arc<Vocabulary>>,
+    sessions: Mutex<HashMap<String, SessionEntry>>,
+    /// Token hash to session id and what the token allows.
+    tokens: Mutex<HashMap<String, (String, Access)>>,
+}
+
+impl Registry {
+    /// A registry over `store`, knowing the sessions it holds.
+    pub async fn load(
+        store: Store,
+        writer: WriterHandle,
+        vocabularies: HashMap<String, Arc<Vocabulary>>,
+    ) -> Result<Registry, crate::store::StoreError> {
+        let worlds = BUILTIN_WORLD_NAMES
+            .iter()
+            .filter_map(|name| builtin_world(name).map(|w| (name.to_string(), Arc::new(w))))
+            .collect();
+        let rows = store.sessions().await?;
+        let tokens = rows.iter().flat_map(token_entries).collect();
+        let sessions = rows
+            .into_iter()
+            .map(|row| (row.id.clone(), SessionEntry { row, task: None }))
+            .collect();
+        Ok(Registry {
+            store,
+            writer,
+            worlds,
+            vocabularies,
+            sessions: Mutex::new(sessions),
+            tokens: Mutex::new(tokens),
+        })
+    }
+
+    /// The store, for reads.
+    pub fn store(&self) -> &Store {
+        &self.store
+    }
+
+    /// The built-in worlds, by name order.
+    pub fn worlds(&self) -> Vec<Arc<World>> {
+        BUILTIN_WORLD_NAMES
+            .iter()
+            .filter_map(|name| self.worlds.get(*name).cloned())
+            .collect()
+    }
+
+    /// The languages sessions may use.
+    pub fn languages(&self) -> Vec<String> {
+        let mut languages: Vec<String> = self.vocabularies.keys().cloned().collect();
+        languages.sort();
+        languages
+    }
+
+    /// Creates and stores a session.
+    pub async fn create(&self, request: CreateSessionRequest) -> Result<SessionCreated, ApiError> {
+        let world = self.worlds.get(&request.world).ok_or_else(|| {
+            ApiError::bad_request(
+                "unknown_world",
+                format!(
+                    "unknown world {:?}; built-in worlds: {}",
+                    request.world,
+                    BUILTIN_WORLD_NAMES.join(", ")
+                ),
+            )
+        })?;
+        let language = request.language.unwrap_or_else(|| "es".to_string());
+        if !self.vocabularies.contains_key(&language) {
+            return Err(ApiError::bad_request(
+                "unknown_language",
+                format!(
+                    "unknown language {language:?}; languages: {}",
+                    self.languages().join(", ")
+                ),
+            ));
+        }
+        let params_map = request.params.unwrap_or_default();
+        let params = session_params_from_json(Some(&params_map))
+            .map_err(|error| ApiError::bad_request("invalid_params", error.to_string()))?;
+        let token = new_token();
+        let row = SessionRow {
+            id: new_session_id(),
+            token_sha256: token_sha256(&token),
+            world: world.name.clone(),
+            language: language.clone(),
+            params_json: Value::Object(params_map.clone()).to_string(),
+            n_beams: params.sim.laser.n_beams as i64,
+            created_at: now_rfc3339(),
+        };
+        self.store.insert_session(&row).await?;
+        tracing::info!(session = %row.id, world = %row.world, language = %row.language, "session created");
+        self.tokens.lock().await.extend(token_entries(&row));
+        self.sessions.lock().await.insert(
+            row.id.clone(),
+            SessionEntry {
+                row: row.clone(),
+                task: None,
+            },
+        );
+        Ok(SessionCreated {
+            id: row.id,
+            token,
+            watch_token: watch_token(&row.token_sha256),
+            world: row.world,
+            language,
+            params: params_map,
+            created_at: row.created_at,
+        })
+    }
+
+    /// The session `id` if `token` is its session token. A token that opens
+    /// no session is 401 whatever the id; a valid token asking for any other
+    /// id is 404, so nobody learns which other sessions exist.
+    pub async fn authorize(
+        &self,
+        id: &str,
+        token: Option<&str>,
+    ) -> Result<SessionHandle, ApiError> {
+        match self.authorize_with_access(id, token).await? {
+            (session, Access::Teacher) => Ok(session),
+            (_, Access::Watcher) => Err(ApiError::Unauthorized),
+        }
+    }
+
+    /// The session `id` and what `token` (session or watch token) allows on it.
+    pub async fn authorize_with_access(
+        &self,
+        id: &str,
+        token: Option<&str>,
+    ) -> Result<(SessionHandle, Access), ApiError> {
+        let token = token.ok_or(ApiError::Unauthorized)?;
+        let (token_id, access) = self
+            .tokens
+            .lock()
+            .await
+            .get(&token_sha256(token))
+            .cloned()
+            .ok_or(ApiError::Unauthorized)?;
+        if token_id != id {
+            return Err(ApiError::NotFound(format!("no session {id:?}")));
+        }
+        Ok((self.task(id).await?, access))
+    }
+
+    /// The running task of a session, started (and its learner loaded) on first use.
+    async fn task(&self, id: &str) -> Result<SessionHandle, ApiError> {
+        let mut sessions = self.sessions.lock().await;
+        let entry = sessions
+            .get_mut(id)
+            .ok_or_else(|| ApiError::NotFound(format!("no session {id:?}")))?;
+        if let Some(task) = &entry.task {
+            return Ok(task.clone());
+        }
+        let setup = self.setup(&entry.row).await?;
+        let task = spawn_session(setup);
+        entry.task = Some(task.clone());
+        Ok(task)
+    }
+
+    async fn setup(&self, row: &SessionRow) -> Result<SessionSetup, ApiError> {
+        let broken = |what: String| ApiError::Internal(format!("session {}: {what}", row.id));
+        let world = self
+            .worlds
+            .get(&row.world)
+            .cloned()
+            .ok_or_else(|| broken(format!("unknown world {:?}", row.world)))?;
+        let vocabulary = self
+            .vocabularies
+            .get(&row.language)
+            .cloned()
+            .ok_or_else(|| broken(format!("unknown language {:?}", row.language)))?;
+        let params_map: Map<String, Value> = serde_json::from_str(&row.params_json)
+            .map_err(|error| broken(format!("stored params: {error}")))?;
+        let params: SessionParams = session_params_from_json(Some(&params_map))
+            .map_err(|error| broken(format!("stored params: {error}")))?;
+        let state_rows = self.store.states(&row.id).await?;
+        let (learner, state_created_in) = if state_rows.is_empty() {
+            (
+                Learner::new(params.learner, params.sim.laser.n_beams),
+                Vec::new(),
+            )
+        } else {
+            learner_from_rows(&params, &state_rows).map_err(broken)?
+        };
+        let episodes_started = self.store.last_episode_number(&row.id).await?;
+        Ok(SessionSetup {
+            row: row.clone(),
+            world,
+            params,
+            vocabulary,
+            learner,
+            state_created_in,
+            episodes_started,
+            writer: self.writer.clone(),
+        })
+    }
+}
+
+/// The token-hash entries of a session: its session token and its watch token.
+fn token_entries(row: &SessionRow) -> [(String, (String, Access)); 2] {
+    [
+        (row.token_sha256.clone(), (row.id.clone(), Access::Teacher)),
+        (
+            token_sha256(&watch_token(&row.token_sha256)),
+            (row.id.clone(), Access::Watcher),
+        ),
+    ]
+}

@@ -1,0 +1,252 @@
+//! The REST handlers. Each checks the token, then asks the session's task or
+//! reads the store; none touches a learner itself.
+
+use std::sync::Arc;
+
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, StatusCode};
+
+use crate::episode::EpisodeMode;
+use crate::service::auth::bearer_token;
+use crate::service::convert::{episode_summary, step_wire, world_wire};
+use crate::service::error::{ApiError, ApiJson, ErrorBody};
+use crate::service::registry::Registry;
+use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
+use crate::service::wire::{
+    CreateSessionRequest, EpisodeSummary, Health, InterpretationWire, PolicyWire, SessionCreated,
+    SessionStatus, StartEpisodeRequest, StepWire, UtteranceRequest, WorldWire,
+};
+
+/// Shared state of every handler.
+pub type AppState = Arc<Registry>;
+
+/// Longest episode a request may ask for: 100,000 steps of 0.25 s (almost 7 hours).
+pub const MAX_EPISODE_STEPS: i64 = 100_000;
+/// Fastest real-time multiple; beyond it, ask for speed 0.
+pub const MAX_SPEED: f64 = 1000.0;
+/// Longest transcript accepted, in bytes.
+pub const MAX_UTTERANCE_BYTES: usize = 2000;
+
+async fn authorized(
+    registry: &Registry,
+    id: &str,
+    headers: &HeaderMap,
+) -> Result<SessionHandle, ApiError> {
+    registry.authorize(id, bearer_token(headers)).await
+}
+
+/// The page a person opens in the browser, from `web/`, built into the binary.
+pub async fn index_page() -> axum::response::Html<&'static str> {
+    axum::response::Html(include_str!("../../../web/index.html"))
+}
+
+/// Answers once the server is ready.
+#[utoipa::path(get, path = "/healthz", responses((status = 200, body = Health)))]
+pub async fn healthz() -> ApiJson<Health> {
+    ApiJson(Health {
+        status: "ok".into(),
+    })
+}
+
+/// Creates a session: a robot in a world with a fresh learner.
+#[utoipa::path(post, path = "/api/sessions", request_body = CreateSessionRequest,
+    responses((status = 201, body = SessionCreated), (status = 400, body = ErrorBody)))]
+pub async fn create_session(
+    State(registry): State<AppState>,
+    ApiJson(request): ApiJson<CreateSessionRequest>,
+) -> Result<(StatusCode, ApiJson<SessionCreated>), ApiError> {
+    let created = registry.create(request).await?;
+    Ok((StatusCode::CREATED, ApiJson(created)))
+}
+
+/// Phase, current episode and counts of a session.
+#[utoipa::path(get, path = "/api/sessions/{id}", params(("id" = String, Path)),
+    security(("bearer" = [])),
+    responses((status = 200, body = SessionStatus), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
+pub async fn get_session(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Result<ApiJson<SessionStatus>, ApiError> {
+    let session = authorized(&registry, &id, &headers).await?;
+    Ok(ApiJson(session.request(SessionCommand::Status).await?))
+}
+
+/// Starts an episode: `trace`, `learn` or `evaluate`.
+#[utoipa::path(post, path = "/api/sessions/{id}/episodes", params(("id" = String, Path)),
+    security(("bearer" = [])), request_body = StartEpisodeRequest,
+    responses((status = 201, body = EpisodeSummary), (status = 400, body = ErrorBody),
+        (status = 401, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn start_episode(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    ApiJson(request): ApiJson<StartEpisodeRequest>,
+) -> Result<(StatusCode, ApiJson<EpisodeSummary>), ApiError> {
+    let session = authorized(&registry, &id, &headers).await?;
+    let mode = match request.mode.as_str() {
+        "trace" => EpisodeMode::Trace,
+        "learn" => EpisodeMode::Learn,
+        "evaluate" => EpisodeMode::Evaluate,
+        other => {
+            return Err(ApiError::bad_request(
+                "unknown_mode",
+                format!("unknown mode {other:?}; modes: trace, learn, evaluate"),
+            ))
+        }
+    };
+    let speed = request.speed.unwrap_or(1.0);
+    if !(speed.is_finite() && (0.0..=MAX_SPEED).contains(&speed)) {
+        return Err(ApiError::bad_request(
+            "invalid_speed",
+            format!("speed must be between 0 (as fast as possible) and {MAX_SPEED}, got {speed}"),
+        ));
+    }
+    let max_steps = request.max_steps.unwrap_or(2000);
+    if !(1..=MAX_EPISODE_STEPS).contains(&max_steps) {
+        return Err(ApiError::bad_request(
+            "invalid_max_steps",
+            format!("max_steps must be between 1 and {MAX_EPISODE_STEPS}, got {max_steps}"),
+        ));
+    }
+    let summary = session
+        .request(|reply| SessionCommand::StartEpisode {
+            mode,
+            speed,
+            max_steps: max_steps as u32,
+            reply,
+        })
+        .await??;
+    Ok((StatusCode::CREATED, ApiJson(summary)))
+}
+
+/// Stops the running episode; answers with its summary once it is stored.
+#[utoipa::path(post, path = "/api/sessions/{id}/episodes/current/stop", params(("id" = String, Path)),
+    security(("bearer" = [])),
+    responses((status = 200, body = EpisodeSummary), (status = 401, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn stop_episode(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Result<ApiJson<EpisodeSummary>, ApiError> {
+    let session = authorized(&registry, &id, &headers).await?;
+    Ok(ApiJson(
+        session.request(SessionCommand::StopEpisode).await??,
+    ))
+}
+
+/// Every episode of the session, as stored.
+#[utoipa::path(get, path = "/api/sessions/{id}/episodes", params(("id" = String, Path)),
+    security(("bearer" = [])),
+    responses((status = 200, body = [EpisodeSummary]), (status = 401, body = ErrorBody)))]
+pub async fn list_episodes(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Result<ApiJson<Vec<EpisodeSummary>>, ApiError> {
+    authorized(&registry, &id, &headers).await?;
+    let rows = registry.store().episodes(&id).await?;
+    Ok(ApiJson(rows.iter().map(episode_summary).collect()))
+}
+
+/// The step log of one episode, as stored (a running episode's latest steps
+/// appear as they are written, a fraction of a second late).
+#[utoipa::path(get, path = "/api/sessions/{id}/episodes/{n}/steps",
+    params(("id" = String, Path), ("n" = i64, Path)), security(("bearer" = [])),
+    responses((status = 200, body = [StepWire]), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
+pub async fn episode_steps(
+    State(registry): State<AppState>,
+    Path((id, number)): Path<(String, String)>,
+    headers: HeaderMap,
+) -> Result<ApiJson<Vec<StepWire>>, ApiError> {
+    authorized(&registry, &id, &headers).await?;
+    let number: i64 = number.parse().map_err(|_| {
+        ApiError::bad_request(
+            "invalid_episode_number",
+            format!("episode number must be an integer, got {number:?}"),
+        )
+    })?;
+    let episodes = registry.store().episodes(&id).await?;
+    if !episodes
+        .iter()
+        .any(|episode| episode.start.number == number)
+    {
+        return Err(ApiError::NotFound(format!("no episode {number}")));
+    }
+    let rows = registry.store().steps(&id, number).await?;
+    Ok(ApiJson(rows.iter().map(step_wire).collect()))
+}
+
+/// The stored states with their prototype scans and Q-values.
+#[utoipa::path(get, path = "/api/sessions/{id}/policy", params(("id" = String, Path)),
+    security(("bearer" = [])),
+    responses((status = 200, body = PolicyWire), (status = 401, body = ErrorBody)))]
+pub async fn policy(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Result<ApiJson<PolicyWire>, ApiError> {
+    let session = authorized(&registry, &id, &headers).await?;
+    Ok(ApiJson(session.request(SessionCommand::Policy).await?))
+}
+
+/// A transcript of the teacher's words: interpreted and applied to the running episode.
+#[utoipa::path(post, path = "/api/sessions/{id}/utterances", params(("id" = String, Path)),
+    security(("bearer" = [])), request_body = UtteranceRequest,
+    responses((status = 200, body = InterpretationWire), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody)))]
+pub async fn post_utterance(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    ApiJson(request): ApiJson<UtteranceRequest>,
+) -> Result<ApiJson<InterpretationWire>, ApiError> {
+    let session = authorized(&registry, &id, &headers).await?;
+    check_utterance(&request.text)?;
+    let interpretation = session
+        .request(|reply| SessionCommand::Utterance {
+            text: request.text,
+            source: UtteranceSource::Rest,
+            reply,
+        })
+        .await??;
+    Ok(ApiJson(interpretation))
+}
+
+/// Refuses empty or oversized transcripts.
+pub fn check_utterance(text: &str) -> Result<(), ApiError> {
+    if text.trim().is_empty() {
+        return Err(ApiError::bad_request("empty_text", "text is empty"));
+    }
+    if text.len() > MAX_UTTERANCE_BYTES {
+        return Err(ApiError::bad_request(
+            "text_too_long",
+            format!(
+                "text is {} bytes; at most {MAX_UTTERANCE_BYTES}",
+                text.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The built-in worlds, with walls, start and goal, for drawing.
+#[utoipa::path(get, path = "/api/worlds", responses((status = 200, body = [WorldWire])))]
+pub async fn list_worlds(State(registry): State<AppState>) -> ApiJson<Vec<WorldWire>> {
+    ApiJson(
+        registry
+            .worlds()
+            .iter()
+            .map(|world| world_wire(world))
+            .collect(),
+    )
+}
+
+/// Any other path.
+pub async fn not_found() -> ApiError {
+    ApiError::NotFound("no such path".into())
+}
+
+/// A known path with the wrong method.
+pub async fn method_not_allowed() -> ApiError {
+    ApiError::MethodNotAllowed
+}

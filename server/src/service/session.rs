@@ -1,0 +1,698 @@
+//! One teaching session: a tokio task that owns the session's world, robot
+//! and learner. Requests reach it over an `mpsc` channel; what the robot does
+//! goes out on a `broadcast` channel that never waits for a slow listener.
+//!
+//! Invariant: only this task touches the session's learner and episode, so
+//! no lock guards them. Every step row, episode and state reaches the store
+//! through the batching writer, in order; an episode's end is announced only
+//! after it has committed.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tokio::sync::{broadcast, mpsc, oneshot};
+use tokio::time::Instant;
+
+use crate::episode::{
+    apply_teaching, finish_episode, start_episode, step_episode, Episode, EpisodeMode,
+    EpisodeParams,
+};
+use crate::interpret::{
+    interpret, CommandWord, Interpretation, InterpretationKind, Phase, Vocabulary,
+};
+use crate::learn::{Action, Learner, TeachingEvent};
+use crate::service::clock::now_rfc3339;
+use crate::service::convert::{end_reason_name, state_rows, state_wires, step_row, step_wire};
+use crate::service::error::ApiError;
+use crate::service::params::SessionParams;
+use crate::service::wire::{
+    EpisodeSummary, InterpretationWire, LiveStep, PolicyWire, ServerMessage, SessionStatus,
+};
+use crate::sim::World;
+use crate::store::{
+    EpisodeEndRow, EpisodeStartRow, SessionRow, StepRow, UtteranceRow, WriteCommand, WriterHandle,
+};
+
+/// Steps run back to back at speed 0 before the task looks at its mailbox again.
+const FAST_BURST_STEPS: u32 = 256;
+/// At speed 0 the live view gets a step at most this often (a person cannot
+/// watch 60,000 steps a second, and a socket cannot carry them).
+const FAST_LIVE_INTERVAL: Duration = Duration::from_millis(50);
+/// Messages a watcher may fall behind by before it is dropped.
+pub const BROADCAST_CAPACITY: usize = 1024;
+
+/// Where an utterance came from, as stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UtteranceSource {
+    /// `POST /utterances`.
+    Rest,
+    /// A WebSocket message.
+    WebSocket,
+    /// The speech recognizer.
+    Speech,
+}
+
+impl UtteranceSource {
+    fn name(self) -> &'static str {
+        match self {
+            UtteranceSource::Rest => "rest",
+            UtteranceSource::WebSocket => "ws",
+            UtteranceSource::Speech => "speech",
+        }
+    }
+}
+
+/// A request to a session's task.
+pub enum SessionCommand {
+    /// Phase, current episode, counts.
+    Status(oneshot::Sender<SessionStatus>),
+    /// Start an episode.
+    StartEpisode {
+        /// Trace, learn or evaluate.
+        mode: EpisodeMode,
+        /// Multiple of real time; 0 as fast as possible.
+        speed: f64,
+        /// Step limit.
+        max_steps: u32,
+        /// The new episode.
+        reply: oneshot::Sender<Result<EpisodeSummary, ApiError>>,
+    },
+    /// Stop the running episode.
+    StopEpisode(oneshot::Sender<Result<EpisodeSummary, ApiError>>),
+    /// A transcript of the teacher's words.
+    Utterance {
+        /// The text.
+        text: String,
+        /// Where it came from.
+        source: UtteranceSource,
+        /// Its interpretation.
+        reply: oneshot::Sender<Result<InterpretationWire, ApiError>>,
+    },
+    /// An action command given directly (a button, not words).
+    Command {
+        /// The action, or `None` for stop.
+        action: Option<Action>,
+        /// Where it came from.
+        source: UtteranceSource,
+        /// What was applied.
+        reply: oneshot::Sender<Result<InterpretationWire, ApiError>>,
+    },
+    /// A qualifier word given directly.
+    Qualifier {
+        /// The word, in the session's language.
+        word: String,
+        /// Where it came from.
+        source: UtteranceSource,
+        /// What was applied.
+        reply: oneshot::Sender<Result<InterpretationWire, ApiError>>,
+    },
+    /// The states and Q-values.
+    Policy(oneshot::Sender<PolicyWire>),
+}
+
+/// A handle on a running session task; cheap to clone.
+#[derive(Clone)]
+pub struct SessionHandle {
+    commands: mpsc::Sender<SessionCommand>,
+    events: broadcast::Sender<Arc<ServerMessage>>,
+}
+
+impl SessionHandle {
+    /// Sends a request built around a reply channel and waits for the answer.
+    pub async fn request<T>(
+        &self,
+        make: impl FnOnce(oneshot::Sender<T>) -> SessionCommand,
+    ) -> Result<T, ApiError> {
+        let (reply, answer) = oneshot::channel();
+        self.commands
+            .send(make(reply))
+            .await
+            .map_err(|_| ApiError::Internal("session task has stopped".into()))?;
+        answer
+            .await
+            .map_err(|_| ApiError::Internal("session task dropped a request".into()))
+    }
+
+    /// Starts watching the session's live messages.
+    pub fn subscribe(&self) -> broadcast::Receiver<Arc<ServerMessage>> {
+        self.events.subscribe()
+    }
+}
+
+/// Everything a session task starts from.
+pub struct SessionSetup {
+    /// The stored session.
+    pub row: SessionRow,
+    /// Its world.
+    pub world: Arc<World>,
+    /// Its robot and learner parameters.
+    pub params: SessionParams,
+    /// The vocabulary of its language.
+    pub vocabulary: Arc<Vocabulary>,
+    /// Its learner, fresh or rebuilt from the store.
+    pub learner: Learner,
+    /// For each state, the episode that created it.
+    pub state_created_in: Vec<i64>,
+    /// Episodes started before (interrupted ones included).
+    pub episodes_started: i64,
+    /// The store's writer.
+    pub writer: WriterHandle,
+}
+
+/// The episode in progress.
+struct RunningEpisode {
+    number: i64,
+    speed: f64,
+    started_at: String,
+    episode: Episode,
+    /// The last step taken; it is written once the next step begins, so a
+    /// qualifier said in between joins it (as Eq. 10 adds R_U to that step).
+    pending_row: Option<StepRow>,
+    next_step_at: Instant,
+    /// A trace waits, without taking steps, for its first command.
+    waiting_for_first_command: bool,
+    last_live_at: Option<Instant>,
+}
+
+struct SessionTask {
+    row: SessionRow,
+    world: Arc<World>,
+    params: SessionParams,
+    vocabulary: Arc<Vocabulary>,
+    learner: Learner,
+    state_created_in: Vec<i64>,
+    episodes_started: i64,
+    writer: WriterHandle,
+    rng: ChaCha8Rng,
+    events: broadcast::Sender<Arc<ServerMessage>>,
+    running: Option<RunningEpisode>,
+}
+
+/// Starts a session's task and returns its handle.
+pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
+    let (commands, mailbox) = mpsc::channel(64);
+    let (events, _) = broadcast::channel(BROADCAST_CAPACITY);
+    // Each restart continues with fresh randomness that still depends only on
+    // the seed, the session and how far it had come.
+    let rng_seed = setup.params.seed
+        ^ fnv1a(&setup.row.id)
+        ^ (setup.episodes_started as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    let task = SessionTask {
+        row: setup.row,
+        world: setup.world,
+        params: setup.params,
+        vocabulary: setup.vocabulary,
+        learner: setup.learner,
+        state_created_in: setup.state_created_in,
+        episodes_started: setup.episodes_started,
+        writer: setup.writer,
+        rng: ChaCha8Rng::seed_from_u64(rng_seed),
+        events: events.clone(),
+        running: None,
+    };
+    tokio::spawn(task.run(mailbox));
+    SessionHandle { commands, events }
+}
+
+/// A stable 64-bit FNV-1a hash.
+fn fnv1a(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325, |hash, byte| {
+        (hash ^ byte as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// Sends to every watcher. No watcher is not an error; a lagging watcher is
+/// dropped by its own reader.
+fn broadcast_to(events: &broadcast::Sender<Arc<ServerMessage>>, message: ServerMessage) {
+    let _ = events.send(Arc::new(message));
+}
+
+/// The interpreter's phase for an episode mode.
+fn phase_of(mode: Option<EpisodeMode>) -> Phase {
+    match mode {
+        None => Phase::Idle,
+        Some(EpisodeMode::Trace) => Phase::Trace,
+        Some(EpisodeMode::Learn) => Phase::Learn,
+        Some(EpisodeMode::Evaluate) => Phase::Evaluate,
+    }
+}
+
+fn kind_name(kind: &InterpretationKind) -> &'static str {
+    match kind {
+        InterpretationKind::Command => "command",
+        InterpretationKind::Qualifier => "qualifier",
+        InterpretationKind::Unknown => "unknown",
+    }
+}
+
+impl SessionTask {
+    async fn run(mut self, mut mailbox: mpsc::Receiver<SessionCommand>) {
+        loop {
+            let next_step_at = self
+                .running
+                .as_ref()
+                .filter(|running| !running.waiting_for_first_command)
+                .map(|running| running.next_step_at);
+            tokio::select! {
+                command = mailbox.recv() => match command {
+                    Some(command) => self.handle(command).await,
+                    None => break,
+                },
+                _ = tokio::time::sleep_until(next_step_at.unwrap_or_else(Instant::now)),
+                    if next_step_at.is_some() => self.advance().await,
+            }
+        }
+        // Every handle is gone (the server is stopping): what has been
+        // written stays; a running episode is marked interrupted at the next start.
+        if let Some(running) = self.running.take() {
+            if let Some(row) = running.pending_row {
+                let _ = self.writer.send(WriteCommand::Step(row)).await;
+            }
+        }
+    }
+
+    fn phase(&self) -> Phase {
+        phase_of(self.running.as_ref().map(|r| r.episode.params.mode))
+    }
+
+    fn broadcast(&self, message: ServerMessage) {
+        broadcast_to(&self.events, message);
+    }
+
+    async fn handle(&mut self, command: SessionCommand) {
+        match command {
+            SessionCommand::Status(reply) => {
+                let _ = reply.send(self.status());
+            }
+            SessionCommand::StartEpisode {
+                mode,
+                speed,
+                max_steps,
+                reply,
+            } => {
+                let _ = reply.send(self.start(mode, speed, max_steps).await);
+            }
+            SessionCommand::StopEpisode(reply) => {
+                let result = match self.running.as_mut() {
+                    None => Err(ApiError::Conflict("no episode is running".into())),
+                    Some(running) => {
+                        apply_teaching(&mut running.episode, &TeachingEvent::Stop);
+                        self.end_episode().await
+                    }
+                };
+                let _ = reply.send(result);
+            }
+            SessionCommand::Utterance {
+                text,
+                source,
+                reply,
+            } => {
+                let interpretation = interpret(&self.vocabulary, &text, self.phase());
+                let _ = reply.send(
+                    self.apply_interpretation(text, interpretation, source)
+                        .await,
+                );
+            }
+            SessionCommand::Command {
+                action,
+                source,
+                reply,
+            } => {
+                let phase = self.phase();
+                let word = action.map_or("stop", Action::name).to_string();
+                let event = match action {
+                    Some(action) => TeachingEvent::Command {
+                        action,
+                        qualifier: None,
+                    },
+                    None => TeachingEvent::Stop,
+                };
+                let interpretation = Interpretation {
+                    kind: InterpretationKind::Command,
+                    words: vec![word.clone()],
+                    action: Some(action.map_or(CommandWord::Stop, CommandWord::Action)),
+                    qualifier: None,
+                    reward: None,
+                    events: if matches!(phase, Phase::Idle) {
+                        Vec::new()
+                    } else {
+                        vec![event]
+                    },
+                };
+                let _ = reply.send(
+                    self.apply_interpretation(word, interpretation, source)
+                        .await,
+                );
+            }
+            SessionCommand::Qualifier {
+                word,
+                source,
+                reply,
+            } => {
+                let interpretation = interpret(&self.vocabulary, &word, self.phase());
+                let result = if interpretation.kind == InterpretationKind::Qualifier {
+                    self.apply_interpretation(word, interpretation, source)
+                        .await
+                } else {
+                    Err(ApiError::bad_request(
+                        "not_a_qualifier",
+                        format!(
+                            "{word:?} is not a qualifier in language {:?}",
+                            self.vocabulary.language()
+                        ),
+                    ))
+                };
+                let _ = reply.send(result);
+            }
+            SessionCommand::Policy(reply) => {
+                let _ = reply.send(PolicyWire {
+                    states: state_wires(&self.learner),
+                });
+            }
+        }
+    }
+
+    fn status(&self) -> SessionStatus {
+        SessionStatus {
+            id: self.row.id.clone(),
+            world: self.row.world.clone(),
+            language: self.row.language.clone(),
+            phase: match self.phase() {
+                Phase::Idle => "idle",
+                Phase::Trace => "trace",
+                Phase::Learn => "learn",
+                Phase::Evaluate => "evaluate",
+            }
+            .to_string(),
+            current_episode: self.running.as_ref().map(|r| self.running_summary(r)),
+            states: self.learner.states.len(),
+            episodes: self.episodes_started,
+            created_at: self.row.created_at.clone(),
+        }
+    }
+
+    fn running_summary(&self, running: &RunningEpisode) -> EpisodeSummary {
+        let episode = &running.episode;
+        let totals = &episode.totals;
+        EpisodeSummary {
+            number: running.number,
+            mode: episode.params.mode.name().to_string(),
+            status: if episode.ended.is_some() {
+                "ended"
+            } else {
+                "running"
+            }
+            .to_string(),
+            speed: running.speed,
+            max_steps: i64::from(episode.params.max_steps),
+            steps: i64::from(episode.step_idx),
+            total_reward: totals.total_reward,
+            user_reward: totals.user_reward,
+            reached_goal: episode.ended == Some(crate::episode::EpisodeEnd::ReachedGoal),
+            collided: episode.ended == Some(crate::episode::EpisodeEnd::Collided),
+            end_reason: episode.ended.map(|end| end_reason_name(end).to_string()),
+            sim_seconds: f64::from(episode.step_idx) * f64::from(self.params.sim.control_step_s),
+            path_length_m: f64::from(totals.path_length_m),
+            feedback_events: i64::from(totals.feedback_events),
+            states_created: i64::from(totals.states_created),
+            started_at: running.started_at.clone(),
+            ended_at: None,
+        }
+    }
+
+    async fn start(
+        &mut self,
+        mode: EpisodeMode,
+        speed: f64,
+        max_steps: u32,
+    ) -> Result<EpisodeSummary, ApiError> {
+        if let Some(running) = &self.running {
+            return Err(ApiError::Conflict(format!(
+                "episode {} is still running; stop it first",
+                running.number
+            )));
+        }
+        let number = self.episodes_started + 1;
+        let params = EpisodeParams {
+            max_steps,
+            max_hold_steps: self.params.max_hold_steps,
+            ..EpisodeParams::for_mode(mode)
+        };
+        let episode = start_episode(&self.params.sim, params, self.world.start);
+        let started_at = now_rfc3339();
+        self.writer
+            .send(WriteCommand::StartEpisode(EpisodeStartRow {
+                session_id: self.row.id.clone(),
+                number,
+                mode: mode.name().to_string(),
+                speed,
+                max_steps: i64::from(max_steps),
+                started_at: started_at.clone(),
+            }))
+            .await
+            .map_err(|error| ApiError::Internal(format!("writer: {error}")))?;
+        self.episodes_started = number;
+        let running = RunningEpisode {
+            number,
+            speed,
+            started_at,
+            episode,
+            pending_row: None,
+            next_step_at: Instant::now(),
+            waiting_for_first_command: mode == EpisodeMode::Trace,
+            last_live_at: None,
+        };
+        let summary = self.running_summary(&running);
+        self.running = Some(running);
+        tracing::info!(session = %self.row.id, number, mode = mode.name(), speed, "episode started");
+        self.broadcast(ServerMessage::EpisodeStarted(summary.clone()));
+        Ok(summary)
+    }
+
+    /// Takes the steps that are due: one in real time, a burst at speed 0.
+    async fn advance(&mut self) {
+        let Some(speed) = self.running.as_ref().map(|r| r.speed) else {
+            return;
+        };
+        let burst = if speed > 0.0 { 1 } else { FAST_BURST_STEPS };
+        for _ in 0..burst {
+            if !self.take_step().await {
+                self.end_episode_logged().await;
+                return;
+            }
+        }
+        if let Some(running) = self.running.as_mut() {
+            if speed > 0.0 {
+                let period =
+                    Duration::from_secs_f64(f64::from(self.params.sim.control_step_s) / speed);
+                running.next_step_at += period;
+                // After a stall (a slow disk, a busy machine) the robot does
+                // not sprint to catch up; it carries on at its pace from now.
+                let now = Instant::now();
+                if running.next_step_at + 4 * period < now {
+                    running.next_step_at = now + period;
+                }
+            } else {
+                running.next_step_at = Instant::now();
+            }
+        }
+    }
+
+    /// One control step; false once the episode has ended.
+    async fn take_step(&mut self) -> bool {
+        let Some(running) = self.running.as_mut() else {
+            return false;
+        };
+        let user_reward_before = running.episode.totals.user_reward;
+        let states_before = self.learner.states.len();
+        let Some(record) = step_episode(
+            &self.params.sim,
+            &self.world,
+            &mut self.learner,
+            &mut running.episode,
+            &mut self.rng,
+        ) else {
+            return false;
+        };
+        let mut row = step_row(&self.row.id, running.number, &record);
+        row.user_reward = running.episode.totals.user_reward - user_reward_before;
+        if let Some(previous) = running.pending_row.replace(row) {
+            if let Err(error) = self.writer.send(WriteCommand::Step(previous)).await {
+                tracing::error!(%error, "step log writer is gone");
+            }
+        }
+        for _ in states_before..self.learner.states.len() {
+            self.state_created_in.push(running.number);
+        }
+        let ended = running.episode.ended.is_some();
+        let now = Instant::now();
+        let live_due = running.speed > 0.0
+            || ended
+            || running
+                .last_live_at
+                .is_none_or(|at| now.duration_since(at) >= FAST_LIVE_INTERVAL);
+        if self.events.receiver_count() > 0 {
+            if record.state_is_new {
+                if let Some(state) = record.state {
+                    broadcast_to(
+                        &self.events,
+                        ServerMessage::StateCreated {
+                            episode: running.number,
+                            step_idx: i64::from(record.step_idx),
+                            state_id: state as i64,
+                        },
+                    );
+                }
+            }
+            if live_due {
+                running.last_live_at = Some(now);
+                if let Some(row) = &running.pending_row {
+                    let message = ServerMessage::Step(LiveStep {
+                        episode: running.number,
+                        step: step_wire(row),
+                        laser: running.episode.readings().laser_m.clone(),
+                        laser_every: 1,
+                    });
+                    broadcast_to(&self.events, message);
+                }
+            }
+        }
+        !ended
+    }
+
+    async fn end_episode_logged(&mut self) {
+        if let Err(error) = self.end_episode().await {
+            tracing::error!(%error, session = %self.row.id, "could not end episode");
+        }
+    }
+
+    /// Completes the running episode's update and commits it: its last
+    /// steps, its summary and the whole state table in one transaction.
+    async fn end_episode(&mut self) -> Result<EpisodeSummary, ApiError> {
+        let Some(mut running) = self.running.take() else {
+            return Err(ApiError::Conflict("no episode is running".into()));
+        };
+        if running.episode.ended.is_none() {
+            apply_teaching(&mut running.episode, &TeachingEvent::Stop);
+        }
+        finish_episode(
+            &self.params.sim,
+            &self.world,
+            &mut self.learner,
+            &mut running.episode,
+            &mut self.rng,
+        );
+        let mut summary = self.running_summary(&running);
+        let ended_at = now_rfc3339();
+        summary.ended_at = Some(ended_at.clone());
+        summary.status = "ended".into();
+        let end = EpisodeEndRow {
+            session_id: self.row.id.clone(),
+            number: running.number,
+            steps: summary.steps,
+            total_reward: summary.total_reward,
+            user_reward: summary.user_reward,
+            reached_goal: summary.reached_goal,
+            collided: summary.collided,
+            end_reason: summary
+                .end_reason
+                .clone()
+                .unwrap_or_else(|| "stopped".into()),
+            sim_seconds: summary.sim_seconds,
+            path_length_m: summary.path_length_m,
+            feedback_events: summary.feedback_events,
+            states_created: summary.states_created,
+            ended_at,
+        };
+        if let Some(row) = running.pending_row.take() {
+            self.writer
+                .send(WriteCommand::Step(row))
+                .await
+                .map_err(|error| ApiError::Internal(format!("writer: {error}")))?;
+        }
+        let states = state_rows(&self.row.id, &self.learner, &self.state_created_in);
+        let (done, committed) = oneshot::channel();
+        self.writer
+            .send(WriteCommand::FinishEpisode { end, states, done })
+            .await
+            .map_err(|error| ApiError::Internal(format!("writer: {error}")))?;
+        match committed.await {
+            Ok(Ok(())) => {}
+            Ok(Err(error)) => return Err(ApiError::Internal(format!("finish episode: {error}"))),
+            Err(_) => return Err(ApiError::Internal("writer dropped an episode".into())),
+        }
+        tracing::info!(
+            session = %self.row.id,
+            number = running.number,
+            steps = summary.steps,
+            end = summary.end_reason.as_deref().unwrap_or(""),
+            states = self.learner.states.len(),
+            "episode ended"
+        );
+        self.broadcast(ServerMessage::EpisodeEnded(summary.clone()));
+        Ok(summary)
+    }
+
+    /// Applies an interpretation's events to the running episode, stores the
+    /// utterance and tells the watchers.
+    async fn apply_interpretation(
+        &mut self,
+        text: String,
+        interpretation: Interpretation,
+        source: UtteranceSource,
+    ) -> Result<InterpretationWire, ApiError> {
+        let mut applied = false;
+        let mut ends_episode = false;
+        let episode_number = self.running.as_ref().map(|r| r.number);
+        let step_idx = self.running.as_ref().map(|r| i64::from(r.episode.step_idx));
+        if let Some(running) = self.running.as_mut() {
+            for event in &interpretation.events {
+                let outcome = apply_teaching(&mut running.episode, event);
+                if let Some(row) = running.pending_row.as_mut() {
+                    row.user_reward += outcome.reward_applied;
+                }
+                if outcome.action_applied.is_some() {
+                    running.waiting_for_first_command = false;
+                    // A command takes effect at once, not at the next tick.
+                    running.next_step_at = running.next_step_at.min(Instant::now());
+                }
+                applied |= outcome.reward_applied != 0.0
+                    || outcome.action_applied.is_some()
+                    || outcome.ended_episode;
+                ends_episode |= outcome.ended_episode;
+            }
+        }
+        let wire = InterpretationWire {
+            text: text.clone(),
+            kind: kind_name(&interpretation.kind).to_string(),
+            words: interpretation.words.clone(),
+            reward: interpretation.reward,
+            action: interpretation.action.map(|word| word.name().to_string()),
+            qualifier: interpretation.qualifier.map(|q| q.name().to_string()),
+            applied,
+            episode: episode_number,
+        };
+        self.writer
+            .send(WriteCommand::Utterance(UtteranceRow {
+                session_id: self.row.id.clone(),
+                episode_number,
+                step_idx,
+                text,
+                source: source.name().to_string(),
+                kind: wire.kind.clone(),
+                words_json: serde_json::to_string(&wire.words).unwrap_or_else(|_| "[]".into()),
+                action: wire.action.clone(),
+                reward: wire.reward,
+                created_at: now_rfc3339(),
+            }))
+            .await
+            .map_err(|error| ApiError::Internal(format!("writer: {error}")))?;
+        self.broadcast(ServerMessage::Interpretation(wire.clone()));
+        if ends_episode {
+            self.end_episode().await?;
+        }
+        Ok(wire)
+    }
+}

@@ -1,0 +1,314 @@
+//! The JSON of the REST API and the WebSocket, separate from the core types
+//! and converted by hand, so the core can change without breaking clients.
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+use utoipa::ToSchema;
+
+/// `POST /api/sessions`.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CreateSessionRequest {
+    /// A built-in world: t1, t2, t3 or t4.
+    pub world: String,
+    /// The teacher's language: `es` (default) or `en`.
+    #[serde(default)]
+    pub language: Option<String>,
+    /// Optional learner parameters, e.g. `{"alpha": 0.3, "actions": "discrete"}`.
+    #[serde(default)]
+    #[schema(value_type = Option<Object>)]
+    pub params: Option<Map<String, Value>>,
+}
+
+/// A session as created: the token is shown only here.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct SessionCreated {
+    /// Session id.
+    pub id: String,
+    /// The secret for `Authorization: Bearer <token>`. Keep it: it is not shown again.
+    pub token: String,
+    /// A token that lets a WebSocket watch the session without speaking to it.
+    pub watch_token: String,
+    /// World name.
+    pub world: String,
+    /// Language.
+    pub language: String,
+    /// The parameters given.
+    #[schema(value_type = Object)]
+    pub params: Map<String, Value>,
+    /// RFC 3339 creation time.
+    pub created_at: String,
+}
+
+/// `GET /api/sessions/{id}`.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct SessionStatus {
+    /// Session id.
+    pub id: String,
+    /// World name.
+    pub world: String,
+    /// Language.
+    pub language: String,
+    /// `idle`, `trace`, `learn` or `evaluate`.
+    pub phase: String,
+    /// The running episode, if any.
+    pub current_episode: Option<EpisodeSummary>,
+    /// States stored.
+    pub states: usize,
+    /// Episodes started so far (the running one included).
+    pub episodes: i64,
+    /// RFC 3339 creation time.
+    pub created_at: String,
+}
+
+/// `POST /api/sessions/{id}/episodes`.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StartEpisodeRequest {
+    /// `trace`, `learn` or `evaluate`.
+    pub mode: String,
+    /// Multiple of real time; 0 runs as fast as the CPU allows. Default 1.
+    #[serde(default)]
+    pub speed: Option<f64>,
+    /// Step limit (0.25 s steps). Default 2000.
+    #[serde(default)]
+    pub max_steps: Option<i64>,
+}
+
+/// One episode, running or ended.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct EpisodeSummary {
+    /// 1-based number within the session.
+    pub number: i64,
+    /// `trace`, `learn` or `evaluate`.
+    pub mode: String,
+    /// `running`, `ended`, or `interrupted` (the server stopped during it).
+    pub status: String,
+    /// Speed it runs at.
+    pub speed: f64,
+    /// Its step limit.
+    pub max_steps: i64,
+    /// Steps taken.
+    pub steps: i64,
+    /// Sum of rewards, task and user.
+    pub total_reward: f64,
+    /// Sum of the teacher's rewards.
+    pub user_reward: f64,
+    /// Ended in the goal.
+    pub reached_goal: bool,
+    /// Ended by touching a wall.
+    pub collided: bool,
+    /// `reached_goal`, `collided`, `step_limit`, `stopped` (absent while running).
+    pub end_reason: Option<String>,
+    /// Simulated seconds.
+    pub sim_seconds: f64,
+    /// Distance driven, metres.
+    pub path_length_m: f64,
+    /// Teaching events applied.
+    pub feedback_events: i64,
+    /// States created during it.
+    pub states_created: i64,
+    /// RFC 3339 start time.
+    pub started_at: String,
+    /// RFC 3339 end time.
+    pub ended_at: Option<String>,
+}
+
+/// One weighted component of an action.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct ComponentWire {
+    /// `forward`, `backward`, `left` or `right`.
+    pub action: String,
+    /// Its weight in the blend (1 for a single action).
+    pub weight: f64,
+}
+
+/// One logged step.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct StepWire {
+    /// Step number within the episode, from 0.
+    pub step_idx: i64,
+    /// Pose after the step: x, metres.
+    pub x_m: f64,
+    /// Pose after the step: y, metres.
+    pub y_m: f64,
+    /// Pose after the step: heading, radians.
+    pub heading_rad: f64,
+    /// Matched state (absent: none).
+    pub state_id: Option<i64>,
+    /// The state was created by this step's scan.
+    pub state_is_new: bool,
+    /// The one or two component actions and their weights.
+    pub components: Vec<ComponentWire>,
+    /// Linear velocity sent, m/s.
+    pub linear_m_s: f64,
+    /// Angular velocity sent, rad/s.
+    pub angular_rad_s: f64,
+    /// Task reward R_RL.
+    pub reward: f64,
+    /// The teacher's reward R_U on this step.
+    pub user_reward: f64,
+}
+
+/// Q-values of one state.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct QValuesWire {
+    /// Q(s, forward).
+    pub forward: f64,
+    /// Q(s, backward).
+    pub backward: f64,
+    /// Q(s, left).
+    pub left: f64,
+    /// Q(s, right).
+    pub right: f64,
+}
+
+/// One stored state.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct StateWire {
+    /// State id.
+    pub id: i64,
+    /// The prototype laser scan, metres, beam 0 on the right.
+    pub prototype: Vec<f32>,
+    /// Its Q-values.
+    pub q: QValuesWire,
+}
+
+/// `GET /api/sessions/{id}/policy`.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct PolicyWire {
+    /// Every state, by id.
+    pub states: Vec<StateWire>,
+}
+
+/// `POST /api/sessions/{id}/utterances`.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UtteranceRequest {
+    /// What the teacher said, as text.
+    pub text: String,
+}
+
+/// How an utterance was understood and what it did.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct InterpretationWire {
+    /// The text as received.
+    pub text: String,
+    /// `command`, `qualifier` or `unknown`.
+    pub kind: String,
+    /// The words of interest found.
+    pub words: Vec<String>,
+    /// The user reward R_U, for a qualifier.
+    pub reward: Option<f64>,
+    /// `forward`, `backward`, `left`, `right` or `stop`, for a command.
+    pub action: Option<String>,
+    /// The qualifier's name, if any.
+    pub qualifier: Option<String>,
+    /// Whether it changed the running episode.
+    pub applied: bool,
+    /// The episode it was applied to.
+    pub episode: Option<i64>,
+}
+
+/// A built-in world, for drawing.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct WorldWire {
+    /// Name.
+    pub name: String,
+    /// Wall segments `[x1, y1, x2, y2]`, metres.
+    pub walls: Vec<[f32; 4]>,
+    /// Start pose `[x m, y m, heading degrees]`.
+    pub start: [f32; 3],
+    /// Goal centre `[x, y]`, metres.
+    pub goal_center: [f32; 2],
+    /// Goal radius, metres.
+    pub goal_radius_m: f32,
+    /// Lower-left corner of the walls' bounding box.
+    pub bounds_min: [f32; 2],
+    /// Upper-right corner of the walls' bounding box.
+    pub bounds_max: [f32; 2],
+}
+
+/// `GET /healthz`.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct Health {
+    /// Always `ok` when the server answers.
+    pub status: String,
+}
+
+/// A message from a WebSocket client.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ClientMessage {
+    /// A transcript of what the teacher said.
+    Transcript {
+        /// The text.
+        text: String,
+    },
+    /// An action command: forward, backward, left, right or stop.
+    Command {
+        /// The action.
+        action: String,
+    },
+    /// A qualifier word in the session's language ("bien", "good").
+    Qualifier {
+        /// The word.
+        word: String,
+    },
+    /// Laser readings in step messages: every n-th (0: none).
+    Subscribe {
+        /// Keep every n-th reading.
+        laser_every: usize,
+    },
+}
+
+/// A step as streamed live.
+#[derive(Clone, Debug, Serialize)]
+pub struct LiveStep {
+    /// Episode number.
+    pub episode: i64,
+    /// The step.
+    #[serde(flatten)]
+    pub step: StepWire,
+    /// Laser readings, every `laser_every`-th (empty when not requested).
+    pub laser: Vec<f32>,
+    /// Which readings `laser` keeps.
+    pub laser_every: usize,
+}
+
+/// A message from the server on the WebSocket.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum ServerMessage {
+    /// Sent once on connecting.
+    Hello {
+        /// The session.
+        session: SessionStatus,
+        /// Whether this socket may send (it holds the token).
+        can_send: bool,
+    },
+    /// One control step.
+    Step(LiveStep),
+    /// A state was created.
+    StateCreated {
+        /// Episode number.
+        episode: i64,
+        /// Step at which it was created.
+        step_idx: i64,
+        /// The new state's id.
+        state_id: i64,
+    },
+    /// An utterance was interpreted.
+    Interpretation(InterpretationWire),
+    /// An episode started.
+    EpisodeStarted(EpisodeSummary),
+    /// An episode ended (its summary is committed to the database).
+    EpisodeEnded(EpisodeSummary),
+    /// A client message was refused; the socket stays open.
+    Error {
+        /// Machine-readable code.
+        code: String,
+        /// What was wrong.
+        message: String,
+    },
+}

@@ -1,0 +1,255 @@
+//! The live WebSocket: the session's steps and events out, the teacher's
+//! transcripts, commands and qualifiers in. Each socket is a reader and a
+//! writer task joined by `select!`; a watcher that falls behind the session's
+//! broadcast is told so and dropped, and never slows the robot.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path, State};
+use axum::http::HeaderMap;
+use axum::response::Response;
+use futures_util::{SinkExt, StreamExt};
+use serde::Deserialize;
+use tokio::sync::{broadcast, mpsc};
+
+use crate::learn::Action;
+use crate::service::auth::bearer_token;
+use crate::service::error::{ApiError, ApiQuery};
+use crate::service::registry::Access;
+use crate::service::routes::{check_utterance, AppState};
+use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
+use crate::service::wire::{ClientMessage, LiveStep, ServerMessage};
+
+/// Longest client message accepted, bytes.
+const MAX_CLIENT_MESSAGE_BYTES: usize = 8 * 1024;
+
+/// Query of the WebSocket URL.
+#[derive(Debug, Deserialize)]
+pub struct WsQuery {
+    /// The session token or its watch token (or use the Authorization header).
+    pub token: Option<String>,
+    /// Laser readings in step messages: every n-th (default 1: all 180; 0: none).
+    pub laser_every: Option<usize>,
+}
+
+/// `GET /api/sessions/{id}/ws`: upgrades to the live WebSocket.
+#[utoipa::path(get, path = "/api/sessions/{id}/ws",
+    params(("id" = String, Path), ("token" = Option<String>, Query), ("laser_every" = Option<usize>, Query)),
+    responses((status = 101, description = "switching to the WebSocket protocol"),
+        (status = 401, body = crate::service::error::ErrorBody)))]
+pub async fn session_socket(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    ApiQuery(query): ApiQuery<WsQuery>,
+    headers: HeaderMap,
+    upgrade: WebSocketUpgrade,
+) -> Result<Response, ApiError> {
+    let token = query.token.as_deref().or_else(|| bearer_token(&headers));
+    let (session, access) = registry.authorize_with_access(&id, token).await?;
+    let laser_every = query.laser_every.unwrap_or(1);
+    Ok(upgrade
+        .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
+        .on_upgrade(move |socket| run_socket(socket, session, access, laser_every)))
+}
+
+/// The step message as this socket wants it: every n-th laser reading.
+fn decimated(step: &LiveStep, laser_every: usize) -> ServerMessage {
+    let mut step = step.clone();
+    step.laser = if laser_every == 0 {
+        Vec::new()
+    } else {
+        step.laser.iter().step_by(laser_every).copied().collect()
+    };
+    step.laser_every = laser_every;
+    ServerMessage::Step(step)
+}
+
+fn error_message(code: &str, message: impl Into<String>) -> ServerMessage {
+    ServerMessage::Error {
+        code: code.to_string(),
+        message: message.into(),
+    }
+}
+
+async fn run_socket(socket: WebSocket, session: SessionHandle, access: Access, laser_every: usize) {
+    let (mut sink, mut stream) = socket.split();
+    let mut events = session.subscribe();
+    let laser_every = Arc::new(AtomicUsize::new(laser_every));
+    // Replies to this socket's own messages, kept apart from the broadcast.
+    let (replies, mut reply_box) = mpsc::channel::<ServerMessage>(32);
+
+    let hello = match session.request(SessionCommand::Status).await {
+        Ok(status) => ServerMessage::Hello {
+            session: status,
+            can_send: access == Access::Teacher,
+        },
+        Err(error) => error_message(error.code(), error.to_string()),
+    };
+    let send_json = |message: &ServerMessage| {
+        serde_json::to_string(message).map(|text| Message::Text(text.into()))
+    };
+    if let Ok(message) = send_json(&hello) {
+        if sink.send(message).await.is_err() {
+            return;
+        }
+    }
+
+    let writer_laser_every = laser_every.clone();
+    let mut writer = tokio::spawn(async move {
+        loop {
+            let message = tokio::select! {
+                reply = reply_box.recv() => match reply {
+                    Some(reply) => reply,
+                    None => break,
+                },
+                event = events.recv() => match event {
+                    Ok(event) => match &*event {
+                        ServerMessage::Step(step) => {
+                            decimated(step, writer_laser_every.load(Ordering::Relaxed))
+                        }
+                        other => other.clone(),
+                    },
+                    Err(broadcast::error::RecvError::Lagged(missed)) => {
+                        // Too slow for the robot: say so and hang up rather than
+                        // make the session wait.
+                        let farewell = error_message(
+                            "lagged",
+                            format!("this client fell {missed} messages behind and is dropped"),
+                        );
+                        if let Ok(message) = send_json(&farewell) {
+                            let _ = sink.send(message).await;
+                        }
+                        let _ = sink.send(Message::Close(None)).await;
+                        break;
+                    }
+                    Err(broadcast::error::RecvError::Closed) => break,
+                },
+            };
+            match send_json(&message) {
+                Ok(text) => {
+                    if sink.send(text).await.is_err() {
+                        break;
+                    }
+                }
+                Err(error) => tracing::error!(%error, "could not encode a message"),
+            }
+        }
+    });
+
+    let mut reader = tokio::spawn(async move {
+        while let Some(Ok(message)) = stream.next().await {
+            let text = match message {
+                Message::Text(text) => text,
+                Message::Close(_) => break,
+                Message::Binary(_) => {
+                    let _ = replies
+                        .send(error_message(
+                            "unsupported_message",
+                            "this socket takes JSON text messages; audio goes to /listen",
+                        ))
+                        .await;
+                    continue;
+                }
+                _ => continue,
+            };
+            let reply = handle_client_text(&session, access, &laser_every, text.as_str()).await;
+            if let Some(reply) = reply {
+                if replies.send(reply).await.is_err() {
+                    break;
+                }
+            }
+        }
+    });
+
+    tokio::select! {
+        _ = &mut writer => reader.abort(),
+        _ = &mut reader => writer.abort(),
+    }
+}
+
+/// Handles one text message; returns a direct reply if there is one (errors;
+/// interpretations reach every watcher through the broadcast instead).
+async fn handle_client_text(
+    session: &SessionHandle,
+    access: Access,
+    laser_every: &AtomicUsize,
+    text: &str,
+) -> Option<ServerMessage> {
+    let message: ClientMessage = match serde_json::from_str(text) {
+        Ok(message) => message,
+        Err(error) => {
+            return Some(error_message(
+                "invalid_message",
+                format!(
+                    "{error}; expected {{\"type\": \"transcript\"|\"command\"|\"qualifier\"|\"subscribe\", ...}}"
+                ),
+            ))
+        }
+    };
+    if let ClientMessage::Subscribe { laser_every: every } = message {
+        laser_every.store(every, Ordering::Relaxed);
+        return None;
+    }
+    if access != Access::Teacher {
+        return Some(error_message(
+            "read_only",
+            "this socket watches with the watch token; sending needs the session token",
+        ));
+    }
+    let result = match message {
+        ClientMessage::Transcript { text } => match check_utterance(&text) {
+            Ok(()) => {
+                session
+                    .request(|reply| SessionCommand::Utterance {
+                        text,
+                        source: UtteranceSource::WebSocket,
+                        reply,
+                    })
+                    .await
+            }
+            Err(error) => Err(error),
+        },
+        ClientMessage::Command { action } => {
+            let parsed = match action.as_str() {
+                "stop" => Some(None),
+                name => Action::ALL.into_iter().find(|a| a.name() == name).map(Some),
+            };
+            match parsed {
+                Some(action) => {
+                    session
+                        .request(|reply| SessionCommand::Command {
+                            action,
+                            source: UtteranceSource::WebSocket,
+                            reply,
+                        })
+                        .await
+                }
+                None => Err(ApiError::bad_request(
+                    "unknown_action",
+                    format!(
+                        "unknown action {action:?}; actions: forward, backward, left, right, stop"
+                    ),
+                )),
+            }
+        }
+        ClientMessage::Qualifier { word } => match check_utterance(&word) {
+            Ok(()) => {
+                session
+                    .request(|reply| SessionCommand::Qualifier {
+                        word,
+                        source: UtteranceSource::WebSocket,
+                        reply,
+                    })
+                    .await
+            }
+            Err(error) => Err(error),
+        },
+        ClientMessage::Subscribe { .. } => return None,
+    };
+    match result {
+        Ok(Ok(_)) => None,
+        Ok(Err(error)) | Err(error) => Some(error_message(error.code(), error.to_string())),
+    }
+}

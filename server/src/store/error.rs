@@ -1,0 +1,115 @@
+//! `StoreError`: everything that can go wrong between the service and SQLite.
+
+use std::path::PathBuf;
+
+use tokio::sync::mpsc::error::TrySendError;
+
+use super::writer::WriteCommand;
+
+/// An error of the store or of its writer.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// The database URL or path could not be parsed.
+    #[error("invalid database url {url:?}")]
+    InvalidUrl {
+        /// The URL as given.
+        url: String,
+        /// What sqlx made of it.
+        #[source]
+        source: sqlx::Error,
+    },
+    /// The folder that should hold the database file could not be created.
+    #[error("create database directory {path:?}")]
+    CreateDirectory {
+        /// The folder.
+        path: PathBuf,
+        /// Why it could not be created.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The database could not be opened.
+    #[error("open database {path:?}")]
+    Connect {
+        /// The database file.
+        path: PathBuf,
+        /// Why it could not be opened.
+        #[source]
+        source: sqlx::Error,
+    },
+    /// The schema could not be brought up to date.
+    #[error("run migrations")]
+    Migrate(#[source] sqlx::migrate::MigrateError),
+    /// A statement failed: a constraint, a busy database, a full disk.
+    #[error("{operation}")]
+    Sql {
+        /// What the store was doing, e.g. `"append steps"`.
+        operation: &'static str,
+        /// What SQLite said.
+        #[source]
+        source: sqlx::Error,
+    },
+    /// An episode was to be ended that is not running (unknown, already
+    /// ended, or interrupted).
+    #[error("episode {number} of session {session_id:?} is not running")]
+    EpisodeNotRunning {
+        /// The session of the episode.
+        session_id: String,
+        /// The number of the episode.
+        number: i64,
+    },
+    /// A state given with an episode's end belongs to another session.
+    #[error("state {state_id} belongs to session {found:?}, not to {expected:?}")]
+    StateOfOtherSession {
+        /// The session whose episode ended.
+        expected: String,
+        /// The session the state names.
+        found: String,
+        /// The id of the state.
+        state_id: i64,
+    },
+    /// The states given with an episode's end are not numbered 0, 1, 2, ...
+    #[error("state at index {index} has id {state_id}; states must be given in id order from 0")]
+    StateIdNotIndex {
+        /// Position of the state in the slice.
+        index: usize,
+        /// The id it carries.
+        state_id: i64,
+    },
+    /// A stored BLOB of readings is not a whole number of f32 values.
+    #[error("{column} holds {len} bytes, not a whole number of f32 values")]
+    BadReadings {
+        /// The column.
+        column: &'static str,
+        /// Its length in bytes.
+        len: usize,
+    },
+    /// A stored episode status is none of the known ones.
+    #[error("unknown episode status {status:?}")]
+    UnknownEpisodeStatus {
+        /// The stored text.
+        status: String,
+    },
+    /// The writer task has stopped, so a command could not be queued or its
+    /// answer never came.
+    #[error("the store writer has stopped")]
+    WriterClosed,
+    /// The writer's queue is full; `try_send` would have had to wait.
+    #[error("the store writer's queue is full")]
+    WriterQueueFull,
+}
+
+impl StoreError {
+    /// A closure for `map_err` that names what the store was doing.
+    pub(crate) fn sql(operation: &'static str) -> impl FnOnce(sqlx::Error) -> StoreError {
+        move |source| StoreError::Sql { operation, source }
+    }
+}
+
+impl From<Box<TrySendError<WriteCommand>>> for StoreError {
+    fn from(error: Box<TrySendError<WriteCommand>>) -> StoreError {
+        match *error {
+            TrySendError::Full(_) => StoreError::WriterQueueFull,
+            TrySendError::Closed(_) => StoreError::WriterClosed,
+        }
+    }
+}

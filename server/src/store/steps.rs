@@ -1,0 +1,203 @@
+//! The `steps` table: every control step of every episode.
+
+use sqlx::sqlite::{SqliteConnection, SqliteRow};
+use sqlx::{QueryBuilder, Row, Sqlite};
+
+use super::{StepRow, Store, StoreError, BEGIN_WRITE};
+
+/// Rows per `INSERT` statement. Fewer statements mean fewer round trips to
+/// sqlx's connection thread; 64 rows bind 1024 values, far below SQLite's
+/// limit of 32766.
+const STEP_ROWS_PER_STATEMENT: usize = 64;
+
+impl Store {
+    /// Stores a batch of steps in one transaction: all of them or none.
+    pub async fn append_steps(&self, rows: &[StepRow]) -> Result<(), StoreError> {
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let mut tx = self
+            .pool
+            .begin_with(BEGIN_WRITE)
+            .await
+            .map_err(StoreError::sql("begin append steps"))?;
+        insert_steps(&mut tx, rows).await?;
+        tx.commit()
+            .await
+            .map_err(StoreError::sql("commit append steps"))?;
+        Ok(())
+    }
+
+    /// The steps of an episode, by index.
+    pub async fn steps(
+        &self,
+        session_id: &str,
+        episode_number: i64,
+    ) -> Result<Vec<StepRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT session_id, episode_number, step_idx, x_m, y_m, heading_rad, state_id, \
+             state_is_new, first_action, first_weight, second_action, second_weight, linear_m_s, \
+             angular_rad_s, reward, user_reward \
+             FROM steps WHERE session_id = ? AND episode_number = ? ORDER BY step_idx",
+        )
+        .bind(session_id)
+        .bind(episode_number)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(StoreError::sql("list steps"))?;
+        rows.iter()
+            .map(step_from_row)
+            .collect::<Result<_, _>>()
+            .map_err(StoreError::sql("read step"))
+    }
+}
+
+/// Inserts `rows` on `conn`, inside whatever transaction the caller holds.
+pub(super) async fn insert_steps(
+    conn: &mut SqliteConnection,
+    rows: &[StepRow],
+) -> Result<(), StoreError> {
+    for chunk in rows.chunks(STEP_ROWS_PER_STATEMENT) {
+        let mut insert = QueryBuilder::<Sqlite>::new(
+            "INSERT INTO steps (session_id, episode_number, step_idx, x_m, y_m, heading_rad, \
+             state_id, state_is_new, first_action, first_weight, second_action, second_weight, \
+             linear_m_s, angular_rad_s, reward, user_reward) ",
+        );
+        insert.push_values(chunk, |mut values, row| {
+            values
+                .push_bind(row.session_id.as_str())
+                .push_bind(row.episode_number)
+                .push_bind(row.step_idx)
+                .push_bind(row.x_m)
+                .push_bind(row.y_m)
+                .push_bind(row.heading_rad)
+                .push_bind(row.state_id)
+                .push_bind(row.state_is_new)
+                .push_bind(row.first_action.as_deref())
+                .push_bind(row.first_weight)
+                .push_bind(row.second_action.as_deref())
+                .push_bind(row.second_weight)
+                .push_bind(row.linear_m_s)
+                .push_bind(row.angular_rad_s)
+                .push_bind(row.reward)
+                .push_bind(row.user_reward);
+        });
+        insert
+            .build()
+            .execute(&mut *conn)
+            .await
+            .map_err(StoreError::sql("insert steps"))?;
+    }
+    Ok(())
+}
+
+/// Reads a row of `steps`.
+fn step_from_row(row: &SqliteRow) -> Result<StepRow, sqlx::Error> {
+    Ok(StepRow {
+        session_id: row.try_get("session_id")?,
+        episode_number: row.try_get("episode_number")?,
+        step_idx: row.try_get("step_idx")?,
+        x_m: row.try_get("x_m")?,
+        y_m: row.try_get("y_m")?,
+        heading_rad: row.try_get("heading_rad")?,
+        state_id: row.try_get("state_id")?,
+        state_is_new: row.try_get("state_is_new")?,
+        first_action: row.try_get("first_action")?,
+        first_weight: row.try_get("first_weight")?,
+        second_action: row.try_get("second_action")?,
+        second_weight: row.try_get("second_weight")?,
+        linear_m_s: row.try_get("linear_m_s")?,
+        angular_rad_s: row.try_get("angular_rad_s")?,
+        reward: row.try_get("reward")?,
+        user_reward: row.try_get("user_reward")?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{open_with_running_episode, step_row};
+    use super::*;
+
+    #[tokio::test]
+    async fn steps_read_back_as_they_were_stored() {
+        let (_dir, store) = open_with_running_episode().await;
+        let rows: Vec<StepRow> = (0..10)
+            .map(|step_idx| step_row("s1", 1, step_idx))
+            .collect();
+        store.append_steps(&rows).await.unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap(), rows);
+    }
+
+    #[tokio::test]
+    async fn steps_are_read_by_index_whatever_the_order_they_came_in() {
+        let (_dir, store) = open_with_running_episode().await;
+        store
+            .append_steps(&[step_row("s1", 1, 2), step_row("s1", 1, 0)])
+            .await
+            .unwrap();
+        store.append_steps(&[step_row("s1", 1, 1)]).await.unwrap();
+        let indices: Vec<i64> = store
+            .steps("s1", 1)
+            .await
+            .unwrap()
+            .iter()
+            .map(|step| step.step_idx)
+            .collect();
+        assert_eq!(indices, vec![0, 1, 2]);
+    }
+
+    #[tokio::test]
+    async fn a_batch_longer_than_one_statement_is_stored_whole() {
+        let (_dir, store) = open_with_running_episode().await;
+        let n = 3 * STEP_ROWS_PER_STATEMENT as i64 + 5;
+        let rows: Vec<StepRow> = (0..n).map(|step_idx| step_row("s1", 1, step_idx)).collect();
+        store.append_steps(&rows).await.unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap(), rows);
+    }
+
+    #[tokio::test]
+    async fn a_batch_with_one_bad_row_stores_none_of_it() {
+        let (_dir, store) = open_with_running_episode().await;
+        let mut rows: Vec<StepRow> = (0..100)
+            .map(|step_idx| step_row("s1", 1, step_idx))
+            .collect();
+        // Episode 9 was never started: the foreign key fails in the second statement.
+        rows.push(step_row("s1", 9, 0));
+        let error = store.append_steps(&rows).await.unwrap_err();
+        assert!(matches!(
+            error,
+            StoreError::Sql {
+                operation: "insert steps",
+                ..
+            }
+        ));
+        assert!(store.steps("s1", 1).await.unwrap().is_empty());
+    }
+
+    #[tokio::test]
+    async fn rejects_a_step_index_stored_twice() {
+        let (_dir, store) = open_with_running_episode().await;
+        store.append_steps(&[step_row("s1", 1, 0)]).await.unwrap();
+        assert!(store.append_steps(&[step_row("s1", 1, 0)]).await.is_err());
+    }
+
+    #[tokio::test]
+    async fn steps_of_other_episodes_are_not_listed() {
+        let (_dir, store) = open_with_running_episode().await;
+        store
+            .start_episode(&super::super::fixtures::episode_start("s1", 2))
+            .await
+            .unwrap();
+        store
+            .append_steps(&[
+                step_row("s1", 1, 0),
+                step_row("s1", 2, 0),
+                step_row("s1", 2, 1),
+            ])
+            .await
+            .unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 1);
+        assert_eq!(store.steps("s1", 2).await.unwrap().len(), 2);
+        assert!(store.steps("s1", 3).await.unwrap().is_empty());
+    }
+}

@@ -1,0 +1,114 @@
+//! The `utterances` table: everything the teacher said, in order.
+
+use sqlx::sqlite::SqliteRow;
+use sqlx::Row;
+
+use super::{Store, StoreError, UtteranceRow};
+
+impl Store {
+    /// Stores something the teacher said. An utterance that names an episode
+    /// must come after that episode's start (send both through one writer to
+    /// keep them in order); one that names none may come at any time.
+    pub async fn insert_utterance(&self, row: &UtteranceRow) -> Result<(), StoreError> {
+        sqlx::query(
+            "INSERT INTO utterances (session_id, episode_number, step_idx, text, source, kind, \
+             words_json, action, reward, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(&row.session_id)
+        .bind(row.episode_number)
+        .bind(row.step_idx)
+        .bind(&row.text)
+        .bind(&row.source)
+        .bind(&row.kind)
+        .bind(&row.words_json)
+        .bind(row.action.as_deref())
+        .bind(row.reward)
+        .bind(&row.created_at)
+        .execute(&self.pool)
+        .await
+        .map_err(StoreError::sql("insert utterance"))?;
+        Ok(())
+    }
+
+    /// The utterances of a session, in the order they were stored.
+    pub async fn utterances(&self, session_id: &str) -> Result<Vec<UtteranceRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT session_id, episode_number, step_idx, text, source, kind, words_json, action, \
+             reward, created_at FROM utterances WHERE session_id = ? ORDER BY id",
+        )
+        .bind(session_id)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(StoreError::sql("list utterances"))?;
+        rows.iter()
+            .map(utterance_from_row)
+            .collect::<Result<_, _>>()
+            .map_err(StoreError::sql("read utterance"))
+    }
+}
+
+/// Reads a row of `utterances`.
+fn utterance_from_row(row: &SqliteRow) -> Result<UtteranceRow, sqlx::Error> {
+    Ok(UtteranceRow {
+        session_id: row.try_get("session_id")?,
+        episode_number: row.try_get("episode_number")?,
+        step_idx: row.try_get("step_idx")?,
+        text: row.try_get("text")?,
+        source: row.try_get("source")?,
+        kind: row.try_get("kind")?,
+        words_json: row.try_get("words_json")?,
+        action: row.try_get("action")?,
+        reward: row.try_get("reward")?,
+        created_at: row.try_get("created_at")?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{open_with_running_episode, session_row, utterance_row};
+
+    #[tokio::test]
+    async fn utterances_read_back_in_the_order_they_were_stored() {
+        let (_dir, store) = open_with_running_episode().await;
+        let between = utterance_row("s1", None, "hello robot");
+        let during = utterance_row("s1", Some(1), "go forward");
+        let mut spoken = utterance_row("s1", Some(1), "good");
+        spoken.source = "speech".to_owned();
+        spoken.action = None;
+        for row in [&between, &during, &spoken] {
+            store.insert_utterance(row).await.unwrap();
+        }
+        assert_eq!(
+            store.utterances("s1").await.unwrap(),
+            vec![between, during, spoken]
+        );
+    }
+
+    #[tokio::test]
+    async fn utterances_of_other_sessions_are_not_listed() {
+        let (_dir, store) = open_with_running_episode().await;
+        store.insert_session(&session_row("s2")).await.unwrap();
+        store
+            .insert_utterance(&utterance_row("s2", None, "hi"))
+            .await
+            .unwrap();
+        assert!(store.utterances("s1").await.unwrap().is_empty());
+    }
+
+    #[tokio::test]
+    async fn rejects_an_utterance_of_an_episode_not_started() {
+        let (_dir, store) = open_with_running_episode().await;
+        assert!(store
+            .insert_utterance(&utterance_row("s1", Some(2), "left"))
+            .await
+            .is_err());
+    }
+
+    #[tokio::test]
+    async fn rejects_an_utterance_from_an_unknown_source() {
+        let (_dir, store) = open_with_running_episode().await;
+        let mut row = utterance_row("s1", None, "left");
+        row.source = "telepathy".to_owned();
+        assert!(store.insert_utterance(&row).await.is_err());
+    }
+}

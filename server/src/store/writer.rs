@@ -1,0 +1,614 @@
+//! The writer: one tokio task that batches step rows so logging a step never
+//! waits for the disk.
+//!
+//! Commands are processed in the order they were sent. Steps wait in a
+//! buffer that is written in one transaction when it holds `max_batch_rows`,
+//! when `max_delay` has passed since its first row, and before any other
+//! command, so order is kept. An episode's end takes that episode's buffered
+//! steps into its own transaction. A failed write is logged and, where the
+//! command carries a `done` channel, reported there; it never stops the task.
+//! When every handle is gone the task writes what it holds and exits.
+
+use std::fmt;
+use std::time::Duration;
+
+use sqlx::error::ErrorKind;
+use tokio::sync::mpsc::error::TrySendError;
+use tokio::sync::{mpsc, oneshot, watch};
+use tokio::time::Instant;
+
+use super::{EpisodeEndRow, EpisodeStartRow, StateRow, StepRow, Store, StoreError, UtteranceRow};
+
+/// Tunables of the writer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WriterParams {
+    /// Buffered steps that trigger a write. At least 1 is used.
+    pub max_batch_rows: usize,
+    /// Longest a step waits in the buffer before it is written.
+    pub max_delay: Duration,
+    /// Commands the queue holds before `send` waits and `try_send` fails.
+    /// At least 1 is used.
+    pub queue_capacity: usize,
+}
+
+impl Default for WriterParams {
+    fn default() -> WriterParams {
+        WriterParams {
+            max_batch_rows: 512,
+            max_delay: Duration::from_millis(200),
+            // Several seconds of steps of a few sessions at full speed.
+            queue_capacity: 8192,
+        }
+    }
+}
+
+/// What the writer can be asked to do.
+#[derive(Debug)]
+pub enum WriteCommand {
+    /// Store the start of an episode.
+    StartEpisode(EpisodeStartRow),
+    /// Buffer a step, to be written with others.
+    Step(StepRow),
+    /// Store something the teacher said.
+    Utterance(UtteranceRow),
+    /// End an episode with `Store::finish_episode`, taking the episode's
+    /// buffered steps into the same transaction.
+    FinishEpisode {
+        /// The episode's summary.
+        end: EpisodeEndRow,
+        /// The session's whole state table, in id order from 0.
+        states: Vec<StateRow>,
+        /// Told whether the episode's end committed.
+        done: oneshot::Sender<Result<(), StoreError>>,
+    },
+    /// Write the buffered steps now.
+    Flush {
+        /// Told whether every buffered step committed.
+        done: oneshot::Sender<Result<(), StoreError>>,
+    },
+}
+
+/// A handle on a running writer, cheap to clone. The writer stops once every
+/// clone is dropped.
+#[derive(Clone, Debug)]
+pub struct WriterHandle {
+    commands: mpsc::Sender<WriteCommand>,
+    /// Never sent on; its sender is dropped when the task exits.
+    stopped: watch::Receiver<()>,
+}
+
+/// Starts a writer task on the current tokio runtime.
+pub fn spawn_writer(store: Store, params: WriterParams) -> WriterHandle {
+    let (commands, receiver) = mpsc::channel(params.queue_capacity.max(1));
+    let (stopped_sender, stopped) = watch::channel(());
+    tokio::spawn(async move {
+        run_writer(store, params, receiver).await;
+        drop(stopped_sender);
+    });
+    WriterHandle { commands, stopped }
+}
+
+impl WriterHandle {
+    /// Queues a command, waiting while the queue is full. Fails only if the
+    /// writer has stopped.
+    pub async fn send(&self, command: WriteCommand) -> Result<(), StoreError> {
+        self.commands
+            .send(command)
+            .await
+            .map_err(|_| StoreError::WriterClosed)
+    }
+
+    /// Queues a command without waiting. If the queue is full or the writer
+    /// has stopped, the command comes back in the error (boxed, as commands
+    /// are large; it converts into a `StoreError` with `?`).
+    pub fn try_send(&self, command: WriteCommand) -> Result<(), Box<TrySendError<WriteCommand>>> {
+        self.commands.try_send(command).map_err(Box::new)
+    }
+
+    /// Ends an episode (see `WriteCommand::FinishEpisode`) and waits until
+    /// its transaction has committed or failed.
+    pub async fn finish_episode(
+        &self,
+        end: EpisodeEndRow,
+        states: Vec<StateRow>,
+    ) -> Result<(), StoreError> {
+        let (done, answer) = oneshot::channel();
+        self.send(WriteCommand::FinishEpisode { end, states, done })
+            .await?;
+        answer.await.map_err(|_| StoreError::WriterClosed)?
+    }
+
+    /// Writes every step queued so far and waits until they have committed.
+    pub async fn flush(&self) -> Result<(), StoreError> {
+        let (done, answer) = oneshot::channel();
+        self.send(WriteCommand::Flush { done }).await?;
+        answer.await.map_err(|_| StoreError::WriterClosed)?
+    }
+
+    /// Writes everything queued so far, then drops this handle. If it was the
+    /// last one, also waits until the task has exited, so a clean shutdown
+    /// can await this before closing the store.
+    pub async fn close(self) -> Result<(), StoreError> {
+        let flushed = self.flush().await;
+        let WriterHandle {
+            commands,
+            mut stopped,
+        } = self;
+        let was_last = commands.strong_count() == 1;
+        drop(commands);
+        if was_last {
+            // `changed` fails once the task has dropped the sender, the only
+            // thing it ever does with it.
+            let _ = stopped.changed().await;
+        }
+        flushed
+    }
+}
+
+/// Steps waiting to be written, and when they must be.
+struct StepBuffer {
+    rows: Vec<StepRow>,
+    /// When the first buffered row has waited `max_delay`; `None` when empty.
+    deadline: Option<Instant>,
+}
+
+impl StepBuffer {
+    /// Adds a row, starting the clock if it is the first.
+    fn push(&mut self, row: StepRow, max_delay: Duration) {
+        if self.rows.is_empty() {
+            self.deadline = Some(Instant::now() + max_delay);
+        }
+        self.rows.push(row);
+    }
+
+    /// Empties the buffer, returning its rows.
+    fn take(&mut self) -> Vec<StepRow> {
+        self.deadline = None;
+        std::mem::take(&mut self.rows)
+    }
+}
+
+/// The writer task: processes commands in order until every handle is gone.
+async fn run_writer(
+    store: Store,
+    params: WriterParams,
+    mut commands: mpsc::Receiver<WriteCommand>,
+) {
+    let max_batch_rows = params.max_batch_rows.max(1);
+    let mut buffer = StepBuffer {
+        rows: Vec::with_capacity(max_batch_rows),
+        deadline: None,
+    };
+    loop {
+        let next = match buffer.deadline {
+            None => commands.recv().await,
+            Some(deadline) => tokio::select! {
+                // The deadline first, so a steady stream of commands cannot
+                // hold buffered steps back past it.
+                biased;
+                () = tokio::time::sleep_until(deadline) => {
+                    let _ = write_steps(&store, &buffer.take()).await;
+                    continue;
+                }
+                command = commands.recv() => command,
+            },
+        };
+        let Some(command) = next else { break };
+        match command {
+            WriteCommand::Step(row) => {
+                buffer.push(row, params.max_delay);
+                if buffer.rows.len() >= max_batch_rows {
+                    let _ = write_steps(&store, &buffer.take()).await;
+                }
+            }
+            WriteCommand::StartEpisode(row) => {
+                let _ = write_steps(&store, &buffer.take()).await;
+                if let Err(error) = store.start_episode(&row).await {
+                    tracing::error!(
+                        session_id = %row.session_id,
+                        episode_number = row.number,
+                        error = %ErrorChain(&error),
+                        "store writer: start episode failed",
+                    );
+                }
+            }
+            WriteCommand::Utterance(row) => {
+                let _ = write_steps(&store, &buffer.take()).await;
+                if let Err(error) = store.insert_utterance(&row).await {
+                    tracing::error!(
+                        session_id = %row.session_id,
+                        error = %ErrorChain(&error),
+                        "store writer: insert utterance failed",
+                    );
+                }
+            }
+            WriteCommand::FinishEpisode { end, states, done } => {
+                let result = finish_episode(&store, &end, buffer.take(), &states).await;
+                // The caller may have stopped waiting; the result is logged anyway.
+                let _ = done.send(result);
+            }
+            WriteCommand::Flush { done } => {
+                let _ = done.send(write_steps(&store, &buffer.take()).await);
+            }
+        }
+    }
+    let _ = write_steps(&store, &buffer.take()).await;
+}
+
+/// Ends an episode with its buffered steps. Buffered steps of other episodes
+/// (other sessions may share the writer) are written first on their own, so
+/// a bad one cannot fail this episode's end; they were sent earlier, so the
+/// order is kept.
+async fn finish_episode(
+    store: &Store,
+    end: &EpisodeEndRow,
+    buffered: Vec<StepRow>,
+    states: &[StateRow],
+) -> Result<(), StoreError> {
+    let (own, others): (Vec<StepRow>, Vec<StepRow>) = buffered
+        .into_iter()
+        .partition(|row| row.session_id == end.session_id && row.episode_number == end.number);
+    let _ = write_steps(store, &others).await;
+    let result = store.finish_episode(end, &own, states).await;
+    if let Err(error) = &result {
+        tracing::error!(
+            session_id = %end.session_id,
+            episode_number = end.number,
+            steps = own.len(),
+            states = states.len(),
+            error = %ErrorChain(error),
+            "store writer: finish episode failed",
+        );
+    }
+    result
+}
+
+/// Writes `rows` in one transaction. If a row breaks a constraint, the batch
+/// is retried row by row so that only the bad rows are lost; each lost row is
+/// logged. Returns the first error, if any row was lost.
+async fn write_steps(store: &Store, rows: &[StepRow]) -> Result<(), StoreError> {
+    let Err(batch_error) = store.append_steps(rows).await else {
+        return Ok(());
+    };
+    if rows.len() == 1 || !breaks_a_constraint(&batch_error) {
+        tracing::error!(rows = rows.len(), error = %ErrorChain(&batch_error), "store writer: steps lost");
+        return Err(batch_error);
+    }
+    let mut first_error = None;
+    for row in rows {
+        if let Err(error) = store.append_steps(std::slice::from_ref(row)).await {
+            tracing::error!(
+                session_id = %row.session_id,
+                episode_number = row.episode_number,
+                step_idx = row.step_idx,
+                error = %ErrorChain(&error),
+                "store writer: step lost",
+            );
+            first_error.get_or_insert(error);
+        }
+    }
+    first_error.map_or(Ok(()), Err)
+}
+
+/// Whether `error` is a constraint that some row broke, rather than a
+/// failure of the database as a whole (locked, full, closed), for which a
+/// retry row by row would only fail again, as many times.
+fn breaks_a_constraint(error: &StoreError) -> bool {
+    match error {
+        StoreError::Sql {
+            source: sqlx::Error::Database(database_error),
+            ..
+        } => matches!(
+            database_error.kind(),
+            ErrorKind::UniqueViolation
+                | ErrorKind::ForeignKeyViolation
+                | ErrorKind::NotNullViolation
+                | ErrorKind::CheckViolation
+        ),
+        _ => false,
+    }
+}
+
+/// Shows an error with its sources, `outer: inner: innermost`, for the log.
+struct ErrorChain<'a>(&'a (dyn std::error::Error + 'static));
+
+impl fmt::Display for ErrorChain<'_> {
+    fn fmt(&self, formatter: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(formatter, "{}", self.0)?;
+        let mut source = self.0.source();
+        while let Some(error) = source {
+            write!(formatter, ": {error}")?;
+            source = error.source();
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{
+        episode_end, episode_start, open_fresh, open_with_running_episode, session_row, state_rows,
+        step_row, utterance_row,
+    };
+    use super::super::EpisodeStatus;
+    use super::*;
+
+    /// Long enough that no test sees a write by delay unless it asks for one.
+    const NEVER: Duration = Duration::from_secs(3600);
+
+    fn params(max_batch_rows: usize, max_delay: Duration) -> WriterParams {
+        WriterParams {
+            max_batch_rows,
+            max_delay,
+            queue_capacity: 64,
+        }
+    }
+
+    /// Waits until episode `number` of `"s1"` has at least `n` stored steps
+    /// and returns them. The bound only keeps a broken writer from hanging
+    /// the test; nothing here measures time.
+    async fn wait_for_steps(store: &Store, number: i64, n: usize) -> Vec<StepRow> {
+        for _ in 0..1000 {
+            let steps = store.steps("s1", number).await.unwrap();
+            if steps.len() >= n {
+                return steps;
+            }
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        panic!("the writer never stored {n} steps");
+    }
+
+    #[tokio::test]
+    async fn writes_a_full_batch_without_being_asked() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(4, NEVER));
+        for step_idx in 0..5 {
+            writer
+                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
+                .await
+                .unwrap();
+        }
+        let steps = wait_for_steps(&store, 1, 4).await;
+        // The fifth waits for the next batch, an hour away.
+        assert_eq!(steps.len(), 4);
+        writer.close().await.unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 5);
+    }
+
+    #[tokio::test]
+    async fn writes_a_partial_batch_once_its_delay_has_passed() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, Duration::from_millis(20)));
+        for step_idx in 0..3 {
+            writer
+                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
+                .await
+                .unwrap();
+        }
+        let steps = wait_for_steps(&store, 1, 3).await;
+        assert_eq!(
+            steps,
+            (0..3)
+                .map(|step_idx| step_row("s1", 1, step_idx))
+                .collect::<Vec<_>>()
+        );
+    }
+
+    #[tokio::test]
+    async fn flush_writes_the_buffered_steps_before_it_answers() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        for step_idx in 0..3 {
+            writer
+                .try_send(WriteCommand::Step(step_row("s1", 1, step_idx)))
+                .unwrap();
+        }
+        writer.flush().await.unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 3);
+    }
+
+    #[tokio::test]
+    async fn closing_the_last_handle_writes_the_buffer_and_stops_the_task() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        let stopped = writer.stopped.clone();
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 0)))
+            .await
+            .unwrap();
+        writer.close().await.unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 1);
+        // The task has exited, dropping the sender of `stopped`.
+        assert!(stopped.has_changed().is_err());
+    }
+
+    #[tokio::test]
+    async fn closing_one_of_two_handles_leaves_the_writer_running() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        let other = writer.clone();
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 0)))
+            .await
+            .unwrap();
+        writer.close().await.unwrap();
+        other
+            .send(WriteCommand::Step(step_row("s1", 1, 1)))
+            .await
+            .unwrap();
+        other.close().await.unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 2);
+    }
+
+    #[tokio::test]
+    async fn dropping_every_handle_writes_the_buffer() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 0)))
+            .await
+            .unwrap();
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 1)))
+            .await
+            .unwrap();
+        drop(writer);
+        assert_eq!(wait_for_steps(&store, 1, 2).await.len(), 2);
+    }
+
+    #[tokio::test]
+    async fn commands_are_applied_in_the_order_they_were_sent() {
+        let (_dir, store) = open_fresh().await;
+        store.insert_session(&session_row("s1")).await.unwrap();
+        let writer = spawn_writer(store.clone(), params(4, NEVER));
+        // Nothing is awaited in between: a step written before its episode
+        // started, or an end before its steps, would break a foreign key or
+        // leave the steps out.
+        writer
+            .send(WriteCommand::StartEpisode(episode_start("s1", 1)))
+            .await
+            .unwrap();
+        for step_idx in 0..10 {
+            writer
+                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
+                .await
+                .unwrap();
+        }
+        writer
+            .send(WriteCommand::Utterance(utterance_row(
+                "s1",
+                Some(1),
+                "good",
+            )))
+            .await
+            .unwrap();
+        let (done, first_end) = oneshot::channel();
+        let end = episode_end("s1", 1);
+        let states = state_rows("s1", 3, 0.5);
+        writer
+            .send(WriteCommand::FinishEpisode { end, states, done })
+            .await
+            .unwrap();
+        writer
+            .send(WriteCommand::StartEpisode(episode_start("s1", 2)))
+            .await
+            .unwrap();
+        writer
+            .send(WriteCommand::Step(step_row("s1", 2, 0)))
+            .await
+            .unwrap();
+        writer.close().await.unwrap();
+
+        first_end.await.unwrap().unwrap();
+        let episodes = store.episodes("s1").await.unwrap();
+        assert_eq!(episodes[0].status, EpisodeStatus::Ended);
+        assert_eq!(episodes[1].status, EpisodeStatus::Running);
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 10);
+        assert_eq!(store.steps("s1", 2).await.unwrap().len(), 1);
+        assert_eq!(store.states("s1").await.unwrap(), state_rows("s1", 3, 0.5));
+        assert_eq!(store.utterances("s1").await.unwrap().len(), 1);
+    }
+
+    #[tokio::test]
+    async fn an_episode_end_takes_its_buffered_steps_into_its_transaction() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        for step_idx in 0..3 {
+            writer
+                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
+                .await
+                .unwrap();
+        }
+        // Episode 1 is already ended when the writer gets to it, so its end
+        // fails and its buffered steps go with it.
+        store
+            .finish_episode(&episode_end("s1", 1), &[], &[])
+            .await
+            .unwrap();
+        let error = writer
+            .finish_episode(episode_end("s1", 1), state_rows("s1", 2, 1.0))
+            .await
+            .unwrap_err();
+        assert!(matches!(
+            error,
+            StoreError::EpisodeNotRunning { number: 1, .. }
+        ));
+        assert!(store.steps("s1", 1).await.unwrap().is_empty());
+        assert!(store.states("s1").await.unwrap().is_empty());
+    }
+
+    #[tokio::test]
+    async fn a_bad_step_loses_only_itself_and_the_writer_carries_on() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 0)))
+            .await
+            .unwrap();
+        // Episode 9 was never started.
+        writer
+            .send(WriteCommand::Step(step_row("s1", 9, 0)))
+            .await
+            .unwrap();
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 1)))
+            .await
+            .unwrap();
+        assert!(writer.flush().await.is_err());
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 2);
+
+        // A failing command without an answer channel is only logged.
+        writer
+            .send(WriteCommand::StartEpisode(episode_start("s1", 1)))
+            .await
+            .unwrap();
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 2)))
+            .await
+            .unwrap();
+        writer
+            .finish_episode(episode_end("s1", 1), state_rows("s1", 1, 1.0))
+            .await
+            .unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 3);
+        assert_eq!(
+            store.episodes("s1").await.unwrap()[0].status,
+            EpisodeStatus::Ended
+        );
+    }
+
+    #[tokio::test]
+    async fn a_bad_step_of_another_session_does_not_fail_an_episode_end() {
+        let (_dir, store) = open_with_running_episode().await;
+        store.insert_session(&session_row("s2")).await.unwrap();
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 0)))
+            .await
+            .unwrap();
+        // Session s2 has no episode 1.
+        writer
+            .send(WriteCommand::Step(step_row("s2", 1, 0)))
+            .await
+            .unwrap();
+        writer
+            .finish_episode(episode_end("s1", 1), state_rows("s1", 2, 1.0))
+            .await
+            .unwrap();
+        assert_eq!(store.steps("s1", 1).await.unwrap().len(), 1);
+        assert_eq!(store.states("s1").await.unwrap().len(), 2);
+    }
+
+    #[tokio::test]
+    async fn a_closed_store_fails_writes_but_not_the_writer() {
+        let (_dir, store) = open_with_running_episode().await;
+        let writer = spawn_writer(store.clone(), params(512, NEVER));
+        store.close().await;
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 0)))
+            .await
+            .unwrap();
+        assert!(matches!(writer.flush().await, Err(StoreError::Sql { .. })));
+        writer.close().await.unwrap();
+    }
+}

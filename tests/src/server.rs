@@ -1,0 +1,401 @@
+//! A real `teachbot serve` process on port 0 with its own database, and thin
+//! HTTP and WebSocket clients for it (one method per endpoint).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use anyhow::{anyhow, bail, Context};
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{json, Value};
+use tokio::net::TcpStream;
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
+
+use crate::{teachbot_binary, workspace_root};
+
+/// A running server process.
+pub struct TestServer {
+    child: Child,
+    /// `http://127.0.0.1:PORT`.
+    pub base_url: String,
+    /// The database file it uses.
+    pub db_path: PathBuf,
+}
+
+impl TestServer {
+    /// Starts `teachbot serve` on port 0 with the database at `db_path` and
+    /// waits until it says where it listens and answers `/healthz`.
+    pub async fn start(db_path: &Path) -> anyhow::Result<TestServer> {
+        let binary = teachbot_binary();
+        let mut child = Command::new(&binary)
+            .current_dir(workspace_root())
+            .args(["serve", "--addr", "127.0.0.1:0", "--db"])
+            .arg(format!("sqlite://{}", db_path.display()))
+            .env("RUST_LOG", "teachbot=warn")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("start {}", binary.display()))?;
+        let stdout = child.stdout.take().context("server stdout")?;
+        let (lines, line_box) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if lines.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let base_url = loop {
+            let line = match line_box.recv_timeout(Duration::from_secs(60)) {
+                Ok(line) => line,
+                Err(_) => {
+                    let _ = child.kill();
+                    bail!("the server did not say where it listens within 60 s");
+                }
+            };
+            if let Some(rest) = line.strip_prefix("teachbot listening on ") {
+                break rest.trim_end_matches('/').to_string();
+            }
+        };
+        let server = TestServer {
+            child,
+            base_url,
+            db_path: db_path.to_path_buf(),
+        };
+        let health: Value = reqwest::get(format!("{}/healthz", server.base_url))
+            .await
+            .context("GET /healthz")?
+            .json()
+            .await
+            .context("healthz body")?;
+        if health["status"] != "ok" {
+            bail!("unexpected /healthz answer {health}");
+        }
+        Ok(server)
+    }
+
+    /// A client for this server.
+    pub fn client(&self) -> TestClient {
+        TestClient {
+            http: reqwest::Client::new(),
+            base_url: self.base_url.clone(),
+        }
+    }
+
+    /// `ws://127.0.0.1:PORT`.
+    pub fn ws_base(&self) -> String {
+        self.base_url.replacen("http://", "ws://", 1)
+    }
+
+    /// Kills the process with SIGKILL, as a crash would, and waits for it.
+    pub fn kill_9(&mut self) -> anyhow::Result<()> {
+        let status = Command::new("kill")
+            .args(["-9", &self.child.id().to_string()])
+            .status()
+            .context("run kill -9")?;
+        if !status.success() {
+            bail!("kill -9 failed: {status}");
+        }
+        self.child.wait().context("wait for the killed server")?;
+        Ok(())
+    }
+}
+
+impl Drop for TestServer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A response's status and JSON body.
+#[derive(Debug)]
+pub struct JsonResponse {
+    /// HTTP status code.
+    pub status: u16,
+    /// Parsed body (`Null` if it was not JSON).
+    pub body: Value,
+}
+
+/// An HTTP client bound to one server.
+#[derive(Clone)]
+pub struct TestClient {
+    http: reqwest::Client,
+    /// The server's base URL.
+    pub base_url: String,
+}
+
+/// A session as created: id and token.
+#[derive(Clone, Debug)]
+pub struct TestSession {
+    /// Session id.
+    pub id: String,
+    /// Session token.
+    pub token: String,
+    /// Watch token.
+    pub watch_token: String,
+}
+
+impl TestClient {
+    /// Sends a request with an optional bearer token and JSON body.
+    pub async fn send(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        token: Option<&str>,
+        body: Option<Value>,
+    ) -> anyhow::Result<JsonResponse> {
+        let mut request = self
+            .http
+            .request(method, format!("{}{path}", self.base_url));
+        if let Some(token) = token {
+            request = request.bearer_auth(token);
+        }
+        if let Some(body) = body {
+            request = request.json(&body);
+        }
+        let response = request
+            .send()
+            .await
+            .with_context(|| format!("send {path}"))?;
+        let status = response.status().as_u16();
+        let text = response.text().await.context("response body")?;
+        let body = serde_json::from_str(&text).unwrap_or(Value::Null);
+        Ok(JsonResponse { status, body })
+    }
+
+    /// Sends raw bytes as the body with a content type.
+    pub async fn send_raw(
+        &self,
+        path: &str,
+        token: Option<&str>,
+        content_type: &str,
+        body: &'static str,
+    ) -> anyhow::Result<JsonResponse> {
+        let mut request = self
+            .http
+            .post(format!("{}{path}", self.base_url))
+            .header("content-type", content_type)
+            .body(body);
+        if let Some(token) = token {
+            request = request.bearer_auth(token);
+        }
+        let response = request.send().await.context("send raw")?;
+        let status = response.status().as_u16();
+        let body = response.json().await.unwrap_or(Value::Null);
+        Ok(JsonResponse { status, body })
+    }
+
+    /// Expects `expected` status and returns the body.
+    async fn expect(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        token: Option<&str>,
+        body: Option<Value>,
+        expected: u16,
+    ) -> anyhow::Result<Value> {
+        let response = self.send(method, path, token, body).await?;
+        if response.status != expected {
+            bail!(
+                "{path}: expected {expected}, got {} {}",
+                response.status,
+                response.body
+            );
+        }
+        Ok(response.body)
+    }
+
+    /// `POST /api/sessions`.
+    pub async fn create_session(&self, body: Value) -> anyhow::Result<TestSession> {
+        let created = self
+            .expect(
+                reqwest::Method::POST,
+                "/api/sessions",
+                None,
+                Some(body),
+                201,
+            )
+            .await?;
+        let field = |name: &str| {
+            created[name]
+                .as_str()
+                .map(str::to_string)
+                .ok_or_else(|| anyhow!("no {name} in {created}"))
+        };
+        Ok(TestSession {
+            id: field("id")?,
+            token: field("token")?,
+            watch_token: field("watch_token")?,
+        })
+    }
+
+    /// `GET /api/sessions/{id}`.
+    pub async fn status(&self, session: &TestSession) -> anyhow::Result<Value> {
+        let path = format!("/api/sessions/{}", session.id);
+        self.expect(reqwest::Method::GET, &path, Some(&session.token), None, 200)
+            .await
+    }
+
+    /// `POST /api/sessions/{id}/episodes`.
+    pub async fn start_episode(
+        &self,
+        session: &TestSession,
+        mode: &str,
+        speed: f64,
+        max_steps: u32,
+    ) -> anyhow::Result<Value> {
+        let path = format!("/api/sessions/{}/episodes", session.id);
+        let body = json!({"mode": mode, "speed": speed, "max_steps": max_steps});
+        self.expect(
+            reqwest::Method::POST,
+            &path,
+            Some(&session.token),
+            Some(body),
+            201,
+        )
+        .await
+    }
+
+    /// `POST /api/sessions/{id}/episodes/current/stop`.
+    pub async fn stop_episode(&self, session: &TestSession) -> anyhow::Result<JsonResponse> {
+        let path = format!("/api/sessions/{}/episodes/current/stop", session.id);
+        self.send(reqwest::Method::POST, &path, Some(&session.token), None)
+            .await
+    }
+
+    /// `GET /api/sessions/{id}/episodes`.
+    pub async fn episodes(&self, session: &TestSession) -> anyhow::Result<Vec<Value>> {
+        let path = format!("/api/sessions/{}/episodes", session.id);
+        let body = self
+            .expect(reqwest::Method::GET, &path, Some(&session.token), None, 200)
+            .await?;
+        body.as_array().cloned().context("episodes is an array")
+    }
+
+    /// `GET /api/sessions/{id}/episodes/{n}/steps`.
+    pub async fn steps(&self, session: &TestSession, number: i64) -> anyhow::Result<Vec<Value>> {
+        let path = format!("/api/sessions/{}/episodes/{number}/steps", session.id);
+        let body = self
+            .expect(reqwest::Method::GET, &path, Some(&session.token), None, 200)
+            .await?;
+        body.as_array().cloned().context("steps is an array")
+    }
+
+    /// `GET /api/sessions/{id}/policy`.
+    pub async fn policy(&self, session: &TestSession) -> anyhow::Result<Value> {
+        let path = format!("/api/sessions/{}/policy", session.id);
+        self.expect(reqwest::Method::GET, &path, Some(&session.token), None, 200)
+            .await
+    }
+
+    /// `POST /api/sessions/{id}/utterances`.
+    pub async fn say(&self, session: &TestSession, text: &str) -> anyhow::Result<Value> {
+        let path = format!("/api/sessions/{}/utterances", session.id);
+        self.expect(
+            reqwest::Method::POST,
+            &path,
+            Some(&session.token),
+            Some(json!({ "text": text })),
+            200,
+        )
+        .await
+    }
+
+    /// Polls the session until no episode runs (or `timeout` passes) and
+    /// returns the last status.
+    pub async fn wait_until_idle(
+        &self,
+        session: &TestSession,
+        timeout: Duration,
+    ) -> anyhow::Result<Value> {
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            let status = self.status(session).await?;
+            if status["phase"] == "idle" {
+                return Ok(status);
+            }
+            if tokio::time::Instant::now() > deadline {
+                bail!("session still busy after {timeout:?}: {status}");
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+}
+
+/// A WebSocket client of a session's live view.
+pub struct WsClient {
+    socket: WebSocketStream<MaybeTlsStream<TcpStream>>,
+}
+
+impl WsClient {
+    /// Connects to `/api/sessions/{id}/ws` with `query` (e.g. `token=...`).
+    pub async fn connect(
+        server: &TestServer,
+        session_id: &str,
+        query: &str,
+    ) -> anyhow::Result<WsClient> {
+        let url = format!("{}/api/sessions/{session_id}/ws?{query}", server.ws_base());
+        let (socket, _) = tokio_tungstenite::connect_async(url)
+            .await
+            .context("connect the WebSocket")?;
+        Ok(WsClient { socket })
+    }
+
+    /// Sends a JSON text message.
+    pub async fn send_json(&mut self, message: Value) -> anyhow::Result<()> {
+        self.socket
+            .send(Message::Text(message.to_string().into()))
+            .await
+            .context("send on the WebSocket")
+    }
+
+    /// Sends a raw text message.
+    pub async fn send_text(&mut self, text: &str) -> anyhow::Result<()> {
+        self.socket
+            .send(Message::Text(text.to_string().into()))
+            .await
+            .context("send on the WebSocket")
+    }
+
+    /// The next JSON text message, within `timeout`.
+    pub async fn next_json(&mut self, timeout: Duration) -> anyhow::Result<Value> {
+        loop {
+            let message = tokio::time::timeout(timeout, self.socket.next())
+                .await
+                .context("no WebSocket message in time")?
+                .context("the WebSocket closed")?
+                .context("WebSocket error")?;
+            match message {
+                Message::Text(text) => {
+                    return serde_json::from_str(text.as_str()).context("message is not JSON")
+                }
+                Message::Close(frame) => bail!("the WebSocket closed: {frame:?}"),
+                _ => continue,
+            }
+        }
+    }
+
+    /// Reads messages until one of type `kind` satisfies `accept`, within `timeout`.
+    pub async fn wait_for(
+        &mut self,
+        kind: &str,
+        timeout: Duration,
+        accept: impl Fn(&Value) -> bool,
+    ) -> anyhow::Result<Value> {
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+            if left.is_zero() {
+                bail!("no {kind} message in {timeout:?}");
+            }
+            let message = self.next_json(left).await?;
+            if message["type"] == kind && accept(&message) {
+                return Ok(message);
+            }
+        }
+    }
+}
