@@ -186,6 +186,86 @@ fn bench_writer(
     runtime.block_on(writer.close()).expect("close the writer");
 }
 
+/// 4096 learning steps on t1 with the session's step log written through the
+/// writer (`logged`) or not at all: how much logging slows learning. Episodes
+/// restart whenever one ends; every step's row is built and sent as the
+/// session task does, and the last commit is awaited.
+fn bench_learning_with_step_log(
+    group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    runtime: &Runtime,
+    logged: bool,
+) {
+    use rand::SeedableRng;
+    use teachbot::episode::{
+        finish_episode, start_episode, step_episode, EpisodeMode, EpisodeParams,
+    };
+    use teachbot::learn::Learner;
+    use teachbot::service::convert::step_row;
+    use teachbot::service::params::session_params_from_json;
+
+    let (_dir, store) = fresh_store(runtime);
+    let writer = {
+        let _entered = runtime.enter();
+        spawn_writer(store.clone(), WriterParams::default())
+    };
+    let world = teachbot::worlds::builtin_world("t1").expect("t1");
+    let params = session_params_from_json(None).expect("default params");
+    let mut learner = Learner::new(params.learner, params.sim.laser.n_beams);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let mut episode_number = 0;
+    let name = if logged {
+        "learning_logged"
+    } else {
+        "learning_unlogged"
+    };
+    group.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let started = Instant::now();
+            runtime.block_on(async {
+                for _ in 0..iters {
+                    let mut steps = 0;
+                    while steps < N_ROWS {
+                        episode_number += 1;
+                        if logged {
+                            writer
+                                .send(WriteCommand::StartEpisode(EpisodeStartRow {
+                                    session_id: SESSION_ID.to_owned(),
+                                    number: episode_number,
+                                    mode: "learn".to_owned(),
+                                    speed: 0.0,
+                                    max_steps: 2000,
+                                    started_at: "2026-12-14T00:00:00Z".to_owned(),
+                                }))
+                                .await
+                                .expect("start");
+                        }
+                        let episode_params = EpisodeParams::for_mode(EpisodeMode::Learn);
+                        let mut episode = start_episode(&params.sim, episode_params, world.start);
+                        while let Some(record) =
+                            step_episode(&params.sim, &world, &mut learner, &mut episode, &mut rng)
+                        {
+                            steps += 1;
+                            if logged {
+                                let row = step_row(SESSION_ID, episode_number, &record);
+                                writer.send(WriteCommand::Step(row)).await.expect("step");
+                            }
+                            if episode.ended.is_some() || steps >= N_ROWS {
+                                break;
+                            }
+                        }
+                        finish_episode(&params.sim, &world, &mut learner, &mut episode, &mut rng);
+                    }
+                }
+                if logged {
+                    writer.flush().await.expect("flush the writer");
+                }
+            });
+            started.elapsed()
+        });
+    });
+    runtime.block_on(writer.close()).expect("close the writer");
+}
+
 /// Every benchmark of this file. Written out rather than through
 /// `criterion_group!`, whose generated function has no doc comment and would
 /// trip the workspace's `missing_docs` lint.
@@ -201,6 +281,8 @@ fn benches() {
     bench_append_batches(&mut group, &runtime, 64);
     bench_append_batches(&mut group, &runtime, 512);
     bench_writer(&mut group, &runtime);
+    bench_learning_with_step_log(&mut group, &runtime, false);
+    bench_learning_with_step_log(&mut group, &runtime, true);
     group.finish();
 }
 

@@ -169,6 +169,16 @@ async fn run_socket(socket: WebSocket, session: SessionHandle, access: Access, l
     }
 }
 
+/// What a teacher's socket message asks of the session, once validated.
+enum Teaching {
+    /// A transcript.
+    Words(String),
+    /// A qualifier word.
+    Qualifier(String),
+    /// An action, or `None` for stop.
+    Command(Option<Action>),
+}
+
 /// Handles one text message; returns a direct reply if there is one (errors;
 /// interpretations reach every watcher through the broadcast instead).
 async fn handle_client_text(
@@ -198,55 +208,51 @@ async fn handle_client_text(
             "this socket watches with the watch token; sending needs the session token",
         ));
     }
-    let result = match message {
-        ClientMessage::Transcript { text } => match check_utterance(&text) {
-            Ok(()) => {
-                session
-                    .request(|reply| SessionCommand::Utterance {
-                        text,
-                        source: UtteranceSource::WebSocket,
-                        reply,
-                    })
-                    .await
-            }
-            Err(error) => Err(error),
-        },
-        ClientMessage::Command { action } => {
-            let parsed = match action.as_str() {
-                "stop" => Some(None),
-                name => Action::ALL.into_iter().find(|a| a.name() == name).map(Some),
-            };
-            match parsed {
-                Some(action) => {
-                    session
-                        .request(|reply| SessionCommand::Command {
-                            action,
-                            source: UtteranceSource::WebSocket,
-                            reply,
-                        })
-                        .await
-                }
-                None => Err(ApiError::bad_request(
-                    "unknown_action",
-                    format!(
-                        "unknown action {action:?}; actions: forward, backward, left, right, stop"
-                    ),
-                )),
-            }
-        }
-        ClientMessage::Qualifier { word } => match check_utterance(&word) {
-            Ok(()) => {
-                session
-                    .request(|reply| SessionCommand::Qualifier {
-                        word,
-                        source: UtteranceSource::WebSocket,
-                        reply,
-                    })
-                    .await
-            }
-            Err(error) => Err(error),
+    // Validate first, then make the one request the message stands for.
+    let teaching = match message {
+        ClientMessage::Transcript { text } => check_utterance(&text).map(|()| Teaching::Words(text)),
+        ClientMessage::Qualifier { word } => check_utterance(&word).map(|()| Teaching::Qualifier(word)),
+        ClientMessage::Command { action } => match action.as_str() {
+            "stop" => Ok(Teaching::Command(None)),
+            name => Action::ALL
+                .into_iter()
+                .find(|a| a.name() == name)
+                .map(|a| Teaching::Command(Some(a)))
+                .ok_or_else(|| {
+                    ApiError::bad_request(
+                        "unknown_action",
+                        format!(
+                            "unknown action {action:?}; actions: forward, backward, left, right, stop"
+                        ),
+                    )
+                }),
         },
         ClientMessage::Subscribe { .. } => return None,
+    };
+    let result = match teaching {
+        Ok(teaching) => {
+            let source = UtteranceSource::WebSocket;
+            session
+                .request(|reply| match teaching {
+                    Teaching::Words(text) => SessionCommand::Utterance {
+                        text,
+                        source,
+                        reply,
+                    },
+                    Teaching::Qualifier(word) => SessionCommand::Qualifier {
+                        word,
+                        source,
+                        reply,
+                    },
+                    Teaching::Command(action) => SessionCommand::Command {
+                        action,
+                        source,
+                        reply,
+                    },
+                })
+                .await
+        }
+        Err(error) => Err(error),
     };
     match result {
         Ok(Ok(_)) => None,
