@@ -1,0 +1,106 @@
+//! Speech recognition: streaming engines behind one [`Recognizer`] trait, fed
+//! 16 kHz mono 16-bit PCM, restricted to a session vocabulary's phrases.
+//!
+//! Read in this order: this file (the traits), [`vosk`] (Vosk through the
+//! `vosk` crate, any language with a model folder), [`pocketsphinx`] (CMU
+//! PocketSphinx through Debian's library, English offline).
+//!
+//! Invariant: a [`Recognizer`] is used by one stream at a time, from a
+//! blocking thread, never on the async runtime; an [`Engine`] (the loaded
+//! model) is shared by every stream of its language.
+
+pub mod pocketsphinx;
+pub mod vosk;
+
+/// The sample rate every recognizer is fed, Hz.
+pub const SAMPLE_RATE_HZ: u32 = 16_000;
+
+/// One recognized word with its timing and confidence.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecognizedWord {
+    /// The word as the engine spells it.
+    pub word: String,
+    /// Start, seconds from the start of the utterance's stream.
+    pub start_s: f64,
+    /// End, seconds.
+    pub end_s: f64,
+    /// Confidence in [0, 1].
+    pub confidence: f64,
+}
+
+/// The final result of one utterance.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FinalResult {
+    /// The recognized text (empty when nothing was recognized).
+    pub text: String,
+    /// Its words.
+    pub words: Vec<RecognizedWord>,
+}
+
+/// What feeding audio produced.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Recognition {
+    /// Still listening; the best guess so far (may be empty).
+    Partial(String),
+    /// The engine detected the end of an utterance.
+    Final(FinalResult),
+}
+
+/// Why recognition failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SpeechError {
+    /// The model could not be loaded.
+    #[error("cannot load the {engine} model at {path}: {reason}")]
+    ModelLoad {
+        /// Engine name.
+        engine: &'static str,
+        /// Model path.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The grammar could not be built or set.
+    #[error("{engine} grammar: {reason}")]
+    Grammar {
+        /// Engine name.
+        engine: &'static str,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The engine failed while decoding.
+    #[error("{engine} decoding failed: {reason}")]
+    Decode {
+        /// Engine name.
+        engine: &'static str,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+/// One stream's decoder.
+pub trait Recognizer: Send {
+    /// Feeds 16 kHz mono samples. Returns [`Recognition::Final`] when the
+    /// engine detects the end of an utterance (silence after speech), and a
+    /// partial result otherwise.
+    fn accept(&mut self, samples: &[i16]) -> Result<Recognition, SpeechError>;
+
+    /// Ends the current utterance now (end of stream, push-to-talk release):
+    /// the final result of everything fed since the last final result. The
+    /// recognizer is then ready for the next utterance.
+    fn finish(&mut self) -> Result<FinalResult, SpeechError>;
+}
+
+/// A loaded engine for one language, shared by every stream of it.
+pub trait Engine: Send + Sync {
+    /// `vosk` or `pocketsphinx`.
+    fn name(&self) -> &'static str;
+
+    /// The language it serves, e.g. `en`.
+    fn language(&self) -> &str;
+
+    /// A recognizer restricted to `phrases` (each a word or a short phrase).
+    fn recognizer(&self, phrases: &[String]) -> Result<Box<dyn Recognizer>, SpeechError>;
+
+    /// The words of `phrases` the model does not know (they cannot be recognized).
+    fn unknown_words(&self, phrases: &[String]) -> Vec<String>;
+}

@@ -1,0 +1,1 @@
+//! PocketSphinx through Debian's libpocketsphinx (filled in by the PocketSphinx work).

@@ -1,0 +1,1 @@
+//! Vosk through the `vosk` crate (filled in by the Vosk work).
