@@ -190,7 +190,7 @@ struct EntryFile {
 
 impl Vocabulary {
     /// Codes of the built-in vocabularies: Spanish, the paper's language, then English.
-    pub const BUILTIN_LANGUAGES: &'static [&'static str] = &["es", "en"];
+    pub const BUILTIN_LANGUAGES: &'static [&'static str] = &["es", "en", "ko"];
 
     /// The built-in vocabulary of `language` (one of
     /// [`Vocabulary::BUILTIN_LANGUAGES`]), or `None` for any other code.
@@ -256,6 +256,7 @@ fn builtin_vocabulary_toml(language: &str) -> Option<&'static str> {
     match language {
         "es" => Some(include_str!("../../vocab/es.toml")),
         "en" => Some(include_str!("../../vocab/en.toml")),
+        "ko" => Some(include_str!("../../vocab/ko.toml")),
         _ => None,
     }
 }
