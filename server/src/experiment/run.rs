@@ -95,7 +95,7 @@ pub struct RunOutcome {
 
 /// A stable 64-bit FNV-1a hash, so a run's seed does not depend on the
 /// standard library's randomised hasher.
-fn fnv1a(text: &str) -> u64 {
+pub fn fnv1a(text: &str) -> u64 {
     text.bytes().fold(0xcbf2_9ce4_8422_2325, |hash, byte| {
         (hash ^ byte as u64).wrapping_mul(0x0000_0100_0000_01b3)
     })

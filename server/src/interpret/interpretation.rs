@@ -39,12 +39,6 @@ impl Phase {
     pub fn from_name(name: &str) -> Option<Phase> {
         Phase::ALL.into_iter().find(|phase| phase.name() == name)
     }
-
-    /// Whether qualifiers said in this phase become rewards: in a trace and
-    /// while learning, not when idle or evaluating.
-    pub fn teaches(self) -> bool {
-        matches!(self, Phase::Trace | Phase::Learn)
-    }
 }
 
 /// What an utterance turned out to be.

@@ -19,6 +19,7 @@ use crate::episode::{
     apply_teaching, finish_episode, start_episode, step_episode, Episode, EpisodeMode,
     EpisodeParams,
 };
+use crate::experiment::run::fnv1a;
 use crate::interpret::{
     interpret, CommandWord, Interpretation, InterpretationKind, Phase, Vocabulary,
 };
@@ -214,13 +215,6 @@ pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
     };
     tokio::spawn(task.run(mailbox));
     SessionHandle { commands, events }
-}
-
-/// A stable 64-bit FNV-1a hash.
-fn fnv1a(text: &str) -> u64 {
-    text.bytes().fold(0xcbf2_9ce4_8422_2325, |hash, byte| {
-        (hash ^ byte as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
 }
 
 /// Sends to every watcher. No watcher is not an error; a lagging watcher is
