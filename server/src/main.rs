@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 use teachbot::experiment::overrides::{apply_override, OVERRIDE_KEYS};
 use teachbot::experiment::spec::action_mode_from_name;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
+use teachbot::service::voice::{RecognizerChoice, VoiceConfig};
 use teachbot::worlds::resolve_world;
 
 #[derive(Parser)]
@@ -33,6 +34,14 @@ enum Command {
         /// SQLite database, created and migrated at start.
         #[arg(long, env = "TEACHBOT_DB", default_value = "sqlite://data/teachbot.db")]
         db: String,
+        /// Speech engine: auto (Vosk where a model is given or cached,
+        /// PocketSphinx for English), vosk, pocketsphinx, or none.
+        #[arg(long, env = "TEACHBOT_RECOGNIZER", default_value = "auto")]
+        recognizer: String,
+        /// A Vosk model folder for a language, `LANG=DIR` (repeatable), e.g.
+        /// `--vosk-model es=/models/vosk-model-small-es-0.42`.
+        #[arg(long = "vosk-model", value_name = "LANG=DIR")]
+        vosk_models: Vec<String>,
     },
     /// Train on worlds in teaching modes over several seeds and print Table 2.
     Experiment {
@@ -70,7 +79,31 @@ enum Command {
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Serve { addr, db } => serve(&addr, &db),
+        Command::Serve {
+            addr,
+            db,
+            recognizer,
+            vosk_models,
+        } => {
+            let recognizer = RecognizerChoice::from_name(&recognizer).with_context(|| {
+                format!("unknown --recognizer {recognizer:?}; use auto, vosk, pocketsphinx or none")
+            })?;
+            let vosk_models = vosk_models
+                .iter()
+                .map(|pair| {
+                    pair.split_once('=')
+                        .filter(|(language, dir)| !language.is_empty() && !dir.is_empty())
+                        .map(|(language, dir)| (language.to_string(), PathBuf::from(dir)))
+                        .with_context(|| format!("--vosk-model {pair:?} is not LANG=DIR"))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let voice = VoiceConfig {
+                recognizer,
+                vosk_models,
+                ..VoiceConfig::default()
+            };
+            serve(&addr, &db, &voice)
+        }
         Command::Experiment {
             world,
             mode,
@@ -156,7 +189,7 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// Starts the service and runs it until Ctrl-C or SIGTERM.
-fn serve(addr: &str, db: &str) -> anyhow::Result<()> {
+fn serve(addr: &str, db: &str, voice: &VoiceConfig) -> anyhow::Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -165,7 +198,7 @@ fn serve(addr: &str, db: &str) -> anyhow::Result<()> {
         .init();
     let runtime = tokio::runtime::Runtime::new().context("start the async runtime")?;
     runtime.block_on(async {
-        let service = teachbot::service::open_service(db).await?;
+        let service = teachbot::service::open_service(db, voice).await?;
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .with_context(|| format!("listen on {addr}"))?;

@@ -14,6 +14,7 @@ use std::sync::OnceLock;
 use anyhow::Context;
 
 pub mod server;
+pub mod speech;
 
 /// The workspace root: the parent of this crate's folder.
 pub fn workspace_root() -> PathBuf {

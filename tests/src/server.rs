@@ -338,7 +338,20 @@ impl WsClient {
         session_id: &str,
         query: &str,
     ) -> anyhow::Result<WsClient> {
-        let url = format!("{}/api/sessions/{session_id}/ws?{query}", server.ws_base());
+        WsClient::connect_path(server, session_id, "ws", query).await
+    }
+
+    /// Connects to `/api/sessions/{id}/{endpoint}` with `query`.
+    pub async fn connect_path(
+        server: &TestServer,
+        session_id: &str,
+        endpoint: &str,
+        query: &str,
+    ) -> anyhow::Result<WsClient> {
+        let url = format!(
+            "{}/api/sessions/{session_id}/{endpoint}?{query}",
+            server.ws_base()
+        );
         let (socket, _) = tokio_tungstenite::connect_async(url)
             .await
             .context("connect the WebSocket")?;
@@ -351,6 +364,22 @@ impl WsClient {
             .send(Message::Text(message.to_string().into()))
             .await
             .context("send on the WebSocket")
+    }
+
+    /// Sends a binary message.
+    pub async fn send_binary(&mut self, bytes: Vec<u8>) -> anyhow::Result<()> {
+        self.socket
+            .send(Message::Binary(bytes.into()))
+            .await
+            .context("send on the WebSocket")
+    }
+
+    /// Whether the server has closed the socket (reads up to `timeout`).
+    pub async fn is_closed(&mut self, timeout: Duration) -> bool {
+        matches!(
+            tokio::time::timeout(timeout, self.socket.next()).await,
+            Ok(None) | Ok(Some(Err(_))) | Ok(Some(Ok(Message::Close(_))))
+        )
     }
 
     /// Sends a raw text message.

@@ -148,3 +148,13 @@ impl<T: Serialize> IntoResponse for ApiJson<T> {
 #[derive(Debug, Clone, Copy, Default, axum::extract::FromRequestParts)]
 #[from_request(via(axum::extract::Query), rejection(ApiError))]
 pub struct ApiQuery<T>(pub T);
+
+/// The error for a request to a WebSocket endpoint that is not an upgrade.
+pub fn not_a_websocket(
+    rejection: axum::extract::ws::rejection::WebSocketUpgradeRejection,
+) -> ApiError {
+    ApiError::bad_request(
+        "not_a_websocket",
+        format!("this endpoint is a WebSocket: {}", rejection.body_text()),
+    )
+}

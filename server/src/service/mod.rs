@@ -13,11 +13,13 @@ pub mod auth;
 pub mod clock;
 pub mod convert;
 pub mod error;
+pub mod listen;
 pub mod openapi;
 pub mod params;
 pub mod registry;
 pub mod routes;
 pub mod session;
+pub mod voice;
 pub mod wire;
 pub mod ws;
 
@@ -32,6 +34,7 @@ use tokio::net::TcpListener;
 use tower_http::trace::TraceLayer;
 
 use crate::interpret::Vocabulary;
+use crate::service::voice::VoiceConfig;
 use crate::store::{spawn_writer, Store, WriterHandle, WriterParams};
 use registry::Registry;
 use routes::AppState;
@@ -44,8 +47,9 @@ pub struct Service {
     pub writer: WriterHandle,
 }
 
-/// Opens (creating and migrating) the database and loads the sessions it holds.
-pub async fn open_service(database_url: &str) -> anyhow::Result<Service> {
+/// Opens (creating and migrating) the database, loads the sessions it holds
+/// and the speech engines `voice` allows.
+pub async fn open_service(database_url: &str, voice: &VoiceConfig) -> anyhow::Result<Service> {
     let store = Store::open(database_url)
         .await
         .with_context(|| format!("open database {database_url}"))?;
@@ -66,7 +70,15 @@ pub async fn open_service(database_url: &str) -> anyhow::Result<Service> {
             .with_context(|| format!("built-in vocabulary {language}"))?;
         vocabularies.insert(language.to_string(), Arc::new(vocabulary));
     }
-    let registry = Registry::load(store, writer.clone(), vocabularies)
+    let engines = {
+        let voice = voice.clone();
+        let vocabularies = vocabularies.clone();
+        // Loading a model reads hundreds of megabytes: off the runtime.
+        tokio::task::spawn_blocking(move || voice::load_voice_engines(&voice, &vocabularies))
+            .await
+            .context("load the speech engines")?
+    };
+    let registry = Registry::load(store, writer.clone(), vocabularies, engines)
         .await
         .context("load sessions")?;
     Ok(Service {
@@ -105,6 +117,7 @@ pub fn router(state: AppState) -> Router {
             post(routes::post_utterance),
         )
         .route("/api/sessions/{id}/ws", get(ws::session_socket))
+        .route("/api/sessions/{id}/listen", get(listen::session_listen))
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(TraceLayer::new_for_http())

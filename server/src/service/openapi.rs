@@ -27,6 +27,7 @@ use crate::service::wire::{
         crate::service::routes::post_utterance,
         crate::service::routes::list_worlds,
         crate::service::ws::session_socket,
+        crate::service::listen::session_listen,
     ),
     components(schemas(
         CreateSessionRequest, SessionCreated, SessionStatus, StartEpisodeRequest, EpisodeSummary,

@@ -15,6 +15,7 @@ use crate::service::convert::learner_from_rows;
 use crate::service::error::ApiError;
 use crate::service::params::{session_params_from_json, SessionParams};
 use crate::service::session::{spawn_session, SessionHandle, SessionSetup};
+use crate::service::voice::{grammar_phrases, VoiceEngines};
 use crate::service::wire::{CreateSessionRequest, SessionCreated};
 use crate::sim::World;
 use crate::store::{SessionRow, Store, WriterHandle};
@@ -40,6 +41,7 @@ pub struct Registry {
     writer: WriterHandle,
     worlds: HashMap<String, Arc<World>>,
     vocabularies: HashMap<String, Arc<Vocabulary>>,
+    voice: VoiceEngines,
     sessions: Mutex<HashMap<String, SessionEntry>>,
     /// Token hash to session id and what the token allows.
     tokens: Mutex<HashMap<String, (String, Access)>>,
@@ -51,6 +53,7 @@ impl Registry {
         store: Store,
         writer: WriterHandle,
         vocabularies: HashMap<String, Arc<Vocabulary>>,
+        voice: VoiceEngines,
     ) -> Result<Registry, crate::store::StoreError> {
         let worlds = BUILTIN_WORLD_NAMES
             .iter()
@@ -67,6 +70,7 @@ impl Registry {
             writer,
             worlds,
             vocabularies,
+            voice,
             sessions: Mutex::new(sessions),
             tokens: Mutex::new(tokens),
         })
@@ -83,6 +87,19 @@ impl Registry {
             .iter()
             .filter_map(|name| self.worlds.get(*name).cloned())
             .collect()
+    }
+
+    /// The speech engines, by language.
+    pub fn voice(&self) -> &VoiceEngines {
+        &self.voice
+    }
+
+    /// The recognizer grammar of a language: its vocabulary's phrases.
+    pub fn grammar_phrases(&self, language: &str) -> Vec<String> {
+        self.vocabularies
+            .get(language)
+            .map(|vocabulary| grammar_phrases(vocabulary))
+            .unwrap_or_default()
     }
 
     /// The languages sessions may use.
@@ -142,6 +159,7 @@ impl Registry {
             token,
             watch_token: watch_token(&row.token_sha256),
             world: row.world,
+            voice: self.voice.engine_name(&language).map(str::to_string),
             language,
             params: params_map,
             created_at: row.created_at,

@@ -69,7 +69,12 @@ pub async fn get_session(
     headers: HeaderMap,
 ) -> Result<ApiJson<SessionStatus>, ApiError> {
     let session = authorized(&registry, &id, &headers).await?;
-    Ok(ApiJson(session.request(SessionCommand::Status).await?))
+    let mut status = session.request(SessionCommand::Status).await?;
+    status.voice = registry
+        .voice()
+        .engine_name(&status.language)
+        .map(str::to_string);
+    Ok(ApiJson(status))
 }
 
 /// Starts an episode: `trace`, `learn` or `evaluate`.

@@ -389,6 +389,7 @@ impl SessionTask {
             current_episode: self.running.as_ref().map(|r| self.running_summary(r)),
             states: self.learner.states.len(),
             episodes: self.episodes_started,
+            voice: None,
             created_at: self.row.created_at.clone(),
         }
     }

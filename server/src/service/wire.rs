@@ -36,6 +36,9 @@ pub struct SessionCreated {
     /// The parameters given.
     #[schema(value_type = Object)]
     pub params: Map<String, Value>,
+    /// The speech engine for this language (`vosk`, `pocketsphinx`), or
+    /// null: voice is unavailable and the session takes transcripts only.
+    pub voice: Option<String>,
     /// RFC 3339 creation time.
     pub created_at: String,
 }
@@ -57,6 +60,8 @@ pub struct SessionStatus {
     pub states: usize,
     /// Episodes started so far (the running one included).
     pub episodes: i64,
+    /// The speech engine for this session's language, or null (transcripts only).
+    pub voice: Option<String>,
     /// RFC 3339 creation time.
     pub created_at: String,
 }

@@ -6,6 +6,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Path, State};
 use axum::http::HeaderMap;
@@ -16,7 +17,7 @@ use tokio::sync::{broadcast, mpsc};
 
 use crate::learn::Action;
 use crate::service::auth::bearer_token;
-use crate::service::error::{ApiError, ApiQuery};
+use crate::service::error::{not_a_websocket, ApiError, ApiQuery};
 use crate::service::registry::Access;
 use crate::service::routes::{check_utterance, AppState};
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
@@ -44,11 +45,14 @@ pub async fn session_socket(
     Path(id): Path<String>,
     ApiQuery(query): ApiQuery<WsQuery>,
     headers: HeaderMap,
-    upgrade: WebSocketUpgrade,
+    upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
     let token = query.token.as_deref().or_else(|| bearer_token(&headers));
     let (session, access) = registry.authorize_with_access(&id, token).await?;
     let laser_every = query.laser_every.unwrap_or(1);
+    // Checked after the token and the session, so a plain GET learns as much
+    // as an upgrade would.
+    let upgrade = upgrade.map_err(not_a_websocket)?;
     Ok(upgrade
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| run_socket(socket, session, access, laser_every)))

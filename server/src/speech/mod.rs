@@ -9,6 +9,7 @@
 //! blocking thread, never on the async runtime; an [`Engine`] (the loaded
 //! model) is shared by every stream of its language.
 
+pub mod audio;
 pub mod pocketsphinx;
 pub mod vosk;
 

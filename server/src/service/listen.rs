@@ -1,0 +1,286 @@
+//! `GET /api/sessions/{id}/listen`: streamed microphone audio, in the
+//! protocol of alphacep's vosk-server so its clients work unchanged. A first
+//! text message `{"config": {"sample_rate": 16000}}`, then binary frames of
+//! s16le mono PCM, each answered with `{"partial": "..."}` or, at the end of
+//! an utterance, `{"text", "result": [{"word", "start", "end", "conf"}]}`
+//! plus our `"interpretation"` (the final text is applied to the session as
+//! an utterance). `{"eof": 1}` answers the last result and closes;
+//! `{"reset": 1}` ends the utterance and keeps listening (push-to-talk).
+//!
+//! Decoding runs on a blocking thread, one recognizer per stream, so a slow
+//! stream never stalls the runtime. Bad input gets `{"error": {"code",
+//! "message"}}` and the stream goes on.
+
+use std::sync::Arc;
+
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path, State};
+use axum::http::HeaderMap;
+use axum::response::Response;
+use serde::Deserialize;
+use serde_json::{json, Value};
+use tokio::sync::mpsc;
+
+use crate::service::auth::bearer_token;
+use crate::service::error::{not_a_websocket, ApiError, ApiQuery};
+use crate::service::routes::AppState;
+use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
+use crate::speech::audio::{samples_from_le_bytes, StreamResampler};
+use crate::speech::{Engine, FinalResult, Recognition, Recognizer};
+
+/// Largest audio frame accepted, bytes: 1 MiB, 32 s at 16 kHz. Larger frames
+/// get an error and are dropped; the socket itself takes up to 16 MiB so a
+/// too-large frame is answered rather than cutting the connection.
+pub const MAX_FRAME_BYTES: usize = 1 << 20;
+const MAX_SOCKET_MESSAGE_BYTES: usize = 16 << 20;
+
+/// Query of the listen URL.
+#[derive(Debug, Deserialize)]
+pub struct ListenQuery {
+    /// The session token (or use the Authorization header).
+    pub token: Option<String>,
+}
+
+/// Upgrades to the audio stream of a session whose language has an engine.
+#[utoipa::path(get, path = "/api/sessions/{id}/listen",
+    params(("id" = String, Path), ("token" = Option<String>, Query)),
+    responses((status = 101, description = "switching to the vosk-server WebSocket protocol"),
+        (status = 401, body = crate::service::error::ErrorBody),
+        (status = 409, body = crate::service::error::ErrorBody, description = "no speech engine for the session's language")))]
+pub async fn session_listen(
+    State(registry): State<AppState>,
+    Path(id): Path<String>,
+    ApiQuery(query): ApiQuery<ListenQuery>,
+    headers: HeaderMap,
+    upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let token = query.token.as_deref().or_else(|| bearer_token(&headers));
+    let session = registry.authorize(&id, token).await?;
+    let status = session.request(SessionCommand::Status).await?;
+    let Some(engine) = registry.voice().engine(&status.language) else {
+        return Err(ApiError::Conflict(format!(
+            "voice is unavailable for language {:?} on this server; send transcripts instead",
+            status.language
+        )));
+    };
+    let phrases = registry.grammar_phrases(&status.language);
+    // Checked after the token and the session, so a plain GET learns as much
+    // as an upgrade would.
+    let upgrade = upgrade.map_err(not_a_websocket)?;
+    Ok(upgrade
+        .max_message_size(MAX_SOCKET_MESSAGE_BYTES)
+        .max_frame_size(MAX_SOCKET_MESSAGE_BYTES)
+        .on_upgrade(move |socket| run_listen(socket, session, engine, phrases)))
+}
+
+/// A request to a stream's decoder thread.
+enum DecodeRequest {
+    Audio(Vec<i16>),
+    Finish,
+}
+
+/// The decoder thread's answer to one request.
+enum DecodeReply {
+    Recognized(Recognition),
+    Failed(String),
+}
+
+/// Starts the decoder thread of one stream.
+fn spawn_decoder(
+    engine: Arc<dyn Engine>,
+    phrases: Vec<String>,
+) -> (mpsc::Sender<DecodeRequest>, mpsc::Receiver<DecodeReply>) {
+    let (requests, mut request_box) = mpsc::channel::<DecodeRequest>(4);
+    let (replies, reply_box) = mpsc::channel::<DecodeReply>(4);
+    tokio::task::spawn_blocking(move || {
+        let mut recognizer: Box<dyn Recognizer> = match engine.recognizer(&phrases) {
+            Ok(recognizer) => recognizer,
+            Err(error) => {
+                // Every request of this stream is answered with the failure.
+                while request_box.blocking_recv().is_some() {
+                    if replies
+                        .blocking_send(DecodeReply::Failed(error.to_string()))
+                        .is_err()
+                    {
+                        break;
+                    }
+                }
+                return;
+            }
+        };
+        while let Some(request) = request_box.blocking_recv() {
+            let reply = match request {
+                DecodeRequest::Audio(samples) => {
+                    recognizer.accept(&samples).map(DecodeReply::Recognized)
+                }
+                DecodeRequest::Finish => recognizer
+                    .finish()
+                    .map(|result| DecodeReply::Recognized(Recognition::Final(result))),
+            };
+            let reply = reply.unwrap_or_else(|error| DecodeReply::Failed(error.to_string()));
+            if replies.blocking_send(reply).is_err() {
+                break;
+            }
+        }
+    });
+    (requests, reply_box)
+}
+
+fn error_json(code: &str, message: impl Into<String>) -> Value {
+    json!({"error": {"code": code, "message": message.into()}})
+}
+
+/// The vosk-server JSON of a final result.
+fn final_json(result: &FinalResult) -> Value {
+    json!({
+        "text": result.text,
+        "result": result.words.iter().map(|word| json!({
+            "word": word.word,
+            "start": word.start_s,
+            "end": word.end_s,
+            "conf": word.confidence,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// What one client message asks for.
+enum ListenAction {
+    Configure(u32),
+    Audio(Vec<u8>),
+    EndUtterance { close: bool },
+    Ignore,
+}
+
+fn parse_text_message(text: &str) -> Result<ListenAction, Value> {
+    let message: Value = serde_json::from_str(text).map_err(|error| {
+        error_json("invalid_message", format!("not JSON ({error}); expected {{\"config\": ...}}, {{\"eof\": 1}} or {{\"reset\": 1}}"))
+    })?;
+    if let Some(config) = message.get("config") {
+        let rate = config.get("sample_rate").and_then(Value::as_f64).ok_or_else(|| {
+            error_json("invalid_config", "config needs a numeric sample_rate, e.g. {\"config\": {\"sample_rate\": 16000}}")
+        })?;
+        if !(rate.is_finite() && rate.fract() == 0.0 && rate > 0.0 && rate <= f64::from(u32::MAX)) {
+            return Err(error_json(
+                "invalid_config",
+                format!("sample_rate {rate} is not a whole number of Hz"),
+            ));
+        }
+        return Ok(ListenAction::Configure(rate as u32));
+    }
+    if message.get("eof").is_some() {
+        return Ok(ListenAction::EndUtterance { close: true });
+    }
+    if message.get("reset").is_some() {
+        return Ok(ListenAction::EndUtterance { close: false });
+    }
+    Err(error_json(
+        "invalid_message",
+        "expected {\"config\": ...}, {\"eof\": 1} or {\"reset\": 1}",
+    ))
+}
+
+async fn run_listen(
+    mut socket: WebSocket,
+    session: SessionHandle,
+    engine: Arc<dyn Engine>,
+    phrases: Vec<String>,
+) {
+    let (requests, mut replies) = spawn_decoder(engine, phrases);
+    let mut resampler: Option<StreamResampler> = None;
+    while let Some(Ok(message)) = socket.recv().await {
+        let action = match message {
+            Message::Text(text) => parse_text_message(text.as_str()),
+            Message::Binary(bytes) => Ok(ListenAction::Audio(bytes.to_vec())),
+            Message::Close(_) => break,
+            _ => Ok(ListenAction::Ignore),
+        };
+        let (answer, close) = match action {
+            Err(error) => (Some(error), false),
+            Ok(ListenAction::Ignore) => (None, false),
+            Ok(ListenAction::Configure(rate)) => match StreamResampler::new(rate) {
+                Ok(new) => {
+                    resampler = Some(new);
+                    (None, false)
+                }
+                Err(error) => (
+                    Some(error_json("invalid_sample_rate", error.to_string())),
+                    false,
+                ),
+            },
+            Ok(ListenAction::Audio(bytes)) => {
+                let answer = match (&mut resampler, bytes.len()) {
+                    (None, _) => error_json(
+                        "no_config",
+                        "send {\"config\": {\"sample_rate\": 16000}} before the audio",
+                    ),
+                    (Some(_), len) if len > MAX_FRAME_BYTES => error_json(
+                        "frame_too_large",
+                        format!("a frame of {len} bytes is over the {MAX_FRAME_BYTES}-byte limit; send 0.1 to 0.2 s per frame"),
+                    ),
+                    (Some(resampler), _) => match samples_from_le_bytes(&bytes) {
+                        Err(error) => error_json("invalid_audio", error.to_string()),
+                        Ok(samples) => {
+                            let samples = resampler.process(&samples);
+                            decode(&requests, &mut replies, &session, DecodeRequest::Audio(samples)).await
+                        }
+                    },
+                };
+                (Some(answer), false)
+            }
+            Ok(ListenAction::EndUtterance { close }) => {
+                let answer = decode(&requests, &mut replies, &session, DecodeRequest::Finish).await;
+                (Some(answer), close)
+            }
+        };
+        if let Some(answer) = answer {
+            if socket
+                .send(Message::Text(answer.to_string().into()))
+                .await
+                .is_err()
+            {
+                break;
+            }
+        }
+        if close {
+            let _ = socket.send(Message::Close(None)).await;
+            break;
+        }
+    }
+}
+
+/// Sends one request to the decoder and turns its reply into the answer;
+/// a final result with words is applied to the session first.
+async fn decode(
+    requests: &mpsc::Sender<DecodeRequest>,
+    replies: &mut mpsc::Receiver<DecodeReply>,
+    session: &SessionHandle,
+    request: DecodeRequest,
+) -> Value {
+    if requests.send(request).await.is_err() {
+        return error_json("decoder_stopped", "the decoder of this stream has stopped");
+    }
+    match replies.recv().await {
+        None => error_json("decoder_stopped", "the decoder of this stream has stopped"),
+        Some(DecodeReply::Failed(reason)) => error_json("decode_failed", reason),
+        Some(DecodeReply::Recognized(Recognition::Partial(text))) => json!({"partial": text}),
+        Some(DecodeReply::Recognized(Recognition::Final(result))) => {
+            let mut answer = final_json(&result);
+            if !result.text.trim().is_empty() {
+                let text = result.text.clone();
+                let interpretation = session
+                    .request(|reply| SessionCommand::Utterance {
+                        text,
+                        source: UtteranceSource::Speech,
+                        reply,
+                    })
+                    .await;
+                answer["interpretation"] = match interpretation {
+                    Ok(Ok(wire)) => serde_json::to_value(wire).unwrap_or(Value::Null),
+                    Ok(Err(error)) | Err(error) => error_json(error.code(), error.to_string()),
+                };
+            }
+            answer
+        }
+    }
+}

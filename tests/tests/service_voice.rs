@@ -1,0 +1,311 @@
+//! The voice channel end to end: espeak-ng speaks the vocabulary, the audio
+//! streams over `/listen` in 0.1 s frames (vosk-server's protocol), the real
+//! recognizer (PocketSphinx for English, Vosk with the Korean model for
+//! Korean) hears it, and the robot acts on what was heard.
+
+use std::time::Duration;
+
+use serde_json::{json, Value};
+use teachbot_e2e::server::{TestClient, TestServer, TestSession, WsClient};
+use teachbot_e2e::speech::{silence, synthesize, white_noise};
+use teachbot_e2e::workspace_root;
+
+const WAIT: Duration = Duration::from_secs(60);
+const RATE_HZ: u32 = 16_000;
+
+/// Every (phrase, meaning) of a vocabulary file.
+fn vocabulary_phrases(language: &str) -> Vec<(String, String)> {
+    let path = workspace_root().join(format!("server/vocab/{language}.toml"));
+    let text = std::fs::read_to_string(&path).expect("vocabulary file");
+    let file: toml::Value = toml::from_str(&text).expect("vocabulary TOML");
+    let mut phrases = Vec::new();
+    for entry in file["entry"].as_array().expect("entries") {
+        let meaning = entry["meaning"].as_str().expect("meaning").to_string();
+        for phrase in entry["phrases"].as_array().expect("phrases") {
+            phrases.push((phrase.as_str().expect("text").to_string(), meaning.clone()));
+        }
+    }
+    phrases
+}
+
+/// The meaning an interpretation found: the command's action or the qualifier.
+fn heard_meaning(interpretation: &Value) -> Option<String> {
+    interpretation["action"]
+        .as_str()
+        .or_else(|| interpretation["qualifier"].as_str())
+        .map(str::to_string)
+}
+
+async fn open_listen(server: &TestServer, session: &TestSession, rate_hz: u32) -> WsClient {
+    let mut listen = WsClient::connect_path(
+        server,
+        &session.id,
+        "listen",
+        &format!("token={}", session.token),
+    )
+    .await
+    .expect("listen socket");
+    listen
+        .send_json(json!({"config": {"sample_rate": rate_hz}}))
+        .await
+        .expect("config");
+    listen
+}
+
+/// Streams `audio` in 0.1 s frames and ends the utterance with `reset`
+/// (push-to-talk); returns every final result, the last one included.
+async fn speak(listen: &mut WsClient, audio: &[u8], rate_hz: u32) -> Vec<Value> {
+    let frame_bytes = (rate_hz / 10 * 2) as usize;
+    let mut finals = Vec::new();
+    for frame in audio.chunks(frame_bytes) {
+        listen.send_binary(frame.to_vec()).await.expect("frame");
+        let answer = listen.next_json(WAIT).await.expect("an answer per frame");
+        assert!(answer.get("error").is_none(), "{answer}");
+        if answer.get("text").is_some() {
+            finals.push(answer);
+        } else {
+            assert!(answer.get("partial").is_some(), "{answer}");
+        }
+    }
+    listen.send_json(json!({"reset": 1})).await.expect("reset");
+    let last = listen.next_json(WAIT).await.expect("final");
+    assert!(last.get("text").is_some(), "{last}");
+    finals.push(last);
+    finals
+}
+
+/// Speaks every phrase of `language`'s vocabulary to an idle session and
+/// returns the share whose meaning was heard right.
+async fn vocabulary_accuracy(
+    client: &TestClient,
+    server: &TestServer,
+    language: &str,
+    espeak_voice: &str,
+    engine: &str,
+) -> f64 {
+    let session = client
+        .create_session(json!({"world": "t1", "language": language}))
+        .await
+        .expect("session");
+    let status = client.status(&session).await.expect("status");
+    assert_eq!(status["voice"], engine, "{status}");
+    let mut listen = open_listen(server, &session, RATE_HZ).await;
+    let phrases = vocabulary_phrases(language);
+    let mut right = 0;
+    let mut misses = Vec::new();
+    for (phrase, meaning) in &phrases {
+        let audio = synthesize(espeak_voice, phrase, RATE_HZ, 0.3).expect("speech");
+        let finals = speak(&mut listen, &audio, RATE_HZ).await;
+        let heard: Vec<String> = finals
+            .iter()
+            .filter_map(|f| f.get("interpretation").and_then(heard_meaning))
+            .collect();
+        if heard.last() == Some(meaning) {
+            right += 1;
+        } else {
+            let texts: Vec<&str> = finals.iter().filter_map(|f| f["text"].as_str()).collect();
+            misses.push(format!("{phrase:?} ({meaning}) heard as {texts:?}"));
+        }
+    }
+    let accuracy = right as f64 / phrases.len() as f64;
+    println!(
+        "{engine} ({language}): {right} of {} phrases heard right ({:.1}%); misses: {misses:?}",
+        phrases.len(),
+        accuracy * 100.0
+    );
+    accuracy
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_whole_vocabulary_is_heard_through_listen_by_both_engines() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let server = TestServer::start(&dir.path().join("teachbot.db"))
+        .await
+        .expect("server starts");
+    let client = server.client();
+    let english = vocabulary_accuracy(&client, &server, "en", "en-us", "pocketsphinx").await;
+    let korean = vocabulary_accuracy(&client, &server, "ko", "ko", "vosk").await;
+    assert!(
+        english >= 0.9,
+        "PocketSphinx heard {:.1}% of the English vocabulary",
+        english * 100.0
+    );
+    assert!(
+        korean >= 0.9,
+        "Vosk heard {:.1}% of the Korean vocabulary",
+        korean * 100.0
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_spoken_command_moves_the_robot_in_english_and_in_korean() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let server = TestServer::start(&dir.path().join("teachbot.db"))
+        .await
+        .expect("server starts");
+    let client = server.client();
+    for (language, voice, command, action, rate_hz) in [
+        ("en", "en-us", "turn left", "left", 44_100),
+        ("ko", "ko", "왼쪽", "left", 16_000),
+    ] {
+        let session = client
+            .create_session(json!({"world": "t1", "language": language}))
+            .await
+            .expect("session");
+        let mut live = WsClient::connect(&server, &session.id, &format!("token={}", session.token))
+            .await
+            .expect("live socket");
+        client
+            .start_episode(&session, "trace", 10.0, 4000)
+            .await
+            .expect("trace");
+        let mut listen = open_listen(&server, &session, rate_hz).await;
+        let audio = synthesize(voice, command, rate_hz, 0.3).expect("speech");
+        let finals = speak(&mut listen, &audio, rate_hz).await;
+        let applied = finals
+            .iter()
+            .filter_map(|f| f.get("interpretation"))
+            .find(|i| i["action"] == action)
+            .unwrap_or_else(|| panic!("{language}: {command:?} not heard: {finals:?}"));
+        assert_eq!(applied["applied"], true, "{applied}");
+        let interpretation = live
+            .wait_for("interpretation", WAIT, |m| m["action"] == action)
+            .await
+            .expect("the live socket shows what was heard");
+        assert_eq!(interpretation["episode"], 1);
+        live.wait_for("step", WAIT, |step| {
+            step["components"][0]["action"] == action
+        })
+        .await
+        .expect("the robot does it");
+        listen.send_json(json!({"eof": 1})).await.expect("eof");
+        let last = listen.next_json(WAIT).await.expect("last result");
+        assert!(last.get("text").is_some(), "{last}");
+        assert!(listen.is_closed(WAIT).await, "eof closes the stream");
+        client.stop_episode(&session).await.expect("stop");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_audio_gets_clear_errors_and_the_stream_goes_on() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let server = TestServer::start(&dir.path().join("teachbot.db"))
+        .await
+        .expect("server starts");
+    let client = server.client();
+    let session = client
+        .create_session(json!({"world": "t1", "language": "en"}))
+        .await
+        .expect("session");
+    let mut listen = WsClient::connect_path(
+        &server,
+        &session.id,
+        "listen",
+        &format!("token={}", session.token),
+    )
+    .await
+    .expect("listen socket");
+    let expect_error = |answer: Value, code: &str| {
+        assert_eq!(answer["error"]["code"], code, "{answer}");
+        assert!(answer["error"]["message"]
+            .as_str()
+            .is_some_and(|m| !m.is_empty()));
+    };
+
+    listen
+        .send_binary(silence(RATE_HZ, 0.1))
+        .await
+        .expect("frame");
+    expect_error(listen.next_json(WAIT).await.expect("answer"), "no_config");
+    for rate in [4_000, 96_000] {
+        listen
+            .send_json(json!({"config": {"sample_rate": rate}}))
+            .await
+            .expect("config");
+        expect_error(
+            listen.next_json(WAIT).await.expect("answer"),
+            "invalid_sample_rate",
+        );
+    }
+    listen.send_text("{\"config\": {}}").await.expect("config");
+    expect_error(
+        listen.next_json(WAIT).await.expect("answer"),
+        "invalid_config",
+    );
+    listen.send_text("not json").await.expect("text");
+    expect_error(
+        listen.next_json(WAIT).await.expect("answer"),
+        "invalid_message",
+    );
+
+    listen
+        .send_json(json!({"config": {"sample_rate": RATE_HZ}}))
+        .await
+        .expect("config");
+    listen.send_binary(vec![0; 3201]).await.expect("odd frame");
+    expect_error(
+        listen.next_json(WAIT).await.expect("answer"),
+        "invalid_audio",
+    );
+    listen
+        .send_binary(vec![0; 10 * 1024 * 1024])
+        .await
+        .expect("10 MB frame");
+    expect_error(
+        listen.next_json(WAIT).await.expect("answer"),
+        "frame_too_large",
+    );
+
+    // Silence and noise are heard as nothing, not as commands.
+    for audio in [silence(RATE_HZ, 1.5), white_noise(RATE_HZ, 1.5, 3000)] {
+        let finals = speak(&mut listen, &audio, RATE_HZ).await;
+        for result in &finals {
+            let command = result
+                .get("interpretation")
+                .and_then(|i| i["action"].as_str());
+            assert_eq!(command, None, "{result}");
+        }
+    }
+
+    // After all that the same stream still hears a command.
+    let audio = synthesize("en-us", "stop", RATE_HZ, 0.3).expect("speech");
+    let finals = speak(&mut listen, &audio, RATE_HZ).await;
+    assert!(
+        finals.iter().any(|f| f
+            .get("interpretation")
+            .is_some_and(|i| i["action"] == "stop")),
+        "{finals:?}"
+    );
+    let status = client.status(&session).await.expect("the session goes on");
+    assert_eq!(status["phase"], "idle");
+
+    // A language with no engine: voice is unavailable, transcripts still work.
+    let spanish = client
+        .create_session(json!({"world": "t1", "language": "es"}))
+        .await
+        .expect("session");
+    assert_eq!(
+        client.status(&spanish).await.expect("status")["voice"],
+        Value::Null
+    );
+    let refused = WsClient::connect_path(
+        &server,
+        &spanish.id,
+        "listen",
+        &format!("token={}", spanish.token),
+    )
+    .await;
+    assert!(refused.is_err(), "no engine for es: the upgrade is refused");
+    let response = client
+        .send(
+            reqwest::Method::GET,
+            &format!("/api/sessions/{}/listen", spanish.id),
+            Some(&spanish.token),
+            None,
+        )
+        .await
+        .expect("answer");
+    assert_eq!(response.status, 409, "{:?}", response.body);
+    let heard = client.say(&spanish, "avanzar").await.expect("transcript");
+    assert_eq!(heard["action"], "forward");
+}
