@@ -9,7 +9,9 @@
 //! blocking thread, never on the async runtime; an [`Engine`] (the loaded
 //! model) is shared by every stream of its language.
 
+pub mod audio;
 pub mod pocketsphinx;
+pub mod synthesis;
 pub mod vosk;
 
 /// The sample rate every recognizer is fed, Hz.

@@ -7,7 +7,6 @@
 //! `~/.cache/teachbot`); tests that need it fail, never skip, without it.
 
 use std::path::PathBuf;
-use std::process::Command;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -16,6 +15,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::interpret::{interpret, Interpretation, Meaning, Phase, Vocabulary};
+use crate::speech::synthesis::{self, with_noise_floor, SpokenVoice};
 
 /// Samples fed per call to [`Recognizer::accept`]: 0.1 s.
 const FRAME_SAMPLES: usize = 1600;
@@ -77,58 +77,23 @@ fn phrase_texts(vocabulary: &Vocabulary) -> Vec<String> {
         .collect()
 }
 
-/// Runs a command of the audio tool chain, failing the test with a message
-/// that names the tool.
-fn run_tool(command: &mut Command, tool: &str) {
-    let output = command.output().unwrap_or_else(|error| {
-        panic!("cannot run {tool} ({error}): run scripts/setup.sh, which installs it")
-    });
-    assert!(
-        output.status.success(),
-        "{tool} failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
-
-/// `text` spoken by espeak-ng's `voice`, as 16 kHz mono 16-bit samples.
+/// `text` spoken by espeak-ng's `voice` at its default rate, as 16 kHz mono
+/// 16-bit samples.
 fn synthesize(text: &str, voice: &str) -> Vec<i16> {
-    let dir = tempfile::tempdir().expect("temporary directory");
-    let wav = dir.path().join("speech.wav");
-    let raw = dir.path().join("speech.raw");
-    run_tool(
-        Command::new("espeak-ng")
-            .args(["-v", voice, "-w"])
-            .arg(&wav)
-            .arg(text),
-        "espeak-ng",
-    );
-    run_tool(
-        Command::new("sox")
-            .arg(&wav)
-            .args(["-r", "16000", "-c", "1", "-b", "16", "-e", "signed-integer"])
-            .args(["-t", "raw"])
-            .arg(&raw),
-        "sox",
-    );
-    let bytes = std::fs::read(&raw).expect("read the converted audio");
-    bytes
-        .chunks_exact(2)
-        .map(|pair| i16::from_le_bytes([pair[0], pair[1]]))
-        .collect()
+    let voice = SpokenVoice {
+        espeak_voice: voice.to_string(),
+        words_per_minute: 175,
+        pitch: 50,
+    };
+    synthesis::synthesize(&voice, text, SAMPLE_RATE_HZ)
+        .unwrap_or_else(|error| panic!("cannot synthesize {text:?}: {error}"))
 }
 
 /// `speech` with [`PAD_SAMPLES`] of silence on each side and the noise floor
 /// over the whole.
 fn padded(speech: &[i16], seed: u64) -> Vec<i16> {
-    let mut samples = vec![0; PAD_SAMPLES];
-    samples.extend_from_slice(speech);
-    samples.resize(samples.len() + PAD_SAMPLES, 0);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    for sample in &mut samples {
-        let noise = rng.random_range(-NOISE_FLOOR_LSB..=NOISE_FLOOR_LSB);
-        *sample = sample.saturating_add(noise);
-    }
-    samples
+    with_noise_floor(speech, PAD_SAMPLES, NOISE_FLOOR_LSB, &mut rng)
 }
 
 fn seconds_of(samples: &[i16]) -> f64 {

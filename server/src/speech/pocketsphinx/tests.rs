@@ -5,7 +5,6 @@
 //! `pocketsphinx-en-us` package (all installed by `scripts/setup.sh`).
 
 use std::path::Path;
-use std::process::Command;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -15,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use super::*;
 use crate::interpret::{interpret, CommandWord, Phase, Vocabulary};
 use crate::learn::{Action, Qualifier};
+use crate::speech::synthesis::{self, SpokenVoice};
 use crate::speech::SAMPLE_RATE_HZ;
 
 /// Samples in one frame fed to a recognizer: 0.1 s.
@@ -53,49 +53,12 @@ fn seconds_of(samples: usize) -> f64 {
     samples as f64 / f64::from(SAMPLE_RATE_HZ)
 }
 
-fn run(command: &mut Command) {
-    let output = command
-        .output()
-        .unwrap_or_else(|error| panic!("cannot run {command:?} (is it installed?): {error}"));
-    assert!(
-        output.status.success(),
-        "{command:?} failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
-
-/// `text` spoken by espeak-ng, as 16 kHz mono samples.
+/// `text` spoken by the English test voice (`en-us`, 150 words a minute), as
+/// 16 kHz mono samples.
 fn synthesize(text: &str) -> Vec<i16> {
-    let dir = tempfile::tempdir().expect("temporary folder");
-    let wav = dir.path().join("speech.wav");
-    let raw = dir.path().join("speech.raw");
-    run(Command::new("espeak-ng")
-        .args(["-v", "en-us", "-s", "150", "-w"])
-        .arg(&wav)
-        .arg(text));
-    // `-R`: sox dithers when it resamples, from a random seed unless told to
-    // repeat itself; the same text must give the same samples every run.
-    run(Command::new("sox")
-        .arg("-R")
-        .arg(&wav)
-        .args([
-            "-r",
-            "16000",
-            "-c",
-            "1",
-            "-b",
-            "16",
-            "-e",
-            "signed-integer",
-            "-t",
-            "raw",
-        ])
-        .arg(&raw));
-    let bytes = std::fs::read(&raw).expect("read the converted audio");
-    bytes
-        .chunks_exact(2)
-        .map(|pair| i16::from_le_bytes([pair[0], pair[1]]))
-        .collect()
+    let voice = SpokenVoice::for_language("en").expect("an English voice");
+    synthesis::synthesize(&voice, text, SAMPLE_RATE_HZ)
+        .unwrap_or_else(|error| panic!("cannot synthesize {text:?}: {error}"))
 }
 
 /// `speech` with [`PAD_S`] of silence before and after.
