@@ -112,7 +112,7 @@ impl Drop for TestServer {
 }
 
 /// A response's status and JSON body.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct JsonResponse {
     /// HTTP status code.
     pub status: u16,
@@ -173,7 +173,7 @@ impl TestClient {
         path: &str,
         token: Option<&str>,
         content_type: &str,
-        body: &'static str,
+        body: impl Into<reqwest::Body>,
     ) -> anyhow::Result<JsonResponse> {
         let mut request = self
             .http

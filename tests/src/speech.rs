@@ -29,6 +29,41 @@ pub fn synthesize(language: &str, text: &str, rate_hz: u32, pad_s: f32) -> anyho
     )))
 }
 
+/// `text` spoken in `language`'s test voice as a WAV file written by sox:
+/// 16-bit PCM at `rate_hz` with `channels` channels (the speech in each).
+pub fn spoken_wav(
+    language: &str,
+    text: &str,
+    rate_hz: u32,
+    channels: u32,
+) -> anyhow::Result<Vec<u8>> {
+    let raw = synthesize(language, text, rate_hz, 0.3)?;
+    let dir = tempfile::tempdir().context("temp dir")?;
+    let raw_path = dir.path().join("spoken.raw");
+    let wav_path = dir.path().join("spoken.wav");
+    std::fs::write(&raw_path, raw).context("write raw audio")?;
+    let status = std::process::Command::new("sox")
+        .args([
+            "-t",
+            "raw",
+            "-r",
+            &rate_hz.to_string(),
+            "-e",
+            "signed-integer",
+            "-b",
+            "16",
+            "-c",
+            "1",
+        ])
+        .arg(&raw_path)
+        .args(["-c", &channels.to_string()])
+        .arg(&wav_path)
+        .status()
+        .context("run sox")?;
+    anyhow::ensure!(status.success(), "sox failed: {status}");
+    std::fs::read(&wav_path).context("read the WAV")
+}
+
 /// `seconds` of digital silence at `rate_hz`, s16le.
 pub fn silence(rate_hz: u32, seconds: f32) -> Vec<u8> {
     vec![0; (rate_hz as f32 * seconds) as usize * 2]

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use serde_json::{json, Value};
 use teachbot_e2e::server::{TestClient, TestServer, TestSession, WsClient};
-use teachbot_e2e::speech::{silence, synthesize, white_noise};
+use teachbot_e2e::speech::{silence, spoken_wav, synthesize, white_noise};
 use teachbot_e2e::workspace_root;
 
 const WAIT: Duration = Duration::from_secs(60);
@@ -307,4 +307,117 @@ async fn bad_audio_gets_clear_errors_and_the_stream_goes_on() {
     assert_eq!(response.status, 409, "{:?}", response.body);
     let heard = client.say(&spanish, "avanzar").await.expect("transcript");
     assert_eq!(heard["action"], "forward");
+}
+
+/// Where the chunk `id` starts in a WAV file.
+fn chunk_offset(wav: &[u8], id: &[u8; 4]) -> usize {
+    wav.windows(4)
+        .position(|window| window == id)
+        .unwrap_or_else(|| panic!("no {id:?} chunk"))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recorded_wav_is_heard_and_broken_files_get_clear_errors() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let server = TestServer::start(&dir.path().join("teachbot.db"))
+        .await
+        .expect("server starts");
+    let client = server.client();
+    let session = client
+        .create_session(json!({"world": "t1", "language": "en"}))
+        .await
+        .expect("session");
+    let path = format!("/api/sessions/{}/audio", session.id);
+    let post = |body: Vec<u8>| client.send_raw(&path, Some(&session.token), "audio/wav", body);
+
+    // A stereo 44.1 kHz recording, as a phone or a desktop recorder makes it,
+    // commands the robot during a trace.
+    client
+        .start_episode(&session, "trace", 10.0, 4000)
+        .await
+        .expect("trace");
+    let wav = spoken_wav("en", "turn right", 44_100, 2).expect("a WAV");
+    let heard = post(wav.clone()).await.expect("answer");
+    assert_eq!(heard.status, 200, "{:?}", heard.body);
+    assert_eq!(heard.body["sample_rate"], 44_100);
+    assert_eq!(heard.body["channels"], 2);
+    let results = heard.body["results"].as_array().expect("results");
+    let applied = results
+        .iter()
+        .find(|r| r["interpretation"]["action"] == "right")
+        .unwrap_or_else(|| panic!("\"turn right\" not heard: {results:?}"));
+    assert_eq!(applied["interpretation"]["applied"], true, "{applied}");
+    assert!(applied["result"][0]["word"].is_string(), "{applied}");
+    client.stop_episode(&session).await.expect("stop");
+
+    // Broken files: each a 400 with its own code and a message; the session
+    // and the endpoint go on.
+    let expect_refused = |response: teachbot_e2e::server::JsonResponse, status: u16, code: &str| {
+        assert_eq!(response.status, status, "{:?}", response.body);
+        assert_eq!(response.body["error"]["code"], code, "{:?}", response.body);
+        assert!(response.body["error"]["message"]
+            .as_str()
+            .is_some_and(|m| !m.is_empty()));
+    };
+    let truncated = wav[..wav.len() / 2].to_vec();
+    let response = post(truncated).await.expect("answer");
+    expect_refused(response.clone(), 400, "invalid_wav");
+    assert!(
+        response.body["error"]["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("truncated")),
+        "{:?}",
+        response.body
+    );
+    expect_refused(
+        post(b"not a wav at all".to_vec()).await.expect("answer"),
+        400,
+        "invalid_wav",
+    );
+    expect_refused(
+        post(wav[..40].to_vec()).await.expect("answer"),
+        400,
+        "invalid_wav",
+    );
+    let fmt = chunk_offset(&wav, b"fmt ");
+    let mut float_wav = wav.clone();
+    float_wav[fmt + 8] = 3; // format tag: IEEE float
+    expect_refused(post(float_wav).await.expect("answer"), 400, "invalid_wav");
+    let mut slow_wav = spoken_wav("en", "stop", 16_000, 1).expect("a WAV");
+    let fmt = chunk_offset(&slow_wav, b"fmt ");
+    slow_wav[fmt + 12..fmt + 16].copy_from_slice(&4_000u32.to_le_bytes());
+    expect_refused(
+        post(slow_wav).await.expect("answer"),
+        400,
+        "invalid_sample_rate",
+    );
+    expect_refused(post(Vec::new()).await.expect("answer"), 400, "invalid_wav");
+    let mut huge = wav.clone();
+    huge.resize(20 << 20, 0);
+    expect_refused(post(huge).await.expect("answer"), 413, "payload_too_large");
+
+    // Silence is heard as nothing.
+    let mut quiet = spoken_wav("en", "stop", 16_000, 1).expect("a WAV");
+    let data = chunk_offset(&quiet, b"data");
+    quiet[data + 8..].fill(0);
+    let response = post(quiet).await.expect("answer");
+    assert_eq!(response.status, 200, "{:?}", response.body);
+    for result in response.body["results"].as_array().expect("results") {
+        assert_eq!(result["interpretation"]["action"], Value::Null, "{result}");
+    }
+
+    // After all that, the same session still hears a recording.
+    let again = post(spoken_wav("en", "stop", 16_000, 1).expect("a WAV"))
+        .await
+        .expect("answer");
+    assert_eq!(again.status, 200, "{:?}", again.body);
+    assert!(
+        again.body["results"]
+            .as_array()
+            .is_some_and(|r| r.iter().any(|r| r["interpretation"]["action"] == "stop")),
+        "{:?}",
+        again.body
+    );
+    let status = client.status(&session).await.expect("the session goes on");
+    assert_eq!(status["phase"], "idle");
 }

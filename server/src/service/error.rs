@@ -31,6 +31,9 @@ pub enum ApiError {
     /// while one runs).
     #[error("{0}")]
     Conflict(String),
+    /// The body is over the endpoint's size limit.
+    #[error("{0}")]
+    PayloadTooLarge(String),
     /// The method is not served on this path.
     #[error("method not allowed on this path")]
     MethodNotAllowed,
@@ -55,6 +58,7 @@ impl ApiError {
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
             ApiError::BadRequest { .. } => StatusCode::BAD_REQUEST,
             ApiError::Conflict(_) => StatusCode::CONFLICT,
+            ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -67,6 +71,7 @@ impl ApiError {
             ApiError::NotFound(_) => "not_found",
             ApiError::BadRequest { code, .. } => code,
             ApiError::Conflict(_) => "conflict",
+            ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::MethodNotAllowed => "method_not_allowed",
             ApiError::Internal(_) => "internal",
         }
@@ -110,6 +115,9 @@ impl IntoResponse for ApiError {
 
 impl From<JsonRejection> for ApiError {
     fn from(rejection: JsonRejection) -> ApiError {
+        if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            return ApiError::PayloadTooLarge(rejection.body_text());
+        }
         let code = match rejection {
             JsonRejection::MissingJsonContentType(_) => "missing_content_type",
             JsonRejection::JsonSyntaxError(_) => "invalid_json",

@@ -132,7 +132,7 @@ fn error_json(code: &str, message: impl Into<String>) -> Value {
 }
 
 /// The vosk-server JSON of a final result.
-fn final_json(result: &FinalResult) -> Value {
+pub(crate) fn final_json(result: &FinalResult) -> Value {
     json!({
         "text": result.text,
         "result": result.words.iter().map(|word| json!({
@@ -267,20 +267,25 @@ async fn decode(
         Some(DecodeReply::Recognized(Recognition::Final(result))) => {
             let mut answer = final_json(&result);
             if !result.text.trim().is_empty() {
-                let text = result.text.clone();
-                let interpretation = session
-                    .request(|reply| SessionCommand::Utterance {
-                        text,
-                        source: UtteranceSource::Speech,
-                        reply,
-                    })
-                    .await;
-                answer["interpretation"] = match interpretation {
-                    Ok(Ok(wire)) => serde_json::to_value(wire).unwrap_or(Value::Null),
-                    Ok(Err(error)) | Err(error) => error_json(error.code(), error.to_string()),
-                };
+                answer["interpretation"] = apply_final_result(session, &result).await;
             }
             answer
         }
+    }
+}
+
+/// Applies a recognized final result to the session as an utterance and
+/// returns its interpretation's JSON (or the error's, if the session refused).
+pub(crate) async fn apply_final_result(session: &SessionHandle, result: &FinalResult) -> Value {
+    let interpretation = session
+        .request(|reply| SessionCommand::Utterance {
+            text: result.text.clone(),
+            source: UtteranceSource::Speech,
+            reply,
+        })
+        .await;
+    match interpretation {
+        Ok(Ok(wire)) => serde_json::to_value(wire).unwrap_or(Value::Null),
+        Ok(Err(error)) | Err(error) => error_json(error.code(), error.to_string()),
     }
 }

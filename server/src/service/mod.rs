@@ -9,6 +9,7 @@
 //! Invariant: handlers never touch a learner; they ask the session's task.
 //! Only [`crate::store`] writes SQL.
 
+pub mod audio_file;
 pub mod auth;
 pub mod clock;
 pub mod convert;
@@ -28,6 +29,7 @@ use std::future::Future;
 use std::sync::Arc;
 
 use anyhow::Context;
+use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use tokio::net::TcpListener;
@@ -118,6 +120,10 @@ pub fn router(state: AppState) -> Router {
         )
         .route("/api/sessions/{id}/ws", get(ws::session_socket))
         .route("/api/sessions/{id}/listen", get(listen::session_listen))
+        .route(
+            "/api/sessions/{id}/audio",
+            post(audio_file::post_audio).layer(DefaultBodyLimit::max(audio_file::MAX_WAV_BYTES)),
+        )
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(TraceLayer::new_for_http())

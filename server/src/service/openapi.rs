@@ -4,6 +4,7 @@
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
+use crate::service::audio_file::AudioRecognitionWire;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
     ComponentWire, CreateSessionRequest, EpisodeSummary, Health, InterpretationWire, PolicyWire,
@@ -28,11 +29,12 @@ use crate::service::wire::{
         crate::service::routes::list_worlds,
         crate::service::ws::session_socket,
         crate::service::listen::session_listen,
+        crate::service::audio_file::post_audio,
     ),
     components(schemas(
         CreateSessionRequest, SessionCreated, SessionStatus, StartEpisodeRequest, EpisodeSummary,
         StepWire, ComponentWire, PolicyWire, StateWire, QValuesWire, UtteranceRequest,
-        InterpretationWire, WorldWire, Health, ErrorBody, ErrorDetail
+        InterpretationWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire
     )),
     modifiers(&BearerToken)
 )]
