@@ -2,15 +2,19 @@
 //! `teachbot experiment ...` runs the headless experiment that reproduces the
 //! paper's Table 2 and Figures 2 and 3.
 
+use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 
 use teachbot::experiment::overrides::{apply_override, OVERRIDE_KEYS};
 use teachbot::experiment::spec::action_mode_from_name;
+use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
-use teachbot::service::voice::{RecognizerChoice, VoiceConfig};
+use teachbot::interpret::Vocabulary;
+use teachbot::service::voice::{load_voice_engines, RecognizerChoice, VoiceConfig};
 use teachbot::worlds::resolve_world;
 
 #[derive(Parser)]
@@ -73,7 +77,57 @@ enum Command {
         /// `--set help=1` lists the keys.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
+        /// Speak every word of the teacher in this language (en, ko) with
+        /// espeak-ng and teach with what the recognizer heard. The teacher's
+        /// own mistake rates are then 0 unless set with --set.
+        #[arg(long, value_name = "LANG")]
+        teacher_voice: Option<String>,
+        /// Speech engine for --teacher-voice: auto, vosk or pocketsphinx.
+        #[arg(long, default_value = "auto")]
+        recognizer: String,
+        /// A Vosk model folder for a language, `LANG=DIR` (repeatable).
+        #[arg(long = "vosk-model", value_name = "LANG=DIR")]
+        vosk_models: Vec<String>,
     },
+}
+
+/// The speech set-up named by `--recognizer` and `--vosk-model LANG=DIR`.
+fn voice_config(recognizer: &str, vosk_models: &[String]) -> anyhow::Result<VoiceConfig> {
+    let recognizer = RecognizerChoice::from_name(recognizer).with_context(|| {
+        format!("unknown --recognizer {recognizer:?}; use auto, vosk, pocketsphinx or none")
+    })?;
+    let vosk_models = vosk_models
+        .iter()
+        .map(|pair| {
+            pair.split_once('=')
+                .filter(|(language, dir)| !language.is_empty() && !dir.is_empty())
+                .map(|(language, dir)| (language.to_string(), PathBuf::from(dir)))
+                .with_context(|| format!("--vosk-model {pair:?} is not LANG=DIR"))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(VoiceConfig {
+        recognizer,
+        vosk_models,
+        ..VoiceConfig::default()
+    })
+}
+
+/// The simulated teacher's real voice in `language`, through the engine
+/// `voice` picks for it.
+fn load_teacher_voice(language: &str, voice: &VoiceConfig) -> anyhow::Result<TeacherVoice> {
+    let vocabulary = Arc::new(Vocabulary::builtin(language).with_context(|| {
+        format!("no built-in vocabulary for --teacher-voice {language:?}; use en or ko")
+    })?);
+    let vocabularies = HashMap::from([(language.to_string(), Arc::clone(&vocabulary))]);
+    let engine = load_voice_engines(voice, &vocabularies)
+        .engine(language)
+        .with_context(|| {
+            format!(
+                "no speech engine for --teacher-voice {language}: English needs PocketSphinx's model \
+                 (scripts/setup.sh installs it), other languages a Vosk model (--vosk-model {language}=DIR)"
+            )
+        })?;
+    TeacherVoice::new(engine, vocabulary)
 }
 
 fn main() -> anyhow::Result<()> {
@@ -85,23 +139,7 @@ fn main() -> anyhow::Result<()> {
             recognizer,
             vosk_models,
         } => {
-            let recognizer = RecognizerChoice::from_name(&recognizer).with_context(|| {
-                format!("unknown --recognizer {recognizer:?}; use auto, vosk, pocketsphinx or none")
-            })?;
-            let vosk_models = vosk_models
-                .iter()
-                .map(|pair| {
-                    pair.split_once('=')
-                        .filter(|(language, dir)| !language.is_empty() && !dir.is_empty())
-                        .map(|(language, dir)| (language.to_string(), PathBuf::from(dir)))
-                        .with_context(|| format!("--vosk-model {pair:?} is not LANG=DIR"))
-                })
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            let voice = VoiceConfig {
-                recognizer,
-                vosk_models,
-                ..VoiceConfig::default()
-            };
+            let voice = voice_config(&recognizer, &vosk_models)?;
             serve(&addr, &db, &voice)
         }
         Command::Experiment {
@@ -114,6 +152,9 @@ fn main() -> anyhow::Result<()> {
             traces,
             jobs,
             overrides,
+            teacher_voice,
+            recognizer,
+            vosk_models,
         } => {
             if overrides.iter().any(|o| o.starts_with("help")) {
                 for (key, meaning) in OVERRIDE_KEYS {
@@ -151,11 +192,23 @@ fn main() -> anyhow::Result<()> {
             if let Some(traces) = traces {
                 spec.schedule.n_traces = traces;
             }
+            let teacher_voice = match &teacher_voice {
+                Some(language) => {
+                    // A real recognizer makes the mistakes now.
+                    spec.teacher.wrong_command_rate = 0.0;
+                    spec.teacher.wrong_qualifier_rate = 0.0;
+                    Some(load_teacher_voice(
+                        language,
+                        &voice_config(&recognizer, &vosk_models)?,
+                    )?)
+                }
+                None => None,
+            };
             for assignment in &overrides {
                 apply_override(&mut spec, assignment)?;
             }
             let show_progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
-            let output = run_experiment(&spec, &out, show_progress)?;
+            let output = run_experiment(&spec, &out, show_progress, teacher_voice.as_ref())?;
             print!("{}", output.table);
             for row in &output.summary.summary {
                 if let Some(path) = row.path_length_m_mean {
@@ -174,6 +227,9 @@ fn main() -> anyhow::Result<()> {
                     comparison.discrete_median_m,
                     comparison.n_pairs
                 );
+            }
+            if let Some(voice) = &output.summary.teacher_voice {
+                println!("{}", voice.line());
             }
             println!(
                 "{:.0} simulated steps per second; wrote {}",

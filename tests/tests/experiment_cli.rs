@@ -206,3 +206,70 @@ radius = 0.6
     assert_eq!(summary["summary"][0]["world"], "e2e-room");
     Ok(())
 }
+
+#[test]
+fn the_teacher_speaks_through_both_real_recognizers_and_still_teaches() -> anyhow::Result<()> {
+    // English through PocketSphinx, Korean through Vosk with the cached model:
+    // every word the simulated teacher says is synthesized, recognized and
+    // interpreted, and the summary says how much was understood.
+    for (language, engine) in [("en", "pocketsphinx"), ("ko", "vosk")] {
+        let out = tempfile::tempdir()?;
+        let run = run_experiment(
+            &[
+                "--world",
+                "t1",
+                "--mode",
+                "rl-t-f",
+                "--seeds",
+                "2",
+                "--max-episodes",
+                "8",
+                "--teacher-voice",
+                language,
+            ],
+            out.path(),
+        )?;
+        assert!(run.succeeded, "{}", run.transcript());
+        assert!(
+            run.stdout.contains(&format!(
+                "teacher's voice ({language}, espeak-ng -> {engine})"
+            )),
+            "{}",
+            run.transcript()
+        );
+        let summary = read_summary(out.path())?;
+        let voice = &summary["teacher_voice"];
+        assert_eq!(voice["language"], language, "{summary:#}");
+        assert_eq!(voice["engine"], engine, "{summary:#}");
+        let utterances = voice["utterances"].as_u64().context("utterances")?;
+        assert!(utterances >= 20, "{voice}");
+        let heard = ["understood", "misheard", "missed"]
+            .iter()
+            .map(|key| voice[key].as_u64().unwrap_or(u64::MAX))
+            .sum::<u64>();
+        assert_eq!(heard, utterances, "{voice}");
+        let accuracy = voice["accuracy"].as_f64().context("accuracy")?;
+        assert!(accuracy >= 0.9, "{language}: {voice}");
+        for row in runs(&summary)? {
+            assert!(row["recognition"]["utterances"].as_u64() > Some(0), "{row}");
+            assert_eq!(row["learned"], true, "{language}: {row}");
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn a_teacher_voice_without_a_vocabulary_is_a_clear_error() -> anyhow::Result<()> {
+    let out = tempfile::tempdir()?;
+    let run = run_experiment(
+        &["--world", "t1", "--seeds", "1", "--teacher-voice", "xx"],
+        out.path(),
+    )?;
+    assert!(!run.succeeded, "{}", run.transcript());
+    assert!(
+        run.stderr.contains("--teacher-voice") && run.stderr.contains("xx"),
+        "{}",
+        run.transcript()
+    );
+    Ok(())
+}

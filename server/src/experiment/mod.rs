@@ -2,10 +2,13 @@
 //! teaching mode for several seeds, as the paper's Section 5 does, and writes
 //! Table 2, Figure 2 and Figure 3.
 //!
-//! Read in this order: [`spec`] (what to run), [`run`] (one seeded run, pure),
+//! Read in this order: [`spec`] (what to run), [`channel`] (how the teacher's
+//! words reach the robot), [`run`] (one seeded run, pure),
 //! [`summary`] (aggregates and summary.json), [`table`] (the printed Table 2),
-//! [`plots`] (the figures), [`runner`] (threads, progress bar and files).
+//! [`plots`] (the figures), [`runner`] (threads, progress bar and files),
+//! [`voice_channel`] (the teacher's words spoken and recognized for real).
 
+pub mod channel;
 pub mod overrides;
 pub mod plots;
 pub mod run;
@@ -13,6 +16,7 @@ pub mod runner;
 pub mod spec;
 pub mod summary;
 pub mod table;
+pub mod voice_channel;
 
 pub use runner::{run_experiment, ExperimentOutput};
 pub use spec::{ExperimentSpec, TeachingMode};

@@ -6,11 +6,13 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::channel::{RecognitionTally, TeacherChannel};
 use super::spec::{action_mode_name, TeachingMode, TrainingSchedule};
 use crate::episode::{
     apply_teaching, finish_episode, start_episode, step_episode, EpisodeEnd, EpisodeMode,
     EpisodeParams,
 };
+use crate::interpret::Phase;
 use crate::learn::{ActionMode, Learner, LearnerParams};
 use crate::sim::{Pose, SimParams, World};
 use crate::teacher::{
@@ -91,6 +93,8 @@ pub struct RunOutcome {
     pub greedy_path: Vec<(f32, f32)>,
     /// Per training episode.
     pub episode_figures: Vec<EpisodeFigures>,
+    /// What the robot heard of the teacher, when a channel can mishear.
+    pub recognition: Option<RecognitionTally>,
 }
 
 /// A stable 64-bit FNV-1a hash, so a run's seed does not depend on the
@@ -131,11 +135,12 @@ fn jittered_start<R: Rng>(schedule: &TrainingSchedule, start: Pose, rng: &mut R)
 
 /// One training episode, a trace or a learning episode, with the teacher
 /// speaking as the mode allows.
-fn run_training_episode<R: Rng>(
+fn run_training_episode(
     spec: &RunSpec,
     learner: &mut Learner,
+    channel: &mut dyn TeacherChannel,
     is_trace: bool,
-    rng: &mut R,
+    rng: &mut ChaCha8Rng,
 ) -> EpisodeFigures {
     let mode = if is_trace {
         EpisodeMode::Trace
@@ -161,7 +166,9 @@ fn run_training_episode<R: Rng>(
                 episode.step_idx,
                 rng,
             ) {
-                apply_teaching(&mut episode, &event);
+                for heard in channel.hear(&event, Phase::Trace, rng) {
+                    apply_teaching(&mut episode, &heard);
+                }
             }
         }
         let Some(record) = step_episode(spec.sim, spec.world, learner, &mut episode, rng) else {
@@ -181,7 +188,9 @@ fn run_training_episode<R: Rng>(
                 &observation,
                 rng,
             ) {
-                apply_teaching(&mut episode, &event);
+                for heard in channel.hear(&event, Phase::Learn, rng) {
+                    apply_teaching(&mut episode, &heard);
+                }
             }
         }
         if episode.ended.is_some() {
@@ -226,8 +235,9 @@ fn run_evaluation<R: Rng>(
     )
 }
 
-/// Trains a fresh learner as `spec` says and reports how long it took to learn.
-pub fn run_one(spec: &RunSpec) -> RunOutcome {
+/// Trains a fresh learner as `spec` says, the teacher's words reaching the
+/// robot through `channel`, and reports how long it took to learn.
+pub fn run_one(spec: &RunSpec, channel: &mut dyn TeacherChannel) -> RunOutcome {
     let mut rng = ChaCha8Rng::seed_from_u64(run_rng_seed(
         &spec.world.name,
         spec.mode,
@@ -253,10 +263,11 @@ pub fn run_one(spec: &RunSpec) -> RunOutcome {
         path_length_m: None,
         greedy_path: Vec::new(),
         episode_figures: Vec::new(),
+        recognition: None,
     };
     for episode_idx in 0..spec.schedule.max_episodes {
         let is_trace = spec.mode.has_traces() && episode_idx < spec.schedule.n_traces;
-        let figures = run_training_episode(spec, &mut learner, is_trace, &mut rng);
+        let figures = run_training_episode(spec, &mut learner, channel, is_trace, &mut rng);
         outcome.episodes += 1;
         outcome.sim_minutes += figures.sim_seconds / 60.0;
         outcome.steps += figures.steps as u64;
@@ -291,12 +302,14 @@ pub fn run_one(spec: &RunSpec) -> RunOutcome {
         }
     }
     outcome.states = learner.states.len();
+    outcome.recognition = channel.tally();
     outcome
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiment::channel::PerfectChannel;
     use crate::experiment::spec::ExperimentSpec;
     use crate::teacher::plan_route;
     use crate::worlds::builtin_world;
@@ -310,17 +323,20 @@ mod tests {
         );
         spec.schedule.max_episodes = max_episodes;
         let route = plan_route(world, &spec.sim.robot, &spec.teacher).expect("route");
-        run_one(&RunSpec {
-            world,
-            route: &route,
-            mode,
-            action_mode: ActionMode::Continuous,
-            seed,
-            sim: &spec.sim,
-            learner: &spec.learner,
-            teacher: &spec.teacher,
-            schedule: &spec.schedule,
-        })
+        run_one(
+            &RunSpec {
+                world,
+                route: &route,
+                mode,
+                action_mode: ActionMode::Continuous,
+                seed,
+                sim: &spec.sim,
+                learner: &spec.learner,
+                teacher: &spec.teacher,
+                schedule: &spec.schedule,
+            },
+            &mut PerfectChannel,
+        )
     }
 
     #[test]

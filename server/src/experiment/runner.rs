@@ -10,11 +10,13 @@ use std::time::Instant;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::channel::{PerfectChannel, RecognitionTally, TeacherChannel};
 use super::plots::{draw_curves, draw_trajectories, CurveSeries, TrajectoryLine, TrajectoryPanel};
 use super::run::{run_one, RunOutcome, RunSpec};
 use super::spec::{action_mode_name, ExperimentSpec, TeachingMode};
-use super::summary::{run_row, summarize, SummaryFile};
+use super::summary::{run_row, summarize, SummaryFile, TeacherVoiceSummary};
 use super::table::render_table2;
+use super::voice_channel::TeacherVoice;
 use crate::teacher::{plan_route, Route};
 
 /// The definition of "learned", written into summary.json and the README.
@@ -137,10 +139,13 @@ struct Job {
 }
 
 /// Runs every combination of `spec` and writes the outputs into `out_dir`.
+/// With `teacher_voice`, every word the teacher says is spoken and
+/// recognized for real; otherwise it arrives as said.
 pub fn run_experiment(
     spec: &ExperimentSpec,
     out_dir: &Path,
     show_progress: bool,
+    teacher_voice: Option<&TeacherVoice>,
 ) -> anyhow::Result<ExperimentOutput> {
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("create output folder {}", out_dir.display()))?;
@@ -188,6 +193,7 @@ pub fn run_experiment(
     .min(jobs.len().max(1));
     let next_job = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<(RunOutcome, f64)>>> = Mutex::new(vec![None; jobs.len()]);
+    let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
     let started = Instant::now();
     std::thread::scope(|scope| {
         for _ in 0..n_workers {
@@ -197,17 +203,33 @@ pub fn run_experiment(
                     break;
                 };
                 let run_started = Instant::now();
-                let outcome = run_one(&RunSpec {
-                    world: &spec.worlds[job.world_idx],
-                    route: &routes[job.world_idx],
-                    mode: job.mode,
-                    action_mode: job.action_mode,
-                    seed: job.seed,
-                    sim: &spec.sim,
-                    learner: &spec.learner,
-                    teacher: &spec.teacher,
-                    schedule: &spec.schedule,
-                });
+                let mut voice_channel = match teacher_voice.map(TeacherVoice::channel).transpose() {
+                    Ok(channel) => channel,
+                    Err(error) => {
+                        if let Ok(mut failures) = failures.lock() {
+                            failures.push(format!("{error:#}"));
+                        }
+                        break;
+                    }
+                };
+                let channel: &mut dyn TeacherChannel = match voice_channel.as_mut() {
+                    Some(channel) => channel,
+                    None => &mut PerfectChannel,
+                };
+                let outcome = run_one(
+                    &RunSpec {
+                        world: &spec.worlds[job.world_idx],
+                        route: &routes[job.world_idx],
+                        mode: job.mode,
+                        action_mode: job.action_mode,
+                        seed: job.seed,
+                        sim: &spec.sim,
+                        learner: &spec.learner,
+                        teacher: &spec.teacher,
+                        schedule: &spec.schedule,
+                    },
+                    channel,
+                );
                 let wall_seconds = run_started.elapsed().as_secs_f64();
                 progress.set_message(format!(
                     "{} {} seed {}: {} episodes",
@@ -224,6 +246,13 @@ pub fn run_experiment(
         }
     });
     progress.finish_and_clear();
+    if let Some(failure) = failures
+        .into_inner()
+        .ok()
+        .and_then(|f| f.into_iter().next())
+    {
+        anyhow::bail!("the teacher's voice failed: {failure}");
+    }
     let elapsed_s = started.elapsed().as_secs_f64();
     let results: Vec<(RunOutcome, f64)> = results
         .into_inner()
@@ -253,6 +282,15 @@ pub fn run_experiment(
         summary: summary_rows,
         sim_steps_per_second: total_steps as f64 / elapsed_s.max(1e-9),
         learned_definition: learned_definition(spec),
+        teacher_voice: teacher_voice.map(|voice| {
+            let mut tally = RecognitionTally::default();
+            for (outcome, _) in &results {
+                if let Some(run_tally) = &outcome.recognition {
+                    tally.add(run_tally);
+                }
+            }
+            TeacherVoiceSummary::new(voice.language(), voice.engine_name(), tally)
+        }),
     };
     let summary_path = out_dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).context("serialise the summary")?;

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use super::channel::RecognitionTally;
 use super::run::RunOutcome;
 use super::spec::{action_mode_name, TeachingMode};
 use crate::learn::ActionMode;
@@ -34,6 +35,9 @@ pub struct RunRow {
     pub states: usize,
     /// Learned greedy path length, metres (null if it did not learn).
     pub path_length_m: Option<f32>,
+    /// What the robot heard of the teacher's voice (with `--teacher-voice`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recognition: Option<RecognitionTally>,
 }
 
 /// One world, mode and action mode, over its seeds.
@@ -70,6 +74,49 @@ pub struct SummaryFile {
     pub sim_steps_per_second: f64,
     /// The definition of "learned" used for every mode.
     pub learned_definition: String,
+    /// The teacher's real voice, when it spoke (`--teacher-voice`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub teacher_voice: Option<TeacherVoiceSummary>,
+}
+
+/// How well the recognizer heard the teacher's voice over a whole experiment.
+#[derive(Clone, Debug, Serialize)]
+pub struct TeacherVoiceSummary {
+    /// The language spoken.
+    pub language: String,
+    /// The recognizer.
+    pub engine: String,
+    /// Counts over every run.
+    #[serde(flatten)]
+    pub tally: RecognitionTally,
+    /// Share understood with exactly the meaning said.
+    pub accuracy: Option<f64>,
+}
+
+impl TeacherVoiceSummary {
+    /// The summary of `tally`.
+    pub fn new(language: &str, engine: &str, tally: RecognitionTally) -> TeacherVoiceSummary {
+        TeacherVoiceSummary {
+            language: language.to_string(),
+            engine: engine.to_string(),
+            tally,
+            accuracy: tally.accuracy(),
+        }
+    }
+
+    /// One line for the terminal.
+    pub fn line(&self) -> String {
+        let share = |n: u32| 100.0 * f64::from(n) / f64::from(self.tally.utterances.max(1));
+        format!(
+            "teacher's voice ({}, espeak-ng -> {}): {} utterances, {:.1}% understood, {:.1}% misheard, {:.1}% missed",
+            self.language,
+            self.engine,
+            self.tally.utterances,
+            share(self.tally.understood),
+            share(self.tally.misheard),
+            share(self.tally.missed),
+        )
+    }
 }
 
 /// Converts one outcome (with its wall time) into its JSON row.
@@ -87,6 +134,7 @@ pub fn run_row(outcome: &RunOutcome, wall_seconds: f64) -> RunRow {
         feedback_events: outcome.feedback_events,
         states: outcome.states,
         path_length_m: outcome.path_length_m,
+        recognition: outcome.recognition,
     }
 }
 
