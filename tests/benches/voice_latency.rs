@@ -1,24 +1,48 @@
-//! Latency of the voice channel on the real server: from the last audio
-//! frame of a spoken command to the robot carrying it out. Prints medians
-//! over repetitions, per engine, for push-to-talk (`{"reset": 1}` on
-//! release) and for continuous listening (the engine's own endpointing).
+//! Latency of the voice channel on the real server: from the end of a
+//! spoken command to the robot carrying it out, per engine, medians over
+//! repetitions.
+//!
+//! - Push-to-talk: the speech (with 0.2 s of near-silence after it, the
+//!   button released a moment after speaking) goes out as fast as the server
+//!   answers, then `{"reset": 1}`; timed from the last audio frame.
+//! - Continuous listening: the speech, then near-silence paced in real time
+//!   (one 0.1 s frame every 0.1 s) until the engine's own endpointing ends
+//!   the utterance; timed from the end of speech.
+//!
+//! In both the robot is in a trace at real-time speed, so "the robot's
+//! action" is its next control step (0.25 s period): the figure includes
+//! waiting for that step.
 //!
 //! `cargo bench -p teachbot-e2e --bench voice_latency`
 
 use std::time::{Duration, Instant};
 
-use serde_json::json;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
+use teachbot::speech::audio::samples_to_le_bytes;
+use teachbot::speech::synthesis::with_noise_floor;
 use teachbot_e2e::server::{TestServer, WsClient};
-use teachbot_e2e::speech::{silence, synthesize};
+use teachbot_e2e::speech::synthesize;
 
 const RATE_HZ: u32 = 16_000;
 const FRAME_BYTES: usize = (RATE_HZ / 10 * 2) as usize;
 const WAIT: Duration = Duration::from_secs(30);
 const REPETITIONS: usize = 12;
+/// Longest silence sent while waiting for the engine to end an utterance.
+const MAX_TRAILING_SILENCE_FRAMES: usize = 30;
 
-fn median(values: &mut [f64]) -> f64 {
+fn median(values: &mut [f64]) -> Option<f64> {
     values.sort_by(|a, b| a.total_cmp(b));
-    values[values.len() / 2]
+    values.get(values.len() / 2).copied()
+}
+
+fn shown(value: Option<f64>) -> String {
+    value.map_or("n/a".to_string(), |ms| format!("{ms:.0} ms"))
+}
+
+fn is_final_with(answer: &Value, action: &str) -> bool {
+    answer["interpretation"]["action"] == action
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -32,10 +56,15 @@ async fn main() -> anyhow::Result<()> {
             .create_session(json!({"world": "t1", "language": language}))
             .await?;
         let engine = client.status(&session).await?["voice"].clone();
-        let audio = synthesize(language, phrase, RATE_HZ, 0.2)?;
-        let mut push_to_talk_ms = Vec::new();
-        let mut to_action_ms = Vec::new();
-        let mut continuous_ms = Vec::new();
+        let push_to_talk_audio = synthesize(language, phrase, RATE_HZ, 0.2)?;
+        let continuous_audio = synthesize(language, phrase, RATE_HZ, 0.0)?;
+        // 0.1 s of the same faint noise floor the speech has under it.
+        let silence_frame = samples_to_le_bytes(&with_noise_floor(
+            &[],
+            FRAME_BYTES / 4,
+            15,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        ));
         let mut live =
             WsClient::connect(&server, &session.id, &format!("token={}", session.token)).await?;
         let mut listen = WsClient::connect_path(
@@ -48,62 +77,88 @@ async fn main() -> anyhow::Result<()> {
         listen
             .send_json(json!({"config": {"sample_rate": RATE_HZ}}))
             .await?;
+        let mut ptt_final_ms = Vec::new();
+        let mut ptt_action_ms = Vec::new();
+        let mut continuous_final_ms = Vec::new();
+        let mut continuous_action_ms = Vec::new();
         for _ in 0..REPETITIONS {
-            // Push-to-talk: the robot waits in a trace for the command.
-            client
+            // Push-to-talk.
+            let episode = client
                 .start_episode(&session, "trace", 1.0, 100_000)
-                .await?;
-            for frame in audio.chunks(FRAME_BYTES) {
+                .await?["number"]
+                .clone();
+            let mut heard_at = None;
+            let mut last_frame_sent = Instant::now();
+            for frame in push_to_talk_audio.chunks(FRAME_BYTES) {
                 listen.send_binary(frame.to_vec()).await?;
-                listen.next_json(WAIT).await?;
+                last_frame_sent = Instant::now();
+                if is_final_with(&listen.next_json(WAIT).await?, action) {
+                    heard_at.get_or_insert_with(Instant::now);
+                }
             }
-            let released = Instant::now();
             listen.send_json(json!({"reset": 1})).await?;
-            let result = listen.next_json(WAIT).await?;
-            push_to_talk_ms.push(released.elapsed().as_secs_f64() * 1000.0);
-            if result["interpretation"]["action"] == action {
+            if is_final_with(&listen.next_json(WAIT).await?, action) {
+                heard_at.get_or_insert_with(Instant::now);
+            }
+            if let Some(heard_at) = heard_at {
+                ptt_final_ms.push(ms_between(last_frame_sent, heard_at));
                 live.wait_for("step", WAIT, |step| {
-                    step["components"][0]["action"] == action
+                    step["episode"] == episode && step["components"][0]["action"] == action
                 })
                 .await?;
-                to_action_ms.push(released.elapsed().as_secs_f64() * 1000.0);
+                ptt_action_ms.push(ms_between(last_frame_sent, Instant::now()));
             }
             client.stop_episode(&session).await?;
 
-            // Continuous: speech, then silence until the engine ends the utterance.
-            let mut speech_end = None;
-            let trailing = silence(RATE_HZ, 2.0);
-            let frames = audio
-                .chunks(FRAME_BYTES)
-                .map(|f| (f, false))
-                .chain(trailing.chunks(FRAME_BYTES).map(|f| (f, true)));
-            for (frame, is_silence) in frames {
-                if is_silence && speech_end.is_none() {
-                    speech_end = Some(Instant::now());
-                }
+            // Continuous listening.
+            let episode = client
+                .start_episode(&session, "trace", 1.0, 100_000)
+                .await?["number"]
+                .clone();
+            let mut heard_at = None;
+            for frame in continuous_audio.chunks(FRAME_BYTES) {
                 listen.send_binary(frame.to_vec()).await?;
-                let answer = listen.next_json(WAIT).await?;
-                if answer
-                    .get("text")
-                    .is_some_and(|t| t.as_str().is_some_and(|t| !t.is_empty()))
-                {
-                    if let Some(end) = speech_end {
-                        continuous_ms.push(end.elapsed().as_secs_f64() * 1000.0);
-                    }
+                if is_final_with(&listen.next_json(WAIT).await?, action) {
+                    heard_at.get_or_insert_with(Instant::now);
+                }
+            }
+            let speech_ended = Instant::now();
+            for _ in 0..MAX_TRAILING_SILENCE_FRAMES {
+                if heard_at.is_some() {
                     break;
                 }
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                listen.send_binary(silence_frame.clone()).await?;
+                if is_final_with(&listen.next_json(WAIT).await?, action) {
+                    heard_at = Some(Instant::now());
+                }
+            }
+            if let Some(heard_at) = heard_at {
+                continuous_final_ms.push(ms_between(speech_ended, heard_at));
+                live.wait_for("step", WAIT, |step| {
+                    step["episode"] == episode && step["components"][0]["action"] == action
+                })
+                .await?;
+                continuous_action_ms.push(ms_between(speech_ended, Instant::now()));
             }
             listen.send_json(json!({"reset": 1})).await?;
             listen.next_json(WAIT).await?;
+            client.stop_episode(&session).await?;
         }
-        let heard = to_action_ms.len();
         println!(
-            "  {language} ({engine}): push-to-talk release -> final result {:.0} ms, -> robot action {:.0} ms ({heard}/{REPETITIONS} heard); continuous, end of speech -> final result {} ({} of {REPETITIONS} ended by the engine)",
-            median(&mut push_to_talk_ms),
-            if to_action_ms.is_empty() { f64::NAN } else { median(&mut to_action_ms) },
-            if continuous_ms.is_empty() { "n/a".to_string() } else { format!("{:.0} ms", median(&mut continuous_ms)) },
-            continuous_ms.len(),
+            "  {language} ({engine}): push-to-talk, last frame -> final result {}, -> robot action {} ({}/{REPETITIONS} heard); \
+             continuous, end of speech -> final result {}, -> robot action {} ({}/{REPETITIONS} ended by the engine)",
+            shown(median(&mut ptt_final_ms)),
+            shown(median(&mut ptt_action_ms)),
+            ptt_action_ms.len(),
+            shown(median(&mut continuous_final_ms)),
+            shown(median(&mut continuous_action_ms)),
+            continuous_action_ms.len(),
         );
     }
     Ok(())
+}
+
+fn ms_between(from: Instant, to: Instant) -> f64 {
+    to.saturating_duration_since(from).as_secs_f64() * 1000.0
 }
