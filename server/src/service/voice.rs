@@ -8,6 +8,7 @@ use std::sync::Arc;
 use crate::interpret::Vocabulary;
 use crate::speech::pocketsphinx::{PocketSphinxEngine, DEBIAN_EN_US_MODEL};
 use crate::speech::vosk::VoskEngine;
+use crate::speech::vosk_endpointing::{endpoint_tuned_model, COMMAND_TRAILING_SILENCE_S};
 use crate::speech::Engine;
 
 /// The `--recognizer` choice.
@@ -136,9 +137,16 @@ pub fn load_voice_engines(
                 tracing::warn!(%language, path = %path.display(), "no vocabulary for this Vosk model's language; skipped");
                 continue;
             }
-            match VoskEngine::load(language, path) {
+            // The model through an overlay with endpointing for short
+            // commands; the model as it is if the overlay cannot be made.
+            let tuned = config.cache_dir.as_ref().and_then(|cache| {
+                endpoint_tuned_model(path, &cache.join("vosk-endpointing"), COMMAND_TRAILING_SILENCE_S)
+                    .map_err(|error| tracing::warn!(%language, %error, "vosk endpointing left at the model's own"))
+                    .ok()
+            });
+            match VoskEngine::load(language, tuned.as_deref().unwrap_or(path)) {
                 Ok(engine) => {
-                    tracing::info!(%language, path = %path.display(), "voice: vosk");
+                    tracing::info!(%language, path = %path.display(), trailing_silence_s = COMMAND_TRAILING_SILENCE_S, "voice: vosk");
                     engines.insert(Arc::new(engine));
                 }
                 Err(error) => tracing::warn!(%language, %error, "vosk model not loaded"),

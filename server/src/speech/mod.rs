@@ -13,6 +13,7 @@ pub mod audio;
 pub mod pocketsphinx;
 pub mod synthesis;
 pub mod vosk;
+pub mod vosk_endpointing;
 pub mod wav;
 
 /// The sample rate every recognizer is fed, Hz.
