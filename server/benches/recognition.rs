@@ -41,13 +41,7 @@ fn measure(engine: &dyn Engine) -> anyhow::Result<()> {
     let language = engine.language().to_string();
     let vocabulary = Vocabulary::builtin(&language).expect("a built-in vocabulary");
     let voice = SpokenVoice::for_language(&language).expect("a test voice");
-    let mut grammar: Vec<String> = vocabulary
-        .phrases()
-        .iter()
-        .map(|p| p.text.clone())
-        .collect();
-    grammar.sort();
-    grammar.dedup();
+    let grammar = vocabulary.grammar_phrases();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let spoken: Vec<Vec<i16>> = grammar
         .iter()

@@ -81,13 +81,7 @@ impl TeacherVoice {
                     .push(phrase.text.clone());
             }
         }
-        let mut grammar: Vec<String> = vocabulary
-            .phrases()
-            .iter()
-            .map(|p| p.text.clone())
-            .collect();
-        grammar.sort();
-        grammar.dedup();
+        let grammar = vocabulary.grammar_phrases();
         let teacher_voice = TeacherVoice {
             engine,
             vocabulary,

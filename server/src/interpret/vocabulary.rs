@@ -227,6 +227,18 @@ impl Vocabulary {
         &self.phrases
     }
 
+    /// Every phrase's text once, sorted: a recognizer's grammar.
+    pub fn grammar_phrases(&self) -> Vec<String> {
+        let mut phrases: Vec<String> = self
+            .phrases
+            .iter()
+            .map(|phrase| phrase.text.clone())
+            .collect();
+        phrases.sort();
+        phrases.dedup();
+        phrases
+    }
+
     /// Whether `word` (normalized) is one of the vocabulary's negations.
     pub fn is_negation(&self, word: &str) -> bool {
         self.negations.contains(word)

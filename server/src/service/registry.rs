@@ -15,7 +15,7 @@ use crate::service::convert::learner_from_rows;
 use crate::service::error::ApiError;
 use crate::service::params::{session_params_from_json, SessionParams};
 use crate::service::session::{spawn_session, SessionHandle, SessionSetup};
-use crate::service::voice::{grammar_phrases, VoiceEngines};
+use crate::service::voice::VoiceEngines;
 use crate::service::wire::{CreateSessionRequest, SessionCreated};
 use crate::sim::World;
 use crate::store::{SessionRow, Store, WriterHandle};
@@ -98,7 +98,7 @@ impl Registry {
     pub fn grammar_phrases(&self, language: &str) -> Vec<String> {
         self.vocabularies
             .get(language)
-            .map(|vocabulary| grammar_phrases(vocabulary))
+            .map(|vocabulary| vocabulary.grammar_phrases())
             .unwrap_or_default()
     }
 

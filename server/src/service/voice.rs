@@ -93,18 +93,6 @@ impl VoiceEngines {
     }
 }
 
-/// The phrases of a vocabulary, as a recognizer's grammar.
-pub fn grammar_phrases(vocabulary: &Vocabulary) -> Vec<String> {
-    let mut phrases: Vec<String> = vocabulary
-        .phrases()
-        .iter()
-        .map(|phrase| phrase.text.clone())
-        .collect();
-    phrases.sort();
-    phrases.dedup();
-    phrases
-}
-
 /// Loads the engines `config` allows, for the languages sessions may use
 /// (those with a vocabulary), and logs for each language which engine serves
 /// it, or why none does, and the vocabulary words its model does not know.
@@ -169,7 +157,7 @@ pub fn load_voice_engines(
         if let (Some(engine), Some(vocabulary)) =
             (engines.engine(language), vocabularies.get(language))
         {
-            let unknown = engine.unknown_words(&grammar_phrases(vocabulary));
+            let unknown = engine.unknown_words(&vocabulary.grammar_phrases());
             if !unknown.is_empty() {
                 tracing::warn!(%language, engine = engine.name(), unknown = %unknown.join(", "),
                     "vocabulary words the model does not know cannot be recognized");
