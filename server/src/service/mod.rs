@@ -93,6 +93,10 @@ pub async fn open_service(database_url: &str, voice: &VoiceConfig) -> anyhow::Re
 pub fn router(state: AppState) -> Router {
     Router::new()
         .route("/", get(routes::index_page))
+        .route("/app.js", get(routes::page_script))
+        .route("/mic-worklet.js", get(routes::mic_worklet))
+        .route("/style.css", get(routes::page_style))
+        .route("/api/vocabularies/{language}", get(routes::get_vocabulary))
         .route("/healthz", get(routes::healthz))
         .route(
             "/api/openapi.json",

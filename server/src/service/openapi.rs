@@ -9,7 +9,7 @@ use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
     ComponentWire, CreateSessionRequest, EpisodeSummary, Health, InterpretationWire, PolicyWire,
     QValuesWire, SessionCreated, SessionStatus, StartEpisodeRequest, StateWire, StepWire,
-    UtteranceRequest, WorldWire,
+    UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldWire,
 };
 
 /// The API's description.
@@ -27,6 +27,7 @@ use crate::service::wire::{
         crate::service::routes::policy,
         crate::service::routes::post_utterance,
         crate::service::routes::list_worlds,
+        crate::service::routes::get_vocabulary,
         crate::service::ws::session_socket,
         crate::service::listen::session_listen,
         crate::service::audio_file::post_audio,
@@ -34,7 +35,8 @@ use crate::service::wire::{
     components(schemas(
         CreateSessionRequest, SessionCreated, SessionStatus, StartEpisodeRequest, EpisodeSummary,
         StepWire, ComponentWire, PolicyWire, StateWire, QValuesWire, UtteranceRequest,
-        InterpretationWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire
+        InterpretationWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
+        VocabularyWire, VocabularyEntryWire
     )),
     modifiers(&BearerToken)
 )]

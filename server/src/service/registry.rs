@@ -94,6 +94,11 @@ impl Registry {
         &self.voice
     }
 
+    /// The vocabulary of a language, if sessions may use it.
+    pub fn vocabulary(&self, language: &str) -> Option<Arc<Vocabulary>> {
+        self.vocabularies.get(language).cloned()
+    }
+
     /// The recognizer grammar of a language: its vocabulary's phrases.
     pub fn grammar_phrases(&self, language: &str) -> Vec<String> {
         self.vocabularies

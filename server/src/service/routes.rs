@@ -14,7 +14,8 @@ use crate::service::registry::Registry;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::service::wire::{
     CreateSessionRequest, EpisodeSummary, Health, InterpretationWire, PolicyWire, SessionCreated,
-    SessionStatus, StartEpisodeRequest, StepWire, UtteranceRequest, WorldWire,
+    SessionStatus, StartEpisodeRequest, StepWire, UtteranceRequest, VocabularyEntryWire,
+    VocabularyWire, WorldWire,
 };
 
 /// Shared state of every handler.
@@ -38,6 +39,71 @@ async fn authorized(
 /// The page a person opens in the browser, from `web/`, built into the binary.
 pub async fn index_page() -> axum::response::Html<&'static str> {
     axum::response::Html(include_str!("../../../web/index.html"))
+}
+
+/// The page's script, built into the binary like the page.
+pub async fn page_script() -> ([(axum::http::HeaderName, &'static str); 1], &'static str) {
+    (
+        [(
+            axum::http::header::CONTENT_TYPE,
+            "text/javascript; charset=utf-8",
+        )],
+        include_str!("../../../web/app.js"),
+    )
+}
+
+/// The AudioWorklet that downsamples the microphone to 16 kHz.
+pub async fn mic_worklet() -> ([(axum::http::HeaderName, &'static str); 1], &'static str) {
+    (
+        [(
+            axum::http::header::CONTENT_TYPE,
+            "text/javascript; charset=utf-8",
+        )],
+        include_str!("../../../web/mic-worklet.js"),
+    )
+}
+
+/// The page's style sheet.
+pub async fn page_style() -> ([(axum::http::HeaderName, &'static str); 1], &'static str) {
+    (
+        [(axum::http::header::CONTENT_TYPE, "text/css; charset=utf-8")],
+        include_str!("../../../web/style.css"),
+    )
+}
+
+/// A language's vocabulary: every meaning with its phrases and reward, for
+/// the page's quick buttons.
+#[utoipa::path(get, path = "/api/vocabularies/{language}", params(("language" = String, Path)),
+    responses((status = 200, body = VocabularyWire), (status = 404, body = ErrorBody)))]
+pub async fn get_vocabulary(
+    State(registry): State<AppState>,
+    Path(language): Path<String>,
+) -> Result<ApiJson<VocabularyWire>, ApiError> {
+    let vocabulary = registry
+        .vocabulary(&language)
+        .ok_or_else(|| ApiError::NotFound(format!("no vocabulary for language {language:?}")))?;
+    let mut entries: Vec<VocabularyEntryWire> = Vec::new();
+    for phrase in vocabulary.phrases() {
+        let meaning = phrase.meaning.name();
+        let reward = match phrase.meaning {
+            crate::interpret::Meaning::Qualifier(qualifier) => {
+                Some(phrase.reward.unwrap_or(qualifier.reward()))
+            }
+            crate::interpret::Meaning::Command(_) => None,
+        };
+        match entries.iter_mut().find(|entry| entry.meaning == meaning) {
+            Some(entry) => entry.phrases.push(phrase.text.clone()),
+            None => entries.push(VocabularyEntryWire {
+                meaning: meaning.to_string(),
+                phrases: vec![phrase.text.clone()],
+                reward,
+            }),
+        }
+    }
+    Ok(ApiJson(VocabularyWire {
+        language: vocabulary.language().to_string(),
+        entries,
+    }))
 }
 
 /// Answers once the server is ready.

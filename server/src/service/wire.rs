@@ -215,6 +215,26 @@ pub struct InterpretationWire {
     pub episode: Option<i64>,
 }
 
+/// A language's vocabulary, grouped by meaning.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct VocabularyWire {
+    /// Language code.
+    pub language: String,
+    /// One entry per meaning, in the file's order.
+    pub entries: Vec<VocabularyEntryWire>,
+}
+
+/// The phrases of one meaning.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct VocabularyEntryWire {
+    /// `forward` ... `stop`, `excellent` ... `goal`.
+    pub meaning: String,
+    /// Its phrases, the first the most common.
+    pub phrases: Vec<String>,
+    /// R_U, for a qualifier.
+    pub reward: Option<f64>,
+}
+
 /// A built-in world, for drawing.
 #[derive(Clone, Debug, Serialize, ToSchema)]
 pub struct WorldWire {
