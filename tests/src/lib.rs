@@ -13,6 +13,7 @@ use std::sync::OnceLock;
 
 use anyhow::Context;
 
+pub mod browser;
 pub mod server;
 pub mod speech;
 
