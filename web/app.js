@@ -320,6 +320,8 @@ async function replayEpisode(number, row) {
   const steps = await sessionApi('GET', `/episodes/${number}/steps`);
   page.replay = steps.map((s) => [s.x_m, s.y_m]);
   draw();
+  // Says which episode the canvas replays (for people inspecting it, and tests).
+  $('world-canvas').dataset.replay = String(number);
 }
 
 // ---------- Q-values of the current state ----------

@@ -108,9 +108,8 @@ async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning() 
         info.as_str().is_some_and(|t| t.contains("episode 1")),
         "{info}"
     );
-    assert_ne!(
-        canvas(&browser, "world-canvas").await,
-        before,
+    assert!(
+        canvas(&browser, "world-canvas").await != before,
         "the canvas shows the move"
     );
     let heard = browser
@@ -152,9 +151,8 @@ async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning() 
         )
         .await
         .expect("the batch runs to its end");
-    assert_ne!(
-        canvas(&browser, "chart-steps").await,
-        chart_before,
+    assert!(
+        canvas(&browser, "chart-steps").await != chart_before,
         "the chart grew"
     );
 
@@ -167,15 +165,13 @@ async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning() 
     browser
         .wait_until(
             "the replay",
-            "return document.querySelector('#episode-table tr.chosen') !== null;",
+            "return document.getElementById('world-canvas').dataset.replay === '1';",
             WAIT,
         )
         .await
-        .expect("chosen");
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    assert_ne!(
-        canvas(&browser, "world-canvas").await,
-        before_replay,
+        .expect("the trace is replayed");
+    assert!(
+        canvas(&browser, "world-canvas").await != before_replay,
         "the replay is drawn"
     );
 
