@@ -22,6 +22,12 @@ use crate::speech::{FinalResult, Recognition, SAMPLE_RATE_HZ};
 /// Largest WAV body accepted: 16 MiB (over 8 minutes of 16 kHz mono).
 pub const MAX_WAV_BYTES: usize = 16 << 20;
 
+/// Largest body read at all. Bodies between [`MAX_WAV_BYTES`] and this are
+/// read whole and answered with a 413: a server that answers before the
+/// body is read closes the connection under a client still sending, which
+/// then sees a broken pipe instead of the error.
+pub const MAX_READ_BYTES: usize = 64 << 20;
+
 /// Longest recording accepted, seconds: a teacher's utterance is a few
 /// seconds; a minute leaves room for a sequence of them without letting one
 /// request hold a decoder for long.
@@ -68,13 +74,18 @@ pub async fn post_audio(
             status.language
         )));
     };
+    let too_large =
+        || ApiError::PayloadTooLarge(format!("a WAV file may have at most {MAX_WAV_BYTES} bytes"));
     let body = body.map_err(|rejection| {
         if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::PayloadTooLarge(format!("a WAV file may have at most {MAX_WAV_BYTES} bytes"))
+            too_large()
         } else {
             ApiError::bad_request("invalid_body", rejection.body_text())
         }
     })?;
+    if body.len() > MAX_WAV_BYTES {
+        return Err(too_large());
+    }
     let wav =
         read_wav(&body).map_err(|error| ApiError::bad_request("invalid_wav", error.to_string()))?;
     let mut resampler = StreamResampler::new(wav.sample_rate_hz)

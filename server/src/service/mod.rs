@@ -126,7 +126,7 @@ pub fn router(state: AppState) -> Router {
         .route("/api/sessions/{id}/listen", get(listen::session_listen))
         .route(
             "/api/sessions/{id}/audio",
-            post(audio_file::post_audio).layer(DefaultBodyLimit::max(audio_file::MAX_WAV_BYTES)),
+            post(audio_file::post_audio).layer(DefaultBodyLimit::max(audio_file::MAX_READ_BYTES)),
         )
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
