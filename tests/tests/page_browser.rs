@@ -58,6 +58,24 @@ async fn create_session_on_page(browser: &Browser, server: &TestServer, language
         .expect("the session opens and its socket connects");
 }
 
+/// Starts a trace from the page and commands forward with its button, until
+/// the live view shows the robot going forward.
+async fn start_trace_going_forward(browser: &Browser) {
+    browser.click("#start-trace").await.expect("trace");
+    browser
+        .click("[data-action=forward]")
+        .await
+        .expect("forward");
+    browser
+        .wait_until(
+            "a forward step",
+            "return document.getElementById('robot-info').textContent.includes('forward');",
+            WAIT,
+        )
+        .await
+        .expect("the robot goes forward");
+}
+
 fn severe_console_entries(entries: &[Value]) -> Vec<&Value> {
     entries.iter().filter(|e| e["level"] == "SEVERE").collect()
 }
@@ -82,19 +100,7 @@ async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning() 
     assert_eq!(left_label, "← izquierda", "{left_label}");
 
     let before = canvas(&browser, "world-canvas").await;
-    browser.click("#start-trace").await.expect("trace");
-    browser
-        .click("[data-action=forward]")
-        .await
-        .expect("forward");
-    browser
-        .wait_until(
-            "a forward step",
-            "return document.getElementById('robot-info').textContent.includes('forward');",
-            WAIT,
-        )
-        .await
-        .expect("the robot goes forward");
+    start_trace_going_forward(&browser).await;
     browser.click("[data-action=left]").await.expect("left");
     let info = browser
         .wait_until(
@@ -217,19 +223,7 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
     .expect("wav");
     let browser = Browser::start(Some(&wav)).await.expect("chromium starts");
     create_session_on_page(&browser, &server, "en").await;
-    browser.click("#start-trace").await.expect("trace");
-    browser
-        .click("[data-action=forward]")
-        .await
-        .expect("forward");
-    browser
-        .wait_until(
-            "a forward step",
-            "return document.getElementById('robot-info').textContent.includes('forward');",
-            WAIT,
-        )
-        .await
-        .expect("the robot goes forward");
+    start_trace_going_forward(&browser).await;
     // "Keep listening", then the mic button: the stream stays open and the
     // engine's endpointing ends each utterance.
     browser.click("#mic-toggle").await.expect("toggle");
