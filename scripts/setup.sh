@@ -17,6 +17,8 @@ SYSTEM_PACKAGES=(
     unzip             # unpacks those wheels
     chromium          # headless browser for the teaching page's tests
     chromium-driver   # ChromeDriver, which the page tests drive it through
+    firefox-esr       # the second browser the page is tested in
+    fonts-noto-cjk    # Korean labels on the page in the headless browsers
 )
 
 # Rust components the CI gate uses (cargo fmt, cargo clippy).
@@ -114,4 +116,16 @@ if [ ! -f "$VOSK_KO_MODEL_DIR/am/final.mdl" ]; then
     rm -rf "$downloads" "$unpacked"
 else
     log "vosk Korean model present: $VOSK_KO_MODEL_DIR"
+fi
+
+# geckodriver (Firefox's WebDriver) is no Debian package; Mozilla publishes it
+# on crates.io, so it is built once into the cache.
+GECKODRIVER_VERSION=0.37.1
+GECKODRIVER_BIN="$CACHE_DIR/geckodriver-$GECKODRIVER_VERSION/bin/geckodriver"
+if [ ! -x "$GECKODRIVER_BIN" ]; then
+    log "building geckodriver $GECKODRIVER_VERSION from crates.io (once)"
+    cargo install --quiet --locked geckodriver --version "$GECKODRIVER_VERSION" \
+        --root "$CACHE_DIR/geckodriver-$GECKODRIVER_VERSION"
+else
+    log "geckodriver present: $GECKODRIVER_BIN"
 fi

@@ -7,6 +7,23 @@ const ACTIONS = ['forward', 'backward', 'left', 'right', 'stop'];
 const ACTION_ARROWS = { forward: '↑', backward: '↓', left: '←', right: '→', stop: '■' };
 const LASER_EVERY = 6;
 
+// A bug in the page must not fail silently: the teacher sees it in a banner
+// (and the browser tests read the banner in every browser, Firefox included,
+// whose driver has no console log).
+function reportPageError(message) {
+  const banner = $('page-errors');
+  if (!banner) return;
+  const line = document.createElement('div');
+  line.textContent = `Page error: ${message}. Reload the page; your session is kept on the server.`;
+  banner.append(line);
+  banner.hidden = false;
+}
+window.addEventListener('error', (event) => reportPageError(event.message || 'unknown error'));
+window.addEventListener('unhandledrejection', (event) => {
+  const reason = event.reason;
+  reportPageError(reason && reason.message ? reason.message : String(reason));
+});
+
 const page = {
   worlds: new Map(),
   session: null, // {id, token, world, language, voice}
@@ -506,7 +523,7 @@ function drawQValues() {
 
 // ---------- microphone ----------
 
-const mic = { context: null, stream: null, node: null, socket: null, talking: false };
+const mic = { context: null, stream: null, node: null, socket: null, talking: false, wantsToTalk: false };
 
 async function ensureMic() {
   if (mic.context) return;
@@ -551,19 +568,26 @@ function onListenMessage(message) {
 
 async function startTalking() {
   if (mic.talking || !page.session || !page.session.voice) return;
+  // A quick press can be released before the microphone is open: remember
+  // the wish, so the release still counts once the awaits are over.
+  mic.wantsToTalk = true;
   try {
     await ensureMic();
     if (mic.context.state === 'suspended') await mic.context.resume();
     if (!mic.socket) mic.socket = await openListen();
-    mic.talking = true;
-    $('mic').classList.add('on');
-    $('mic').textContent = '🎤 listening…';
   } catch (error) {
+    mic.wantsToTalk = false;
     addHeard(`microphone: ${error.message}`, 'unknown');
+    return;
   }
+  if (!mic.wantsToTalk) return;
+  mic.talking = true;
+  $('mic').classList.add('on');
+  $('mic').textContent = '🎤 listening…';
 }
 
 function stopTalking() {
+  mic.wantsToTalk = false;
   if (!mic.talking) return;
   mic.talking = false;
   $('mic').classList.remove('on');
@@ -595,9 +619,13 @@ function wire() {
     $('say-text').value = '';
   });
   const micButton = $('mic');
-  micButton.addEventListener('pointerdown', () => {
+  micButton.addEventListener('pointerdown', (event) => {
+    // Captured, so a finger that drifts off the button while talking still
+    // releases on this button.
+    if (micButton.setPointerCapture) micButton.setPointerCapture(event.pointerId);
     if ($('mic-toggle').checked) { mic.talking ? stopTalking() : startTalking(); } else startTalking();
   });
+  micButton.addEventListener('contextmenu', (event) => event.preventDefault());
   micButton.addEventListener('pointerup', () => { if (!$('mic-toggle').checked) stopTalking(); });
   micButton.addEventListener('pointerleave', () => { if (!$('mic-toggle').checked) stopTalking(); });
   document.addEventListener('keydown', (event) => {

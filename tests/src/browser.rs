@@ -1,10 +1,13 @@
-//! Debian's headless Chromium driven through ChromeDriver's W3C WebDriver
-//! protocol, spoken directly over HTTP with reqwest (a handful of commands is
-//! all the page tests need). `scripts/setup.sh` installs `chromium` and
-//! `chromium-driver`.
+//! Headless browsers driven through the W3C WebDriver protocol, spoken
+//! directly over HTTP with reqwest (a handful of commands is all the page
+//! tests need): Debian's Chromium through ChromeDriver, and Debian's Firefox
+//! ESR through geckodriver. `scripts/setup.sh` installs `chromium`,
+//! `chromium-driver` and `firefox-esr`, and builds geckodriver from crates.io
+//! into the cache.
 
-use std::net::TcpListener;
-use std::path::Path;
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
@@ -14,24 +17,94 @@ use serde_json::{json, Value};
 /// The W3C element key in WebDriver answers.
 const ELEMENT_KEY: &str = "element-6066-11e4-a52e-4f735466cecf";
 
-/// A ChromeDriver process and one browser session in it.
+/// The geckodriver version `scripts/setup.sh` builds into the cache.
+const GECKODRIVER_VERSION: &str = "0.37.1";
+
+/// Which browser.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BrowserKind {
+    /// Debian's `chromium` through `chromedriver`.
+    Chromium,
+    /// Debian's `firefox-esr` through geckodriver.
+    Firefox,
+}
+
+/// How to start a browser.
+#[derive(Clone, Debug)]
+pub struct BrowserOptions {
+    /// Which browser.
+    pub kind: BrowserKind,
+    /// Chromium only: a WAV file played as the microphone.
+    pub fake_microphone: Option<PathBuf>,
+    /// Window width and height, CSS pixels.
+    pub window: (u32, u32),
+}
+
+impl BrowserOptions {
+    /// A desktop-sized window of `kind`, no microphone.
+    pub fn desktop(kind: BrowserKind) -> BrowserOptions {
+        BrowserOptions {
+            kind,
+            fake_microphone: None,
+            window: (1280, 900),
+        }
+    }
+}
+
+/// The geckodriver `scripts/setup.sh` built, or one on the PATH.
+fn geckodriver_path() -> PathBuf {
+    let cache = std::env::var_os("TEACHBOT_CACHE")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|home| Path::new(&home).join(".cache/teachbot")))
+        .unwrap_or_default();
+    let built = cache.join(format!("geckodriver-{GECKODRIVER_VERSION}/bin/geckodriver"));
+    if built.is_file() {
+        built
+    } else {
+        PathBuf::from("geckodriver")
+    }
+}
+
+/// A WebDriver process and one browser session in it.
 pub struct Browser {
     driver: Child,
     http: reqwest::Client,
+    driver_port: u16,
+    session_id: String,
     session_url: String,
+    /// Which browser this is.
+    pub kind: BrowserKind,
 }
 
 impl Browser {
-    /// Starts ChromeDriver on a free port and a headless Chromium session;
-    /// `fake_microphone` plays a WAV file as the microphone.
+    /// Starts ChromeDriver on a free port and a headless Chromium session at
+    /// desktop size; `fake_microphone` plays a WAV file as the microphone.
     pub async fn start(fake_microphone: Option<&Path>) -> anyhow::Result<Browser> {
+        Browser::start_with(BrowserOptions {
+            fake_microphone: fake_microphone.map(Path::to_path_buf),
+            ..BrowserOptions::desktop(BrowserKind::Chromium)
+        })
+        .await
+    }
+
+    /// Starts the driver of `options.kind` on a free port and a headless
+    /// browser session in it.
+    pub async fn start_with(options: BrowserOptions) -> anyhow::Result<Browser> {
         let port = TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-        let driver = Command::new("chromedriver")
-            .arg(format!("--port={port}"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .context("start chromedriver (scripts/setup.sh installs chromium-driver)")?;
+        let mut driver = match options.kind {
+            BrowserKind::Chromium => Command::new("chromedriver")
+                .arg(format!("--port={port}"))
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .context("start chromedriver (scripts/setup.sh installs chromium-driver)")?,
+            BrowserKind::Firefox => Command::new(geckodriver_path())
+                .args(["--port", &port.to_string(), "--log", "error"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .context("start geckodriver (scripts/setup.sh builds it into the cache)")?,
+        };
         let http = reqwest::Client::new();
         let base = format!("http://127.0.0.1:{port}");
         let mut ready = false;
@@ -47,29 +120,64 @@ impl Browser {
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
         if !ready {
-            bail!("chromedriver did not become ready on port {port}");
+            let _ = driver.kill();
+            let _ = driver.wait();
+            bail!(
+                "the {:?} driver did not become ready on port {port}",
+                options.kind
+            );
         }
-        let mut args = vec![
-            "--headless=new".to_string(),
-            "--no-sandbox".to_string(),
-            "--disable-gpu".to_string(),
-            "--disable-dev-shm-usage".to_string(),
-            "--window-size=1280,900".to_string(),
-            "--autoplay-policy=no-user-gesture-required".to_string(),
-        ];
-        if let Some(wav) = fake_microphone {
-            args.push("--use-fake-ui-for-media-stream".to_string());
-            args.push("--use-fake-device-for-media-stream".to_string());
-            args.push(format!(
-                "--use-file-for-fake-audio-capture={}",
-                wav.display()
-            ));
-        }
-        let capabilities = json!({"capabilities": {"alwaysMatch": {
-            "browserName": "chrome",
-            "goog:chromeOptions": {"binary": "/usr/bin/chromium", "args": args},
-            "goog:loggingPrefs": {"browser": "ALL"},
-        }}});
+        let (width, height) = options.window;
+        let capabilities = match options.kind {
+            BrowserKind::Chromium => {
+                let mut args = vec![
+                    "--headless=new".to_string(),
+                    "--no-sandbox".to_string(),
+                    "--disable-gpu".to_string(),
+                    "--disable-dev-shm-usage".to_string(),
+                    // Without these Chromium keeps trying hosts this closed
+                    // network refuses.
+                    "--disable-background-networking".to_string(),
+                    "--disable-component-update".to_string(),
+                    format!("--window-size={width},{height}"),
+                    "--autoplay-policy=no-user-gesture-required".to_string(),
+                ];
+                if let Some(wav) = &options.fake_microphone {
+                    args.push("--use-fake-ui-for-media-stream".to_string());
+                    args.push("--use-fake-device-for-media-stream".to_string());
+                    args.push(format!(
+                        "--use-file-for-fake-audio-capture={}",
+                        wav.display()
+                    ));
+                }
+                json!({"capabilities": {"alwaysMatch": {
+                    "browserName": "chrome",
+                    "goog:chromeOptions": {"binary": "/usr/bin/chromium", "args": args},
+                    "goog:loggingPrefs": {"browser": "ALL"},
+                }}})
+            }
+            BrowserKind::Firefox => {
+                if options.fake_microphone.is_some() {
+                    bail!("a fake microphone file is a Chromium option");
+                }
+                json!({"capabilities": {"alwaysMatch": {
+                    "browserName": "firefox",
+                    "moz:firefoxOptions": {
+                        "binary": "/usr/bin/firefox-esr",
+                        "args": ["-headless", format!("-width={width}"), format!("-height={height}")],
+                        // No update checks, telemetry or remote settings on
+                        // a closed network.
+                        "prefs": {
+                            "app.update.enabled": false,
+                            "datareporting.policy.dataSubmissionEnabled": false,
+                            "toolkit.telemetry.enabled": false,
+                            "browser.shell.checkDefaultBrowser": false,
+                            "network.captive-portal-service.enabled": false,
+                        },
+                    },
+                }}})
+            }
+        };
         let answer: Value = http
             .post(format!("{base}/session"))
             .json(&capabilities)
@@ -77,14 +185,49 @@ impl Browser {
             .await?
             .json()
             .await?;
-        let session_id = answer["value"]["sessionId"]
-            .as_str()
-            .with_context(|| format!("no browser session: {answer}"))?;
-        Ok(Browser {
+        let Some(session_id) = answer["value"]["sessionId"].as_str() else {
+            let _ = driver.kill();
+            let _ = driver.wait();
+            bail!("no browser session: {answer}");
+        };
+        let browser = Browser {
             driver,
             http,
+            driver_port: port,
+            session_id: session_id.to_string(),
             session_url: format!("{base}/session/{session_id}"),
-        })
+            kind: options.kind,
+        };
+        // Headless windows ignore some size flags; set the inner size exactly.
+        browser.set_viewport(width, height).await?;
+        Ok(browser)
+    }
+
+    /// Resizes the window so the page's viewport is `width` x `height`.
+    pub async fn set_viewport(&self, width: u32, height: u32) -> anyhow::Result<()> {
+        self.command(
+            reqwest::Method::POST,
+            "/window/rect",
+            json!({"width": width, "height": height}),
+        )
+        .await?;
+        let inner = self
+            .execute("return [window.innerWidth, window.innerHeight];", json!([]))
+            .await?;
+        let inner_width = inner[0].as_u64().unwrap_or(width as u64) as i64;
+        let inner_height = inner[1].as_u64().unwrap_or(height as u64) as i64;
+        // The outer frame takes some pixels in some browsers: grow by them.
+        let extra_width = width as i64 - inner_width;
+        let extra_height = height as i64 - inner_height;
+        if extra_width != 0 || extra_height != 0 {
+            self.command(
+                reqwest::Method::POST,
+                "/window/rect",
+                json!({"width": width as i64 + extra_width, "height": height as i64 + extra_height}),
+            )
+            .await?;
+        }
+        Ok(())
     }
 
     async fn command(
@@ -123,8 +266,8 @@ impl Browser {
         .await
     }
 
-    /// Clicks the first element matching `selector`.
-    pub async fn click(&self, selector: &str) -> anyhow::Result<()> {
+    /// The WebDriver id of the first element matching `selector`.
+    async fn element_id(&self, selector: &str) -> anyhow::Result<String> {
         let element = self
             .command(
                 reqwest::Method::POST,
@@ -137,6 +280,12 @@ impl Browser {
             .as_str()
             .with_context(|| format!("no element id for {selector}: {element}"))?
             .to_string();
+        Ok(id)
+    }
+
+    /// Clicks the first element matching `selector`.
+    pub async fn click(&self, selector: &str) -> anyhow::Result<()> {
+        let id = self.element_id(selector).await?;
         self.command(
             reqwest::Method::POST,
             &format!("/element/{id}/click"),
@@ -144,6 +293,29 @@ impl Browser {
         )
         .await
         .map(|_| ())
+    }
+
+    /// Presses the mouse on the first element matching `selector`, holds it
+    /// for `hold`, and releases it: a real press-and-hold, with pointer
+    /// events, as a person holds a push-to-talk button.
+    pub async fn press_and_hold(&self, selector: &str, hold: Duration) -> anyhow::Result<()> {
+        let id = self.element_id(selector).await?;
+        let actions = json!({"actions": [{
+            "type": "pointer",
+            "id": "mouse",
+            "parameters": {"pointerType": "mouse"},
+            "actions": [
+                {"type": "pointerMove", "origin": {ELEMENT_KEY: id}, "x": 0, "y": 0},
+                {"type": "pointerDown", "button": 0},
+                {"type": "pause", "duration": hold.as_millis() as u64},
+                {"type": "pointerUp", "button": 0},
+            ],
+        }]});
+        self.command(reqwest::Method::POST, "/actions", actions)
+            .await?;
+        self.command(reqwest::Method::DELETE, "/actions", Value::Null)
+            .await
+            .map(|_| ())
     }
 
     /// Waits until `script` returns something truthy, and returns it.
@@ -173,8 +345,13 @@ impl Browser {
         }
     }
 
-    /// The browser console's entries so far (ChromeDriver's log endpoint).
+    /// The browser console's entries so far (ChromeDriver's log endpoint;
+    /// geckodriver has none, so Firefox answers an empty list and the tests
+    /// rely on the page's own error banner there).
     pub async fn console(&self) -> anyhow::Result<Vec<Value>> {
+        if self.kind == BrowserKind::Firefox {
+            return Ok(Vec::new());
+        }
         let value = self
             .command(reqwest::Method::POST, "/se/log", json!({"type": "browser"}))
             .await?;
@@ -194,7 +371,20 @@ impl Browser {
 
 impl Drop for Browser {
     fn drop(&mut self) {
-        // Chromium goes with its driver.
+        // Ending the session closes the browser (geckodriver's Firefox would
+        // outlive a killed driver); then the driver goes. Drop cannot await,
+        // so the DELETE is written by hand on a plain socket.
+        if let Ok(mut stream) = TcpStream::connect(("127.0.0.1", self.driver_port)) {
+            let _ = stream.set_read_timeout(Some(Duration::from_secs(10)));
+            let request = format!(
+                "DELETE /session/{} HTTP/1.1\r\nHost: 127.0.0.1:{}\r\nContent-Length: 0\r\nConnection: close\r\n\r\n",
+                self.session_id, self.driver_port
+            );
+            if stream.write_all(request.as_bytes()).is_ok() {
+                let mut answer = Vec::new();
+                let _ = stream.read_to_end(&mut answer);
+            }
+        }
         let _ = self.driver.kill();
         let _ = self.driver.wait();
     }

@@ -29,10 +29,16 @@ impl TestServer {
     /// Starts `teachbot serve` on port 0 with the database at `db_path` and
     /// waits until it says where it listens and answers `/healthz`.
     pub async fn start(db_path: &Path) -> anyhow::Result<TestServer> {
+        TestServer::start_at(db_path, "127.0.0.1:0").await
+    }
+
+    /// Starts `teachbot serve` on `addr` (for example the port a killed
+    /// server had, so its clients can reconnect) with the database at `db_path`.
+    pub async fn start_at(db_path: &Path, addr: &str) -> anyhow::Result<TestServer> {
         let binary = teachbot_binary();
         let mut child = Command::new(&binary)
             .current_dir(workspace_root())
-            .args(["serve", "--addr", "127.0.0.1:0", "--db"])
+            .args(["serve", "--addr", addr, "--db"])
             .arg(format!("sqlite://{}", db_path.display()))
             .env("RUST_LOG", "teachbot=warn")
             .stdout(Stdio::piped())
@@ -83,6 +89,11 @@ impl TestServer {
             http: reqwest::Client::new(),
             base_url: self.base_url.clone(),
         }
+    }
+
+    /// `127.0.0.1:PORT`.
+    pub fn addr(&self) -> &str {
+        self.base_url.trim_start_matches("http://")
     }
 
     /// `ws://127.0.0.1:PORT`.

@@ -1,13 +1,15 @@
-//! The teaching page in Debian's headless Chromium against the real server:
-//! create a session, trace with the command buttons and see the robot move
-//! on the canvas, learn a batch and see the charts and the episode list grow,
-//! and speak a command through the mic button with an espeak-ng recording
-//! as Chromium's fake microphone. No console errors along the way.
+//! The teaching page in Debian's headless Chromium and Firefox ESR against
+//! the real server: create a session, trace with the command buttons and see
+//! the robot move on the canvas, learn a batch and see the charts and the
+//! episode list grow, at desktop and tablet widths; speak a command through
+//! the mic button (held, and "keep listening") with an espeak-ng recording as
+//! Chromium's fake microphone; lose the server and get it back. No console
+//! errors and no page-error banner along the way.
 
 use std::time::Duration;
 
 use serde_json::{json, Value};
-use teachbot_e2e::browser::Browser;
+use teachbot_e2e::browser::{Browser, BrowserKind, BrowserOptions};
 use teachbot_e2e::server::TestServer;
 use teachbot_e2e::speech::spoken_wav;
 
@@ -76,17 +78,49 @@ async fn start_trace_going_forward(browser: &Browser) {
         .expect("the robot goes forward");
 }
 
-fn severe_console_entries(entries: &[Value]) -> Vec<&Value> {
-    entries.iter().filter(|e| e["level"] == "SEVERE").collect()
+/// Fails if the browser logged an error (Chromium's console) or the page
+/// showed its error banner (every browser).
+async fn assert_no_page_errors(browser: &Browser) {
+    assert_no_page_errors_but_refused_connections(browser, false).await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning() {
+/// `assert_no_page_errors`, where `while_the_server_was_down` lets pass the
+/// browser's own log lines of refused connections.
+async fn assert_no_page_errors_but_refused_connections(
+    browser: &Browser,
+    while_the_server_was_down: bool,
+) {
+    let console = browser.console().await.expect("console");
+    let severe: Vec<&Value> = console
+        .iter()
+        .filter(|e| e["level"] == "SEVERE")
+        .filter(|e| {
+            !(while_the_server_was_down
+                && e["message"]
+                    .as_str()
+                    .is_some_and(|m| m.contains("ERR_CONNECTION_REFUSED")))
+        })
+        .collect();
+    assert!(severe.is_empty(), "console errors: {severe:?}");
+    let banner = browser
+        .execute(
+            "return document.getElementById('page-errors').textContent;",
+            json!([]),
+        )
+        .await
+        .expect("banner");
+    assert_eq!(banner, "", "the page reported errors");
+}
+
+/// The whole teaching flow with buttons in one browser.
+async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
     let dir = tempfile::tempdir().expect("temp dir");
     let server = TestServer::start(&dir.path().join("teachbot.db"))
         .await
         .expect("server starts");
-    let browser = Browser::start(None).await.expect("chromium starts");
+    let browser = Browser::start_with(BrowserOptions::desktop(kind))
+        .await
+        .expect("the browser starts");
     create_session_on_page(&browser, &server, "es").await;
 
     // The quick buttons carry the language's own words.
@@ -165,17 +199,17 @@ async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning() 
     // Choosing an episode replays it on the canvas.
     let before_replay = canvas(&browser, "world-canvas").await;
     browser
-        .click("#episode-table tbody tr:last-child")
+        .click("#episode-table tbody tr:nth-last-child(2) td")
         .await
-        .expect("choose the trace");
+        .expect("choose the first learning episode");
     browser
         .wait_until(
             "the replay",
-            "return document.getElementById('world-canvas').dataset.replay === '1';",
+            "return document.getElementById('world-canvas').dataset.replay === '2';",
             WAIT,
         )
         .await
-        .expect("the trace is replayed");
+        .expect("the episode is replayed");
     assert!(
         canvas(&browser, "world-canvas").await != before_replay,
         "the replay is drawn"
@@ -202,10 +236,176 @@ async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning() 
         )
         .await
         .expect("resumed with its episodes");
+    assert_no_page_errors(&browser).await;
+}
 
-    let console = browser.console().await.expect("console");
-    let severe = severe_console_entries(&console);
-    assert!(severe.is_empty(), "console errors: {severe:?}");
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning_in_chromium() {
+    teach_with_buttons_and_watch_learning(BrowserKind::Chromium).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning_in_firefox() {
+    teach_with_buttons_and_watch_learning(BrowserKind::Firefox).await;
+}
+
+/// Fails if anything of the page sticks out of the window sideways, or the
+/// given elements are not on the screen's width.
+async fn assert_fits_width(browser: &Browser, selectors: &[&str]) {
+    let overflow = browser
+        .execute(
+            "return document.documentElement.scrollWidth - document.documentElement.clientWidth;",
+            json!([]),
+        )
+        .await
+        .expect("scroll width");
+    assert_eq!(overflow, 0, "the page scrolls sideways by {overflow} px");
+    for selector in selectors {
+        let fits = browser
+            .execute(
+                "const r = document.querySelector(arguments[0]).getBoundingClientRect(); return r.width > 0 && r.left >= 0 && r.right <= window.innerWidth;",
+                json!([selector]),
+            )
+            .await
+            .expect("bounds");
+        assert_eq!(fits, true, "{selector} is not within the window's width");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_fits_a_tablet_upright_and_sideways() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let server = TestServer::start(&dir.path().join("teachbot.db"))
+        .await
+        .expect("server starts");
+    // An iPad's 768 x 1024 CSS pixels, upright.
+    let browser = Browser::start_with(BrowserOptions {
+        window: (768, 1024),
+        ..BrowserOptions::desktop(BrowserKind::Chromium)
+    })
+    .await
+    .expect("chromium starts");
+    browser
+        .open(&format!("{}/", server.base_url))
+        .await
+        .expect("open");
+    browser
+        .wait_until(
+            "the world list",
+            "return document.getElementById('world').options.length >= 4;",
+            WAIT,
+        )
+        .await
+        .expect("worlds load");
+    assert_fits_width(&browser, &["#create-form", "#create"]).await;
+    create_session_on_page(&browser, &server, "ko").await;
+    let teaching_view = [
+        "#world-canvas",
+        "#mic",
+        "#command-buttons",
+        "#qualifier-buttons",
+        "#say-text",
+        "#chart-steps",
+        "#episode-table",
+    ];
+    assert_fits_width(&browser, &teaching_view).await;
+    // Upright, the charts go below the world, not beside it.
+    let stacked = browser
+        .execute(
+            "return document.getElementById('chart-steps').getBoundingClientRect().top > document.getElementById('world-canvas').getBoundingClientRect().bottom;",
+            json!([]),
+        )
+        .await
+        .expect("layout");
+    assert_eq!(stacked, true, "the charts sit below the world when upright");
+    // The Korean buttons carry Korean words.
+    let left_label = browser
+        .execute(
+            "return document.querySelector('[data-action=left]').textContent;",
+            json!([]),
+        )
+        .await
+        .expect("label");
+    assert!(
+        left_label
+            .as_str()
+            .is_some_and(|t| t.chars().any(|c| ('\u{ac00}'..='\u{d7a3}').contains(&c))),
+        "{left_label}"
+    );
+    start_trace_going_forward(&browser).await;
+
+    // Sideways: 1024 x 768.
+    browser
+        .set_viewport(1024, 768)
+        .await
+        .expect("turn the tablet");
+    assert_fits_width(&browser, &teaching_view).await;
+    browser.click("[data-action=right]").await.expect("right");
+    browser
+        .wait_until(
+            "a right step",
+            "return document.getElementById('robot-info').textContent.includes('right');",
+            WAIT,
+        )
+        .await
+        .expect("the robot turns right");
+    browser.click("#stop").await.expect("stop");
+    assert_no_page_errors(&browser).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_says_when_the_server_is_gone_and_reconnects_when_it_is_back() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = dir.path().join("teachbot.db");
+    let mut server = TestServer::start(&db).await.expect("server starts");
+    let addr = server.addr().to_string();
+    let browser = Browser::start(None).await.expect("chromium starts");
+    create_session_on_page(&browser, &server, "en").await;
+
+    server.kill_9().expect("kill the server");
+    browser
+        .wait_until(
+            "the dropped socket",
+            "return document.getElementById('connection').textContent === 'disconnected: reconnecting';",
+            WAIT,
+        )
+        .await
+        .expect("the page says the socket dropped");
+    browser.click("#start-trace").await.expect("trace");
+    browser
+        .wait_until(
+            "the unreachable server",
+            "return document.getElementById('connection').textContent === 'server unreachable' && document.getElementById('heard').textContent.includes('unreachable');",
+            WAIT,
+        )
+        .await
+        .expect("the page says the server is unreachable");
+
+    // The server comes back on the same address with the same database: the
+    // page reconnects by itself (its backoff tops out at 8 s) and teaching goes on.
+    let _server = TestServer::start_at(&db, &addr)
+        .await
+        .expect("server restarts");
+    browser
+        .wait_until(
+            "the reconnected socket",
+            "return document.getElementById('connection').textContent === 'connected';",
+            WAIT,
+        )
+        .await
+        .expect("the page reconnects");
+    start_trace_going_forward(&browser).await;
+    browser.click("#stop").await.expect("stop");
+    browser
+        .wait_until(
+            "the trace in the episode list",
+            "return document.querySelectorAll('#episode-table tbody tr').length >= 1;",
+            WAIT,
+        )
+        .await
+        .expect("the trace is listed");
+    // A lost connection is a message, not a page error.
+    assert_no_page_errors_but_refused_connections(&browser, true).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -224,10 +424,12 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
     let browser = Browser::start(Some(&wav)).await.expect("chromium starts");
     create_session_on_page(&browser, &server, "en").await;
     start_trace_going_forward(&browser).await;
-    // "Keep listening", then the mic button: the stream stays open and the
-    // engine's endpointing ends each utterance.
-    browser.click("#mic-toggle").await.expect("toggle");
-    browser.click("#mic").await.expect("mic on");
+    // Push-to-talk: hold the mic button with the mouse through one loop of
+    // the recording, release, and the utterance ends.
+    browser
+        .press_and_hold("#mic", Duration::from_millis(3500))
+        .await
+        .expect("hold the mic button");
     browser
         .wait_until(
             "the spoken command carried out",
@@ -244,8 +446,42 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
         level.as_f64().is_some_and(|l| l > 0.0),
         "the meter moved: {level}"
     );
+    let mic_label = browser
+        .execute(
+            "return document.getElementById('mic').textContent;",
+            json!([]),
+        )
+        .await
+        .expect("mic label");
+    assert_eq!(
+        mic_label, "🎤 hold to talk",
+        "released, the mic stops listening"
+    );
+
+    // "Keep listening": the stream stays open and the engine's endpointing
+    // ends each utterance. Forward first, so a new "left" shows.
+    browser
+        .click("[data-action=forward]")
+        .await
+        .expect("forward");
+    browser
+        .wait_until(
+            "a forward step",
+            "return document.getElementById('robot-info').textContent.includes('forward');",
+            WAIT,
+        )
+        .await
+        .expect("the robot goes forward");
+    browser.click("#mic-toggle").await.expect("toggle");
+    browser.click("#mic").await.expect("mic on");
+    browser
+        .wait_until(
+            "the spoken command carried out again",
+            "return document.getElementById('robot-info').textContent.includes('left');",
+            WAIT,
+        )
+        .await
+        .expect("the robot turns left on the spoken command, listening on");
     browser.click("#mic").await.expect("mic off");
-    let console = browser.console().await.expect("console");
-    let severe = severe_console_entries(&console);
-    assert!(severe.is_empty(), "console errors: {severe:?}");
+    assert_no_page_errors(&browser).await;
 }
