@@ -583,7 +583,7 @@ async function startTalking() {
   if (!mic.wantsToTalk) return;
   mic.talking = true;
   $('mic').classList.add('on');
-  $('mic').textContent = '🎤 listening…';
+  $('mic-label').textContent = 'listening…';
 }
 
 function stopTalking() {
@@ -591,7 +591,7 @@ function stopTalking() {
   if (!mic.talking) return;
   mic.talking = false;
   $('mic').classList.remove('on');
-  $('mic').textContent = '🎤 hold to talk';
+  $('mic-label').textContent = 'hold to talk';
   // Push-to-talk released: end the utterance, keep the stream for the next.
   if (mic.socket && mic.socket.readyState === WebSocket.OPEN) mic.socket.send(JSON.stringify({ reset: 1 }));
 }

@@ -295,6 +295,38 @@ impl Browser {
         .map(|_| ())
     }
 
+    /// Opens the teaching page at `base_url`, creates a session on `world`
+    /// in `language` with the page's form, and waits until its live socket
+    /// is connected.
+    pub async fn create_session_on_page(
+        &self,
+        base_url: &str,
+        world: &str,
+        language: &str,
+        timeout: Duration,
+    ) -> anyhow::Result<()> {
+        self.open(&format!("{base_url}/")).await?;
+        self.wait_until(
+            "the world list",
+            "return document.getElementById('world').options.length >= 4;",
+            timeout,
+        )
+        .await?;
+        self.execute(
+            "document.getElementById('world').value = arguments[0]; document.getElementById('language').value = arguments[1];",
+            json!([world, language]),
+        )
+        .await?;
+        self.click("#create").await?;
+        self.wait_until(
+            "the teaching view",
+            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
+            timeout,
+        )
+        .await
+        .map(|_| ())
+    }
+
     /// Presses the mouse on the first element matching `selector`, holds it
     /// for `hold`, and releases it: a real press-and-hold, with pointer
     /// events, as a person holds a push-to-talk button.

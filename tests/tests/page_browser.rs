@@ -28,34 +28,10 @@ async fn canvas(browser: &Browser, id: &str) -> String {
         .to_string()
 }
 
-/// Creates a session from the page's form in `language`.
+/// Creates a t1 session from the page's form in `language`.
 async fn create_session_on_page(browser: &Browser, server: &TestServer, language: &str) {
     browser
-        .open(&format!("{}/", server.base_url))
-        .await
-        .expect("open the page");
-    browser
-        .wait_until(
-            "the world list",
-            "return document.getElementById('world').options.length >= 4;",
-            WAIT,
-        )
-        .await
-        .expect("worlds load");
-    browser
-        .execute(
-            "document.getElementById('world').value = 't1'; document.getElementById('language').value = arguments[0];",
-            json!([language]),
-        )
-        .await
-        .expect("choose");
-    browser.click("#create").await.expect("create");
-    browser
-        .wait_until(
-            "the teaching view",
-            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
-            WAIT,
-        )
+        .create_session_on_page(&server.base_url, "t1", language, WAIT)
         .await
         .expect("the session opens and its socket connects");
 }
@@ -215,23 +191,23 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         "the replay is drawn"
     );
 
-    // Reopening the link resumes the session.
+    // Reopening the link resumes the session. The query makes it a full new
+    // page load (the same address with only its hash would not reload), and
+    // WebDriver's navigation waits for that load; the marker proves the old
+    // page is gone.
     let link = browser
-        .execute("return location.href;", json!([]))
+        .execute("window.oldPage = true; return location.href;", json!([]))
         .await
         .expect("link");
-    browser
-        .open(link.as_str().expect("href"))
-        .await
-        .expect("reopen");
-    browser
-        .execute("location.reload();", json!([]))
-        .await
-        .expect("reload");
+    let reopened = link
+        .as_str()
+        .expect("href")
+        .replacen("/#", "/?reopened#", 1);
+    browser.open(&reopened).await.expect("reopen");
     browser
         .wait_until(
             "the resumed session",
-            "return document.querySelectorAll('#episode-table tbody tr').length >= 4;",
+            "return window.oldPage === undefined && document.querySelectorAll('#episode-table tbody tr').length >= 4;",
             WAIT,
         )
         .await
@@ -448,13 +424,13 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
     );
     let mic_label = browser
         .execute(
-            "return document.getElementById('mic').textContent;",
+            "return document.getElementById('mic-label').textContent;",
             json!([]),
         )
         .await
         .expect("mic label");
     assert_eq!(
-        mic_label, "🎤 hold to talk",
+        mic_label, "hold to talk",
         "released, the mic stops listening"
     );
 
