@@ -324,7 +324,7 @@ function renderEpisodes() {
   body.innerHTML = '';
   for (const episode of [...page.episodes].reverse()) {
     const row = body.insertRow();
-    for (const value of [episode.number, episode.mode, episode.steps, episode.total_reward.toFixed(0), episode.end_reason || episode.status]) {
+    for (const value of [episode.number, episode.mode, episode.steps, (episode.sim_seconds / 60).toFixed(1), episode.total_reward.toFixed(0), episode.end_reason || episode.status]) {
       row.insertCell().textContent = value;
     }
     row.addEventListener('click', () => replayEpisode(episode.number, row));
@@ -467,7 +467,7 @@ function draw() {
   }
 }
 
-function drawSeries(canvasId, title, values, color) {
+function drawSeries(canvasId, title, values, color, digits = 0) {
   const canvas = $(canvasId);
   const ctx = canvas.getContext('2d');
   ctx.clearRect(0, 0, canvas.width, canvas.height);
@@ -479,8 +479,8 @@ function drawSeries(canvasId, title, values, color) {
   const max = Math.max(1, ...values);
   const left = 36, top = 22, width = canvas.width - left - 8, height = canvas.height - top - 18;
   ctx.fillStyle = '#889';
-  ctx.fillText(max.toFixed(0), 2, top + 8);
-  ctx.fillText(min.toFixed(0), 2, top + height);
+  ctx.fillText(max.toFixed(digits), 2, top + 8);
+  ctx.fillText(min.toFixed(digits), 2, top + height);
   ctx.strokeStyle = color;
   ctx.lineWidth = 2;
   ctx.beginPath();
@@ -496,7 +496,9 @@ function drawSeries(canvasId, title, values, color) {
 
 function drawCharts() {
   const ended = page.episodes.filter((e) => e.status !== 'running');
-  drawSeries('chart-steps', 'steps per episode (Figure 3)', ended.map((e) => e.steps), '#1565c0');
+  drawSeries('chart-steps', 'steps per episode', ended.map((e) => e.steps), '#1565c0');
+  // The paper's Figure 3 plots each episode's duration in minutes.
+  drawSeries('chart-duration', 'duration per episode, simulated minutes (Figure 3)', ended.map((e) => e.sim_seconds / 60), '#00838f', 1);
   drawSeries('chart-reward', 'total reward', ended.map((e) => e.total_reward), '#2e7d32');
   let states = 0;
   drawSeries('chart-states', 'states created (cumulative)', ended.map((e) => (states += e.states_created)), '#6a1b9a');

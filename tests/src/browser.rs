@@ -327,6 +327,21 @@ impl Browser {
         .map(|_| ())
     }
 
+    /// Presses and releases one key on the focused element; `key` is a
+    /// character or a WebDriver key code (`"\u{E014}"` is the right arrow).
+    pub async fn press_key(&self, key: &str) -> anyhow::Result<()> {
+        let actions = json!({"actions": [{
+            "type": "key",
+            "id": "keyboard",
+            "actions": [{"type": "keyDown", "value": key}, {"type": "keyUp", "value": key}],
+        }]});
+        self.command(reqwest::Method::POST, "/actions", actions)
+            .await?;
+        self.command(reqwest::Method::DELETE, "/actions", Value::Null)
+            .await
+            .map(|_| ())
+    }
+
     /// Presses the mouse on the first element matching `selector`, holds it
     /// for `hold`, and releases it: a real press-and-hold, with pointer
     /// events, as a person holds a push-to-talk button.

@@ -128,6 +128,16 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         canvas(&browser, "world-canvas").await != before,
         "the canvas shows the move"
     );
+    // The keyboard shortcut for right.
+    browser.press_key("\u{E014}").await.expect("right arrow");
+    browser
+        .wait_until(
+            "a right step",
+            "return document.getElementById('robot-info').textContent.includes('right');",
+            WAIT,
+        )
+        .await
+        .expect("the right arrow turns the robot right");
     let heard = browser
         .execute(
             "return document.getElementById('heard').textContent;",
@@ -151,6 +161,7 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
 
     // A batch of three learning episodes at full speed grows the charts.
     let chart_before = canvas(&browser, "chart-steps").await;
+    let duration_before = canvas(&browser, "chart-duration").await;
     browser
         .execute(
             "document.getElementById('batch').value = '3'; document.getElementById('speed').value = '0';",
@@ -170,6 +181,10 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
     assert!(
         canvas(&browser, "chart-steps").await != chart_before,
         "the chart grew"
+    );
+    assert!(
+        canvas(&browser, "chart-duration").await != duration_before,
+        "the duration chart (Figure 3) grew"
     );
 
     // Choosing an episode replays it on the canvas.
