@@ -43,8 +43,8 @@ const page = {
 
 // ---------- REST ----------
 
-async function api(method, path, body, token) {
-  const headers = {};
+async function api(method, path, body, token, extraHeaders = {}) {
+  const headers = { ...extraHeaders };
   if (body !== undefined) headers['content-type'] = 'application/json';
   if (token) headers.authorization = `Bearer ${token}`;
   let response;
@@ -89,12 +89,14 @@ async function createSession(event) {
   for (const key of ['alpha', 'epsilon']) {
     if ($(key).value !== '') params[key] = Number($(key).value);
   }
+  // A server reachable beyond localhost may ask for its admin key.
+  const adminKey = $('admin-key').value;
   try {
     const created = await api('POST', '/api/sessions', {
       world: $('world').value,
       language: $('language').value,
       params,
-    });
+    }, undefined, adminKey ? { 'x-admin-key': adminKey } : {});
     localStorage.setItem(`teachbot.token.${created.id}`, created.token);
     location.hash = `session=${created.id}`;
     await openSession(created.id, created.token);
@@ -647,6 +649,8 @@ async function main() {
   wire();
   try {
     await loadWorlds();
+    const health = await api('GET', '/healthz');
+    $('admin-key-label').hidden = !health.admin_key_required;
     setConnection('ok', 'server ready');
   } catch (error) {
     showSetupError(`The server is unreachable: ${error.message}`);

@@ -14,6 +14,7 @@ use teachbot::experiment::spec::action_mode_from_name;
 use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
 use teachbot::interpret::Vocabulary;
+use teachbot::service::auth::AccessPolicy;
 use teachbot::service::voice::{load_voice_engines, RecognizerChoice, VoiceConfig};
 use teachbot::worlds::resolve_world;
 
@@ -46,6 +47,20 @@ enum Command {
         /// `--vosk-model es=/models/vosk-model-small-es-0.42`.
         #[arg(long = "vosk-model", value_name = "LANG=DIR")]
         vosk_models: Vec<String>,
+        /// Require this key (header `X-Admin-Key`) to create sessions: set it
+        /// when the server is reachable beyond localhost.
+        #[arg(long, env = "TEACHBOT_ADMIN_KEY", hide_env_values = true)]
+        admin_key: Option<String>,
+        /// An origin besides the server's own whose pages may open the
+        /// WebSockets, `scheme://host[:port]` (repeatable), e.g. behind a
+        /// proxy with another name.
+        #[arg(
+            long = "allowed-origin",
+            value_name = "ORIGIN",
+            env = "TEACHBOT_ALLOWED_ORIGINS",
+            value_delimiter = ','
+        )]
+        allowed_origins: Vec<String>,
     },
     /// Train on worlds in teaching modes over several seeds and print Table 2.
     Experiment {
@@ -138,9 +153,12 @@ fn main() -> anyhow::Result<()> {
             db,
             recognizer,
             vosk_models,
+            admin_key,
+            allowed_origins,
         } => {
             let voice = voice_config(&recognizer, &vosk_models)?;
-            serve(&addr, &db, &voice)
+            let access = AccessPolicy::new(admin_key.as_deref(), &allowed_origins);
+            serve(&addr, &db, &voice, access)
         }
         Command::Experiment {
             world,
@@ -245,7 +263,7 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// Starts the service and runs it until Ctrl-C or SIGTERM.
-fn serve(addr: &str, db: &str, voice: &VoiceConfig) -> anyhow::Result<()> {
+fn serve(addr: &str, db: &str, voice: &VoiceConfig, access: AccessPolicy) -> anyhow::Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -254,7 +272,10 @@ fn serve(addr: &str, db: &str, voice: &VoiceConfig) -> anyhow::Result<()> {
         .init();
     let runtime = tokio::runtime::Runtime::new().context("start the async runtime")?;
     runtime.block_on(async {
-        let service = teachbot::service::open_service(db, voice).await?;
+        if access.requires_admin_key() {
+            tracing::info!("creating a session needs the admin key");
+        }
+        let service = teachbot::service::open_service(db, voice, access).await?;
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .with_context(|| format!("listen on {addr}"))?;

@@ -35,11 +35,22 @@ impl TestServer {
     /// Starts `teachbot serve` on `addr` (for example the port a killed
     /// server had, so its clients can reconnect) with the database at `db_path`.
     pub async fn start_at(db_path: &Path, addr: &str) -> anyhow::Result<TestServer> {
+        TestServer::start_with_args(db_path, addr, &[]).await
+    }
+
+    /// Starts `teachbot serve` on `addr` with the database at `db_path` and
+    /// more command-line arguments (`--admin-key K`, say).
+    pub async fn start_with_args(
+        db_path: &Path,
+        addr: &str,
+        extra_args: &[&str],
+    ) -> anyhow::Result<TestServer> {
         let binary = teachbot_binary();
         let mut child = Command::new(&binary)
             .current_dir(workspace_root())
             .args(["serve", "--addr", addr, "--db"])
             .arg(format!("sqlite://{}", db_path.display()))
+            .args(extra_args)
             .env("RUST_LOG", "teachbot=warn")
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -343,6 +354,11 @@ pub struct WsClient {
 }
 
 impl WsClient {
+    /// Wraps a socket opened some other way (with extra headers, say).
+    pub fn from_socket(socket: WebSocketStream<MaybeTlsStream<TcpStream>>) -> WsClient {
+        WsClient { socket }
+    }
+
     /// Connects to `/api/sessions/{id}/ws` with `query` (e.g. `token=...`).
     pub async fn connect(
         server: &TestServer,

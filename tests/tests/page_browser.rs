@@ -476,3 +476,66 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
     browser.click("#mic").await.expect("mic off");
     assert_no_page_errors(&browser).await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_server_with_an_admin_key_asks_for_it_on_the_page() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let server = TestServer::start_with_args(
+        &dir.path().join("teachbot.db"),
+        "127.0.0.1:0",
+        &["--admin-key", "page-key"],
+    )
+    .await
+    .expect("server starts");
+    let browser = Browser::start(None).await.expect("chromium starts");
+    browser
+        .open(&format!("{}/", server.base_url))
+        .await
+        .expect("open");
+    browser
+        .wait_until(
+            "the admin key field",
+            "return !document.getElementById('admin-key-label').hidden && document.getElementById('world').options.length >= 4;",
+            WAIT,
+        )
+        .await
+        .expect("the page asks for the admin key");
+    browser
+        .click("#create")
+        .await
+        .expect("create without the key");
+    browser
+        .wait_until(
+            "the refusal",
+            "const e = document.getElementById('setup-error'); return !e.hidden && e.textContent.includes('admin key');",
+            WAIT,
+        )
+        .await
+        .expect("the page says the key is needed");
+    browser
+        .execute(
+            "document.getElementById('admin-key').value = 'page-key';",
+            json!([]),
+        )
+        .await
+        .expect("type the key");
+    browser.click("#create").await.expect("create with the key");
+    browser
+        .wait_until(
+            "the teaching view",
+            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
+            WAIT,
+        )
+        .await
+        .expect("the session opens");
+    // The refused attempt is a message on the form, not a page error (the
+    // browser itself logs the 401 response).
+    let banner = browser
+        .execute(
+            "return document.getElementById('page-errors').textContent;",
+            json!([]),
+        )
+        .await
+        .expect("banner");
+    assert_eq!(banner, "", "the page reported errors");
+}

@@ -15,6 +15,14 @@ pub enum ApiError {
     /// Missing or wrong token. Says nothing about whether the session exists.
     #[error("a valid session token is required (Authorization: Bearer <token>)")]
     Unauthorized,
+    /// Creating a session needs the server's admin key, and the request did
+    /// not carry it.
+    #[error("this server needs its admin key to create a session (header X-Admin-Key)")]
+    AdminKeyRequired,
+    /// The request is understood but not allowed (a WebSocket from another
+    /// site's page).
+    #[error("{0}")]
+    Forbidden(String),
     /// Nothing of that name (for a valid token: another session's id, an
     /// unknown episode, an unknown path).
     #[error("{0}")]
@@ -54,7 +62,8 @@ impl ApiError {
     /// The HTTP status of this error.
     pub fn status(&self) -> StatusCode {
         match self {
-            ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::Unauthorized | ApiError::AdminKeyRequired => StatusCode::UNAUTHORIZED,
+            ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
             ApiError::BadRequest { .. } => StatusCode::BAD_REQUEST,
             ApiError::Conflict(_) => StatusCode::CONFLICT,
@@ -68,6 +77,8 @@ impl ApiError {
     pub fn code(&self) -> &'static str {
         match self {
             ApiError::Unauthorized => "unauthorized",
+            ApiError::AdminKeyRequired => "admin_key_required",
+            ApiError::Forbidden(_) => "forbidden",
             ApiError::NotFound(_) => "not_found",
             ApiError::BadRequest { code, .. } => code,
             ApiError::Conflict(_) => "conflict",

@@ -55,6 +55,7 @@ pub async fn session_listen(
     headers: HeaderMap,
     upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
+    super::ws::check_socket_origin(&registry, &headers)?;
     let token = query.token.as_deref().or_else(|| bearer_token(&headers));
     let session = registry.authorize(&id, token).await?;
     let status = session.request(SessionCommand::Status).await?;
@@ -152,11 +153,34 @@ enum ListenAction {
     Ignore,
 }
 
+/// Config keys of vosk-server's clients that are accepted: `sample_rate`,
+/// and two that change nothing here (results always carry word times and
+/// one alternative).
+const HARMLESS_CONFIG_KEYS: [&str; 3] = ["sample_rate", "words", "max_alternatives"];
+
 fn parse_text_message(text: &str) -> Result<ListenAction, Value> {
     let message: Value = serde_json::from_str(text).map_err(|error| {
         error_json("invalid_message", format!("not JSON ({error}); expected {{\"config\": ...}}, {{\"eof\": 1}} or {{\"reset\": 1}}"))
     })?;
     if let Some(config) = message.get("config") {
+        // vosk-server lets a client name the model folder; here the server
+        // alone chooses models and files. Keys its clients commonly send
+        // and that change nothing here are let through.
+        if let Some(fields) = config.as_object() {
+            let unsupported: Vec<&str> = fields
+                .keys()
+                .map(String::as_str)
+                .filter(|key| !HARMLESS_CONFIG_KEYS.contains(key))
+                .collect();
+            if !unsupported.is_empty() {
+                return Err(error_json(
+                    "unsupported_config",
+                    format!(
+                        "config keys {unsupported:?} are not supported: the server chooses the model and files; send {{\"config\": {{\"sample_rate\": 16000}}}}"
+                    ),
+                ));
+            }
+        }
         let rate = config.get("sample_rate").and_then(Value::as_f64).ok_or_else(|| {
             error_json("invalid_config", "config needs a numeric sample_rate, e.g. {\"config\": {\"sample_rate\": 16000}}")
         })?;
@@ -287,5 +311,55 @@ pub(crate) async fn apply_final_result(session: &SessionHandle, result: &FinalRe
     match interpretation {
         Ok(Ok(wire)) => serde_json::to_value(wire).unwrap_or(Value::Null),
         Ok(Err(error)) | Err(error) => error_json(error.code(), error.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn code_of(text: &str) -> Option<String> {
+        parse_text_message(text)
+            .err()
+            .and_then(|error| error["error"]["code"].as_str().map(str::to_string))
+    }
+
+    #[test]
+    fn a_config_sets_the_rate_and_may_not_name_files() {
+        assert!(matches!(
+            parse_text_message(r#"{"config": {"sample_rate": 16000}}"#),
+            Ok(ListenAction::Configure(16000))
+        ));
+        assert!(matches!(
+            parse_text_message(
+                r#"{"config": {"sample_rate": 8000, "words": 1, "max_alternatives": 0}}"#
+            ),
+            Ok(ListenAction::Configure(8000))
+        ));
+        assert_eq!(
+            code_of(r#"{"config": {"sample_rate": 16000, "model": "/etc"}}"#).as_deref(),
+            Some("unsupported_config")
+        );
+        assert_eq!(
+            code_of(r#"{"config": {"sample_rate": 16000, "grammar_file": "../x"}}"#).as_deref(),
+            Some("unsupported_config")
+        );
+        assert_eq!(
+            code_of(r#"{"config": {}}"#).as_deref(),
+            Some("invalid_config")
+        );
+        assert_eq!(
+            code_of(r#"{"config": {"sample_rate": 16000.5}}"#).as_deref(),
+            Some("invalid_config")
+        );
+        assert_eq!(code_of("nope").as_deref(), Some("invalid_message"));
+        assert!(matches!(
+            parse_text_message(r#"{"reset": 1}"#),
+            Ok(ListenAction::EndUtterance { close: false })
+        ));
+        assert!(matches!(
+            parse_text_message(r#"{"eof": 1}"#),
+            Ok(ListenAction::EndUtterance { close: true })
+        ));
     }
 }

@@ -36,6 +36,7 @@ use tokio::net::TcpListener;
 use tower_http::trace::TraceLayer;
 
 use crate::interpret::Vocabulary;
+use crate::service::auth::AccessPolicy;
 use crate::service::voice::VoiceConfig;
 use crate::store::{spawn_writer, Store, WriterHandle, WriterParams};
 use registry::Registry;
@@ -50,8 +51,13 @@ pub struct Service {
 }
 
 /// Opens (creating and migrating) the database, loads the sessions it holds
-/// and the speech engines `voice` allows.
-pub async fn open_service(database_url: &str, voice: &VoiceConfig) -> anyhow::Result<Service> {
+/// and the speech engines `voice` allows; `access` guards session creation
+/// and the sockets.
+pub async fn open_service(
+    database_url: &str,
+    voice: &VoiceConfig,
+    access: AccessPolicy,
+) -> anyhow::Result<Service> {
     let store = Store::open(database_url)
         .await
         .with_context(|| format!("open database {database_url}"))?;
@@ -80,7 +86,7 @@ pub async fn open_service(database_url: &str, voice: &VoiceConfig) -> anyhow::Re
             .await
             .context("load the speech engines")?
     };
-    let registry = Registry::load(store, writer.clone(), vocabularies, engines)
+    let registry = Registry::load(store, writer.clone(), vocabularies, engines, access)
         .await
         .context("load sessions")?;
     Ok(Service {

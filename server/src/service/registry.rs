@@ -9,7 +9,9 @@ use tokio::sync::Mutex;
 
 use crate::interpret::Vocabulary;
 use crate::learn::Learner;
-use crate::service::auth::{new_session_id, new_token, token_sha256, watch_token};
+use crate::service::auth::{
+    constant_time_eq, new_session_id, new_token, token_sha256, watch_token, AccessPolicy,
+};
 use crate::service::clock::now_rfc3339;
 use crate::service::convert::learner_from_rows;
 use crate::service::error::ApiError;
@@ -32,7 +34,32 @@ pub enum Access {
 
 struct SessionEntry {
     row: SessionRow,
+    /// SHA-256 (hex) of the session's watch token.
+    watch_token_sha256: String,
     task: Option<SessionHandle>,
+}
+
+impl SessionEntry {
+    fn new(row: SessionRow) -> SessionEntry {
+        SessionEntry {
+            watch_token_sha256: token_sha256(&watch_token(&row.token_sha256)),
+            row,
+            task: None,
+        }
+    }
+
+    /// What a token whose hash is `presented_sha256` allows on this session,
+    /// compared in constant time.
+    fn access_of(&self, presented_sha256: &str) -> Option<Access> {
+        let presented = presented_sha256.as_bytes();
+        let teacher = constant_time_eq(presented, self.row.token_sha256.as_bytes());
+        let watcher = constant_time_eq(presented, self.watch_token_sha256.as_bytes());
+        match (teacher, watcher) {
+            (true, _) => Some(Access::Teacher),
+            (false, true) => Some(Access::Watcher),
+            (false, false) => None,
+        }
+    }
 }
 
 /// Every session of the server.
@@ -43,8 +70,10 @@ pub struct Registry {
     vocabularies: HashMap<String, Arc<Vocabulary>>,
     voice: VoiceEngines,
     sessions: Mutex<HashMap<String, SessionEntry>>,
-    /// Token hash to session id and what the token allows.
-    tokens: Mutex<HashMap<String, (String, Access)>>,
+    /// Token hash to session id, only to tell a token of another session
+    /// (404) from no token at all (401) once the constant-time check failed.
+    tokens: Mutex<HashMap<String, String>>,
+    access: AccessPolicy,
 }
 
 impl Registry {
@@ -54,6 +83,7 @@ impl Registry {
         writer: WriterHandle,
         vocabularies: HashMap<String, Arc<Vocabulary>>,
         voice: VoiceEngines,
+        access: AccessPolicy,
     ) -> Result<Registry, crate::store::StoreError> {
         let worlds = BUILTIN_WORLD_NAMES
             .iter()
@@ -63,7 +93,7 @@ impl Registry {
         let tokens = rows.iter().flat_map(token_entries).collect();
         let sessions = rows
             .into_iter()
-            .map(|row| (row.id.clone(), SessionEntry { row, task: None }))
+            .map(|row| (row.id.clone(), SessionEntry::new(row)))
             .collect();
         Ok(Registry {
             store,
@@ -73,7 +103,13 @@ impl Registry {
             voice,
             sessions: Mutex::new(sessions),
             tokens: Mutex::new(tokens),
+            access,
         })
+    }
+
+    /// The admin key and the allowed origins.
+    pub fn access_policy(&self) -> &AccessPolicy {
+        &self.access
     }
 
     /// The store, for reads.
@@ -152,13 +188,10 @@ impl Registry {
         self.store.insert_session(&row).await?;
         tracing::info!(session = %row.id, world = %row.world, language = %row.language, "session created");
         self.tokens.lock().await.extend(token_entries(&row));
-        self.sessions.lock().await.insert(
-            row.id.clone(),
-            SessionEntry {
-                row: row.clone(),
-                task: None,
-            },
-        );
+        self.sessions
+            .lock()
+            .await
+            .insert(row.id.clone(), SessionEntry::new(row.clone()));
         Ok(SessionCreated {
             id: row.id,
             token,
@@ -192,17 +225,20 @@ impl Registry {
         token: Option<&str>,
     ) -> Result<(SessionHandle, Access), ApiError> {
         let token = token.ok_or(ApiError::Unauthorized)?;
-        let (token_id, access) = self
-            .tokens
+        let presented = token_sha256(token);
+        let access = self
+            .sessions
             .lock()
             .await
-            .get(&token_sha256(token))
-            .cloned()
-            .ok_or(ApiError::Unauthorized)?;
-        if token_id != id {
-            return Err(ApiError::NotFound(format!("no session {id:?}")));
+            .get(id)
+            .and_then(|entry| entry.access_of(&presented));
+        match access {
+            Some(access) => Ok((self.task(id).await?, access)),
+            None if self.tokens.lock().await.contains_key(&presented) => {
+                Err(ApiError::NotFound(format!("no session {id:?}")))
+            }
+            None => Err(ApiError::Unauthorized),
         }
-        Ok((self.task(id).await?, access))
     }
 
     /// The running task of a session, started (and its learner loaded) on first use.
@@ -260,12 +296,12 @@ impl Registry {
 }
 
 /// The token-hash entries of a session: its session token and its watch token.
-fn token_entries(row: &SessionRow) -> [(String, (String, Access)); 2] {
+fn token_entries(row: &SessionRow) -> [(String, String); 2] {
     [
-        (row.token_sha256.clone(), (row.id.clone(), Access::Teacher)),
+        (row.token_sha256.clone(), row.id.clone()),
         (
             token_sha256(&watch_token(&row.token_sha256)),
-            (row.id.clone(), Access::Watcher),
+            row.id.clone(),
         ),
     ]
 }

@@ -108,19 +108,28 @@ pub async fn get_vocabulary(
 
 /// Answers once the server is ready.
 #[utoipa::path(get, path = "/healthz", responses((status = 200, body = Health)))]
-pub async fn healthz() -> ApiJson<Health> {
+pub async fn healthz(State(registry): State<AppState>) -> ApiJson<Health> {
     ApiJson(Health {
         status: "ok".into(),
+        admin_key_required: registry.access_policy().requires_admin_key(),
     })
 }
 
 /// Creates a session: a robot in a world with a fresh learner.
 #[utoipa::path(post, path = "/api/sessions", request_body = CreateSessionRequest,
-    responses((status = 201, body = SessionCreated), (status = 400, body = ErrorBody)))]
+    params(("X-Admin-Key" = Option<String>, Header, description = "the server's admin key, when it has one")),
+    responses((status = 201, body = SessionCreated), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody)))]
 pub async fn create_session(
     State(registry): State<AppState>,
-    ApiJson(request): ApiJson<CreateSessionRequest>,
+    headers: HeaderMap,
+    request: Result<ApiJson<CreateSessionRequest>, ApiError>,
 ) -> Result<(StatusCode, ApiJson<SessionCreated>), ApiError> {
+    // The key is checked before the body, so a stranger learns nothing of
+    // what a valid request looks like.
+    if !registry.access_policy().admits_session_creation(&headers) {
+        return Err(ApiError::AdminKeyRequired);
+    }
+    let ApiJson(request) = request?;
     let created = registry.create(request).await?;
     Ok((StatusCode::CREATED, ApiJson(created)))
 }

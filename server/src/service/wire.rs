@@ -259,6 +259,8 @@ pub struct WorldWire {
 pub struct Health {
     /// Always `ok` when the server answers.
     pub status: String,
+    /// Whether creating a session needs the admin key (header `X-Admin-Key`).
+    pub admin_key_required: bool,
 }
 
 /// A message from a WebSocket client.

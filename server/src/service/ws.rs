@@ -18,7 +18,7 @@ use tokio::sync::{broadcast, mpsc};
 use crate::learn::Action;
 use crate::service::auth::bearer_token;
 use crate::service::error::{not_a_websocket, ApiError, ApiQuery};
-use crate::service::registry::Access;
+use crate::service::registry::{Access, Registry};
 use crate::service::routes::{check_utterance, AppState};
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::service::wire::{ClientMessage, LiveStep, ServerMessage};
@@ -47,6 +47,7 @@ pub async fn session_socket(
     headers: HeaderMap,
     upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
+    check_socket_origin(&registry, &headers)?;
     let token = query.token.as_deref().or_else(|| bearer_token(&headers));
     let (session, access) = registry.authorize_with_access(&id, token).await?;
     let laser_every = query.laser_every.unwrap_or(1);
@@ -56,6 +57,18 @@ pub async fn session_socket(
     Ok(upgrade
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| run_socket(socket, session, access, laser_every)))
+}
+
+/// Refuses a WebSocket upgrade from another site's page (403), before
+/// anything else is looked at.
+pub fn check_socket_origin(registry: &Registry, headers: &HeaderMap) -> Result<(), ApiError> {
+    if registry.access_policy().admits_origin(headers) {
+        Ok(())
+    } else {
+        Err(ApiError::Forbidden(
+            "this socket may only be opened from the server's own page or an origin allowed with --allowed-origin".into(),
+        ))
+    }
 }
 
 /// The step message as this socket wants it: every n-th laser reading.
