@@ -87,6 +87,7 @@ impl AccessPolicy {
             allowed_origins: allowed_origins
                 .iter()
                 .map(|origin| normalized_origin(origin))
+                .filter(|origin| !origin.is_empty())
                 .collect(),
         }
     }
@@ -192,7 +193,10 @@ mod tests {
 
     #[test]
     fn sockets_admit_no_origin_the_servers_own_and_configured_ones() {
-        let policy = AccessPolicy::new(None, &["https://Teach.Example.org/".to_string()]);
+        let policy = AccessPolicy::new(
+            None,
+            &["https://Teach.Example.org/".to_string(), String::new()],
+        );
         assert!(policy.admits_origin(&headers(&[("host", "127.0.0.1:8080")])));
         assert!(policy.admits_origin(&headers(&[
             ("host", "127.0.0.1:8080"),
