@@ -105,17 +105,21 @@ pub async fn post_audio(
     }
     let samples = resampler.process(&wav.samples);
     let phrases = registry.grammar_phrases(&status.language);
+    let metrics = registry.metrics().clone();
     let finals = tokio::task::spawn_blocking(move || -> Result<Vec<FinalResult>, String> {
         let mut recognizer = engine.recognizer(&phrases).map_err(|e| e.to_string())?;
         let mut finals = Vec::new();
         for chunk in samples.chunks(FEED_SAMPLES) {
-            if let Recognition::Final(result) =
-                recognizer.accept(chunk).map_err(|e| e.to_string())?
-            {
+            let started = std::time::Instant::now();
+            let recognition = recognizer.accept(chunk).map_err(|e| e.to_string())?;
+            metrics.observe_recognition(started.elapsed());
+            if let Recognition::Final(result) = recognition {
                 finals.push(result);
             }
         }
+        let started = std::time::Instant::now();
         finals.push(recognizer.finish().map_err(|e| e.to_string())?);
+        metrics.observe_recognition(started.elapsed());
         Ok(finals)
     })
     .await

@@ -24,6 +24,7 @@ use tokio::sync::mpsc;
 
 use crate::service::auth::bearer_token;
 use crate::service::error::{not_a_websocket, ApiError, ApiQuery};
+use crate::service::metrics::Metrics;
 use crate::service::routes::AppState;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::speech::audio::{samples_from_le_bytes, StreamResampler};
@@ -72,7 +73,14 @@ pub async fn session_listen(
     Ok(upgrade
         .max_message_size(MAX_SOCKET_MESSAGE_BYTES)
         .max_frame_size(MAX_SOCKET_MESSAGE_BYTES)
-        .on_upgrade(move |socket| run_listen(socket, session, engine, phrases)))
+        .on_upgrade(move |socket| {
+            let metrics = registry.metrics().clone();
+            async move {
+                let open = metrics.listen_stream_opened();
+                run_listen(socket, session, engine, phrases, metrics).await;
+                drop(open);
+            }
+        }))
 }
 
 /// A request to a stream's decoder thread.
@@ -91,6 +99,7 @@ enum DecodeReply {
 fn spawn_decoder(
     engine: Arc<dyn Engine>,
     phrases: Vec<String>,
+    metrics: Arc<Metrics>,
 ) -> (mpsc::Sender<DecodeRequest>, mpsc::Receiver<DecodeReply>) {
     let (requests, mut request_box) = mpsc::channel::<DecodeRequest>(4);
     let (replies, reply_box) = mpsc::channel::<DecodeReply>(4);
@@ -111,6 +120,7 @@ fn spawn_decoder(
             }
         };
         while let Some(request) = request_box.blocking_recv() {
+            let started = std::time::Instant::now();
             let reply = match request {
                 DecodeRequest::Audio(samples) => {
                     recognizer.accept(&samples).map(DecodeReply::Recognized)
@@ -119,6 +129,7 @@ fn spawn_decoder(
                     .finish()
                     .map(|result| DecodeReply::Recognized(Recognition::Final(result))),
             };
+            metrics.observe_recognition(started.elapsed());
             let reply = reply.unwrap_or_else(|error| DecodeReply::Failed(error.to_string()));
             if replies.blocking_send(reply).is_err() {
                 break;
@@ -209,8 +220,9 @@ async fn run_listen(
     session: SessionHandle,
     engine: Arc<dyn Engine>,
     phrases: Vec<String>,
+    metrics: Arc<Metrics>,
 ) {
-    let (requests, mut replies) = spawn_decoder(engine, phrases);
+    let (requests, mut replies) = spawn_decoder(engine, phrases, metrics);
     let mut resampler: Option<StreamResampler> = None;
     while let Some(Ok(message)) = socket.recv().await {
         let action = match message {

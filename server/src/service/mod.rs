@@ -15,6 +15,7 @@ pub mod clock;
 pub mod convert;
 pub mod error;
 pub mod listen;
+pub mod metrics;
 pub mod openapi;
 pub mod params;
 pub mod registry;
@@ -104,6 +105,7 @@ pub fn router(state: AppState) -> Router {
         .route("/style.css", get(routes::page_style))
         .route("/api/vocabularies/{language}", get(routes::get_vocabulary))
         .route("/healthz", get(routes::healthz))
+        .route("/metrics", get(routes::metrics))
         .route(
             "/api/openapi.json",
             get(|| async { Json(openapi::openapi_json()) }),

@@ -15,6 +15,7 @@ use crate::service::auth::{
 use crate::service::clock::now_rfc3339;
 use crate::service::convert::learner_from_rows;
 use crate::service::error::ApiError;
+use crate::service::metrics::{Gauges, Metrics};
 use crate::service::params::{session_params_from_json, SessionParams};
 use crate::service::session::{spawn_session, SessionHandle, SessionSetup};
 use crate::service::voice::VoiceEngines;
@@ -74,6 +75,7 @@ pub struct Registry {
     /// (404) from no token at all (401) once the constant-time check failed.
     tokens: Mutex<HashMap<String, String>>,
     access: AccessPolicy,
+    metrics: Arc<Metrics>,
 }
 
 impl Registry {
@@ -104,7 +106,22 @@ impl Registry {
             sessions: Mutex::new(sessions),
             tokens: Mutex::new(tokens),
             access,
+            metrics: Arc::new(Metrics::default()),
         })
+    }
+
+    /// The server's counters.
+    pub fn metrics(&self) -> &Arc<Metrics> {
+        &self.metrics
+    }
+
+    /// Sessions stored, and those loaded in memory.
+    pub async fn session_gauges(&self) -> Gauges {
+        let sessions = self.sessions.lock().await;
+        Gauges {
+            sessions: sessions.len(),
+            sessions_loaded: sessions.values().filter(|e| e.task.is_some()).count(),
+        }
     }
 
     /// The admin key and the allowed origins.
@@ -291,6 +308,7 @@ impl Registry {
             state_created_in,
             episodes_started,
             writer: self.writer.clone(),
+            metrics: self.metrics.clone(),
         })
     }
 }

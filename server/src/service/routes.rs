@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use axum::extract::{Path, State};
 use axum::http::{HeaderMap, StatusCode};
+use axum::response::IntoResponse;
 
 use crate::episode::EpisodeMode;
 use crate::service::auth::bearer_token;
@@ -113,6 +114,18 @@ pub async fn healthz(State(registry): State<AppState>) -> ApiJson<Health> {
         status: "ok".into(),
         admin_key_required: registry.access_policy().requires_admin_key(),
     })
+}
+
+/// `GET /metrics`: Prometheus's text format.
+pub async fn metrics(State(registry): State<AppState>) -> impl IntoResponse {
+    let gauges = registry.session_gauges().await;
+    (
+        [(
+            axum::http::header::CONTENT_TYPE,
+            "text/plain; version=0.0.4; charset=utf-8",
+        )],
+        registry.metrics().render(gauges),
+    )
 }
 
 /// Creates a session: a robot in a world with a fresh learner.

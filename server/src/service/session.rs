@@ -27,6 +27,7 @@ use crate::learn::{Action, Learner, TeachingEvent};
 use crate::service::clock::now_rfc3339;
 use crate::service::convert::{end_reason_name, state_rows, state_wires, step_row, step_wire};
 use crate::service::error::ApiError;
+use crate::service::metrics::{Metrics, UtteranceCounter};
 use crate::service::params::SessionParams;
 use crate::service::wire::{
     EpisodeSummary, InterpretationWire, LiveStep, PolicyWire, ServerMessage, SessionStatus,
@@ -160,6 +161,8 @@ pub struct SessionSetup {
     pub episodes_started: i64,
     /// The store's writer.
     pub writer: WriterHandle,
+    /// The server's counters.
+    pub metrics: Arc<Metrics>,
 }
 
 /// The episode in progress.
@@ -186,6 +189,7 @@ struct SessionTask {
     state_created_in: Vec<i64>,
     episodes_started: i64,
     writer: WriterHandle,
+    metrics: Arc<Metrics>,
     rng: ChaCha8Rng,
     events: broadcast::Sender<Arc<ServerMessage>>,
     running: Option<RunningEpisode>,
@@ -209,6 +213,7 @@ pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
         state_created_in: setup.state_created_in,
         episodes_started: setup.episodes_started,
         writer: setup.writer,
+        metrics: setup.metrics,
         rng: ChaCha8Rng::seed_from_u64(rng_seed),
         events: events.clone(),
         running: None,
@@ -460,6 +465,7 @@ impl SessionTask {
             last_live_at: None,
         };
         let summary = self.running_summary(&running);
+        self.metrics.count_episode_start();
         self.running = Some(running);
         tracing::info!(session = %self.row.id, number, mode = mode.name(), speed, "episode started");
         self.broadcast(ServerMessage::EpisodeStarted(summary.clone()));
@@ -511,6 +517,7 @@ impl SessionTask {
         ) else {
             return false;
         };
+        self.metrics.count_step();
         let mut row = step_row(&self.row.id, running.number, &record);
         row.user_reward = running.episode.totals.user_reward - user_reward_before;
         if let Some(previous) = running.pending_row.replace(row) {
@@ -569,6 +576,7 @@ impl SessionTask {
         let Some(mut running) = self.running.take() else {
             return Err(ApiError::Conflict("no episode is running".into()));
         };
+        self.metrics.count_episode_end();
         if running.episode.ended.is_none() {
             apply_teaching(&mut running.episode, &TeachingEvent::Stop);
         }
@@ -638,6 +646,11 @@ impl SessionTask {
         interpretation: Interpretation,
         source: UtteranceSource,
     ) -> Result<InterpretationWire, ApiError> {
+        self.metrics.count_utterance(match source {
+            UtteranceSource::Rest => UtteranceCounter::Rest,
+            UtteranceSource::WebSocket => UtteranceCounter::WebSocket,
+            UtteranceSource::Speech => UtteranceCounter::Speech,
+        });
         let mut applied = false;
         let mut ends_episode = false;
         let episode_number = self.running.as_ref().map(|r| r.number);

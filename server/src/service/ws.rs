@@ -56,7 +56,13 @@ pub async fn session_socket(
     let upgrade = upgrade.map_err(not_a_websocket)?;
     Ok(upgrade
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
-        .on_upgrade(move |socket| run_socket(socket, session, access, laser_every)))
+        .on_upgrade(move |socket| {
+            let open = registry.metrics().live_socket_opened();
+            async move {
+                run_socket(socket, session, access, laser_every).await;
+                drop(open);
+            }
+        }))
 }
 
 /// Refuses a WebSocket upgrade from another site's page (403), before

@@ -1,0 +1,306 @@
+//! Counters for `/metrics`, in Prometheus's text format: sessions, steps,
+//! episodes, utterances by source, open sockets and recognition latency.
+//! Counting is lock-free (atomics, relaxed: each figure stands alone), so the
+//! hot step loop pays one atomic add.
+
+use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Upper bounds, seconds, of the recognition latency histogram: one
+/// decoding call (0.1 s of audio, or the end of an utterance).
+pub const RECOGNITION_BUCKETS_S: [f64; 9] =
+    [0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0];
+
+/// Where an utterance came from, as counted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UtteranceCounter {
+    /// `POST /utterances`.
+    Rest,
+    /// A transcript, command or qualifier on the live socket.
+    WebSocket,
+    /// A final result of speech recognition.
+    Speech,
+}
+
+impl UtteranceCounter {
+    const ALL: [UtteranceCounter; 3] = [
+        UtteranceCounter::Rest,
+        UtteranceCounter::WebSocket,
+        UtteranceCounter::Speech,
+    ];
+
+    fn label(self) -> &'static str {
+        match self {
+            UtteranceCounter::Rest => "rest",
+            UtteranceCounter::WebSocket => "ws",
+            UtteranceCounter::Speech => "speech",
+        }
+    }
+}
+
+/// Every counter of the server.
+#[derive(Debug, Default)]
+pub struct Metrics {
+    steps: AtomicU64,
+    episodes_running: AtomicI64,
+    episodes_ended: AtomicU64,
+    utterances: [AtomicU64; 3],
+    live_sockets: AtomicI64,
+    listen_streams: AtomicI64,
+    recognition_buckets: [AtomicU64; RECOGNITION_BUCKETS_S.len()],
+    recognition_count: AtomicU64,
+    recognition_micros: AtomicU64,
+}
+
+/// Figures read at scrape time rather than counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Gauges {
+    /// Sessions in the database.
+    pub sessions: usize,
+    /// Sessions whose task runs (loaded in memory).
+    pub sessions_loaded: usize,
+}
+
+impl Metrics {
+    /// One simulated step taken by some session.
+    pub fn count_step(&self) {
+        self.steps.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// One episode started.
+    pub fn count_episode_start(&self) {
+        self.episodes_running.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// One episode ended (any way).
+    pub fn count_episode_end(&self) {
+        self.episodes_running.fetch_sub(1, Ordering::Relaxed);
+        self.episodes_ended.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// One utterance applied to a session.
+    pub fn count_utterance(&self, source: UtteranceCounter) {
+        let index = UtteranceCounter::ALL
+            .iter()
+            .position(|s| *s == source)
+            .unwrap_or(0);
+        self.utterances[index].fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// One decoding call took `elapsed`.
+    pub fn observe_recognition(&self, elapsed: Duration) {
+        let seconds = elapsed.as_secs_f64();
+        for (bound, bucket) in RECOGNITION_BUCKETS_S.iter().zip(&self.recognition_buckets) {
+            if seconds <= *bound {
+                bucket.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        self.recognition_count.fetch_add(1, Ordering::Relaxed);
+        self.recognition_micros
+            .fetch_add(elapsed.as_micros() as u64, Ordering::Relaxed);
+    }
+
+    /// A live socket opened; the guard counts it closed when dropped.
+    pub fn live_socket_opened(self: &Arc<Self>) -> OpenGauge {
+        OpenGauge::open(self.clone(), OpenKind::LiveSocket)
+    }
+
+    /// A `/listen` stream opened; the guard counts it closed when dropped.
+    pub fn listen_stream_opened(self: &Arc<Self>) -> OpenGauge {
+        OpenGauge::open(self.clone(), OpenKind::ListenStream)
+    }
+
+    fn open_gauge(&self, kind: OpenKind) -> &AtomicI64 {
+        match kind {
+            OpenKind::LiveSocket => &self.live_sockets,
+            OpenKind::ListenStream => &self.listen_streams,
+        }
+    }
+
+    /// Steps taken so far, all sessions.
+    pub fn steps(&self) -> u64 {
+        self.steps.load(Ordering::Relaxed)
+    }
+
+    /// The Prometheus text exposition (format 0.0.4) of every figure.
+    pub fn render(&self, gauges: Gauges) -> String {
+        let mut out = String::new();
+        let mut metric = |name: &str, kind: &str, help: &str, lines: &[(String, String)]| {
+            out.push_str(&format!("# HELP {name} {help}\n# TYPE {name} {kind}\n"));
+            for (labels, value) in lines {
+                out.push_str(&format!("{name}{labels} {value}\n"));
+            }
+        };
+        let plain = |value: String| vec![(String::new(), value)];
+        metric(
+            "teachbot_sessions",
+            "gauge",
+            "Sessions in the database.",
+            &plain(gauges.sessions.to_string()),
+        );
+        metric(
+            "teachbot_sessions_loaded",
+            "gauge",
+            "Sessions whose task runs in memory.",
+            &plain(gauges.sessions_loaded.to_string()),
+        );
+        metric(
+            "teachbot_episodes_running",
+            "gauge",
+            "Sessions with an episode running.",
+            &plain(self.episodes_running.load(Ordering::Relaxed).to_string()),
+        );
+        metric(
+            "teachbot_steps_total",
+            "counter",
+            "Simulated control steps taken, all sessions (rate() gives steps per second).",
+            &plain(self.steps.load(Ordering::Relaxed).to_string()),
+        );
+        metric(
+            "teachbot_episodes_ended_total",
+            "counter",
+            "Episodes ended, any way.",
+            &plain(self.episodes_ended.load(Ordering::Relaxed).to_string()),
+        );
+        let utterances: Vec<(String, String)> = UtteranceCounter::ALL
+            .iter()
+            .zip(&self.utterances)
+            .map(|(source, count)| {
+                (
+                    format!("{{source=\"{}\"}}", source.label()),
+                    count.load(Ordering::Relaxed).to_string(),
+                )
+            })
+            .collect();
+        metric(
+            "teachbot_utterances_total",
+            "counter",
+            "Utterances applied to sessions, by where they came from.",
+            &utterances,
+        );
+        metric(
+            "teachbot_live_sockets",
+            "gauge",
+            "Open live WebSockets (/ws).",
+            &plain(self.live_sockets.load(Ordering::Relaxed).to_string()),
+        );
+        metric(
+            "teachbot_listen_streams",
+            "gauge",
+            "Open audio streams (/listen).",
+            &plain(self.listen_streams.load(Ordering::Relaxed).to_string()),
+        );
+        let count = self.recognition_count.load(Ordering::Relaxed);
+        let mut histogram: Vec<(String, String)> = RECOGNITION_BUCKETS_S
+            .iter()
+            .zip(&self.recognition_buckets)
+            .map(|(bound, bucket)| {
+                (
+                    format!("_bucket{{le=\"{bound}\"}}"),
+                    bucket.load(Ordering::Relaxed).to_string(),
+                )
+            })
+            .collect();
+        histogram.push(("_bucket{le=\"+Inf\"}".into(), count.to_string()));
+        histogram.push((
+            "_sum".into(),
+            format!(
+                "{}",
+                self.recognition_micros.load(Ordering::Relaxed) as f64 / 1e6
+            ),
+        ));
+        histogram.push(("_count".into(), count.to_string()));
+        metric(
+            "teachbot_recognition_seconds",
+            "histogram",
+            "Time of one decoding call of the speech recognizer (0.1 s of audio, or an utterance's end).",
+            &histogram,
+        );
+        out
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum OpenKind {
+    LiveSocket,
+    ListenStream,
+}
+
+/// Counts something open for as long as it lives.
+#[derive(Debug)]
+pub struct OpenGauge {
+    metrics: Arc<Metrics>,
+    kind: OpenKind,
+}
+
+impl OpenGauge {
+    fn open(metrics: Arc<Metrics>, kind: OpenKind) -> OpenGauge {
+        metrics.open_gauge(kind).fetch_add(1, Ordering::Relaxed);
+        OpenGauge { metrics, kind }
+    }
+}
+
+impl Drop for OpenGauge {
+    fn drop(&mut self) {
+        self.metrics
+            .open_gauge(self.kind)
+            .fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_exposition_carries_every_count() {
+        let metrics = Arc::new(Metrics::default());
+        for _ in 0..3 {
+            metrics.count_step();
+        }
+        metrics.count_episode_start();
+        metrics.count_episode_start();
+        metrics.count_episode_end();
+        metrics.count_utterance(UtteranceCounter::Speech);
+        metrics.count_utterance(UtteranceCounter::Speech);
+        metrics.count_utterance(UtteranceCounter::Rest);
+        metrics.observe_recognition(Duration::from_millis(3));
+        metrics.observe_recognition(Duration::from_millis(300));
+        let socket = metrics.live_socket_opened();
+        let text = metrics.render(Gauges {
+            sessions: 4,
+            sessions_loaded: 2,
+        });
+        for line in [
+            "teachbot_sessions 4",
+            "teachbot_sessions_loaded 2",
+            "teachbot_episodes_running 1",
+            "teachbot_steps_total 3",
+            "teachbot_episodes_ended_total 1",
+            "teachbot_utterances_total{source=\"speech\"} 2",
+            "teachbot_utterances_total{source=\"rest\"} 1",
+            "teachbot_utterances_total{source=\"ws\"} 0",
+            "teachbot_live_sockets 1",
+            "teachbot_recognition_seconds_bucket{le=\"0.001\"} 0",
+            "teachbot_recognition_seconds_bucket{le=\"0.005\"} 1",
+            "teachbot_recognition_seconds_bucket{le=\"0.25\"} 1",
+            "teachbot_recognition_seconds_bucket{le=\"1\"} 2",
+            "teachbot_recognition_seconds_bucket{le=\"+Inf\"} 2",
+            "teachbot_recognition_seconds_sum 0.303",
+            "teachbot_recognition_seconds_count 2",
+            "# TYPE teachbot_steps_total counter",
+        ] {
+            assert!(
+                text.lines().any(|l| l == line),
+                "no line {line:?} in\n{text}"
+            );
+        }
+        drop(socket);
+        let text = metrics.render(Gauges::default());
+        assert!(
+            text.lines().any(|l| l == "teachbot_live_sockets 0"),
+            "{text}"
+        );
+    }
+}
