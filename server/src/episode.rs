@@ -51,6 +51,9 @@ pub enum EpisodeEnd {
     StepLimit,
     /// The teacher said "end" or "stop".
     TeacherStopped,
+    /// The teacher's connection was lost during a trace and did not come
+    /// back in time (the service's watchdog).
+    TeacherLost,
 }
 
 impl EpisodeEnd {
@@ -185,6 +188,15 @@ pub fn start_episode(sim: &SimParams, params: EpisodeParams, start: Pose) -> Epi
         current_decision: None,
         readings: SensorReadings::for_params(sim),
     }
+}
+
+/// Stops the robot where it stands without ending the episode: the command
+/// it was carrying out is dropped, so a trace waits for the next one. What a
+/// watchdog does when the teacher can no longer be heard.
+pub fn halt_robot(episode: &mut Episode) {
+    episode.standing_command = None;
+    episode.override_command = None;
+    episode.current_decision = None;
 }
 
 /// Applies one teaching event between steps. A qualifier's reward joins the
@@ -467,6 +479,39 @@ mod tests {
             .map(|row| row[Action::Forward.index()])
             .fold(f64::NEG_INFINITY, f64::max);
         assert!(best_forward > 10.0, "{best_forward}");
+    }
+
+    #[test]
+    fn a_halted_trace_waits_in_place_until_the_next_command() {
+        let sim = SimParams::default();
+        let world = corridor();
+        let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut episode = start_episode(
+            &sim,
+            EpisodeParams::for_mode(EpisodeMode::Trace),
+            world.start,
+        );
+        let forward = TeachingEvent::Command {
+            action: Action::Forward,
+            qualifier: None,
+        };
+        apply_teaching(&mut episode, &forward);
+        for _ in 0..3 {
+            step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        }
+        halt_robot(&mut episode);
+        let pose = episode.robot.pose;
+        let halted =
+            step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        assert_eq!(halted.choice, None, "no command is carried out");
+        assert_eq!(halted.pose_after, pose, "the robot stands still");
+        assert_eq!(episode.ended, None, "halting does not end the trace");
+        apply_teaching(&mut episode, &forward);
+        let moving =
+            step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
+        assert_eq!(moving.choice.map(|c| c.first.0), Some(Action::Forward));
+        assert!(moving.pose_after.x_m > pose.x_m);
     }
 
     #[test]

@@ -59,10 +59,10 @@ impl TestServer {
         let stdout = child.stdout.take().context("server stdout")?;
         let (lines, line_box) = mpsc::channel();
         std::thread::spawn(move || {
+            // Keeps draining after the start-up line is read, so the
+            // server's later log lines never meet a closed pipe.
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if lines.send(line).is_err() {
-                    break;
-                }
+                let _ = lines.send(line);
             }
         });
         let base_url = loop {

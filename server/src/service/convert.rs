@@ -18,6 +18,7 @@ pub fn end_reason_name(end: EpisodeEnd) -> &'static str {
         EpisodeEnd::Collided => "collided",
         EpisodeEnd::StepLimit => "step_limit",
         EpisodeEnd::TeacherStopped => "stopped",
+        EpisodeEnd::TeacherLost => "teacher_lost",
     }
 }
 

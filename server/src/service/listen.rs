@@ -222,6 +222,8 @@ async fn run_listen(
     phrases: Vec<String>,
     metrics: Arc<Metrics>,
 ) {
+    // Speaking to the robot is being there: the trace's watchdog counts it.
+    let _teacher = session.teacher_connected();
     let (requests, mut replies) = spawn_decoder(engine, phrases, metrics);
     let mut resampler: Option<StreamResampler> = None;
     while let Some(Ok(message)) = socket.recv().await {

@@ -7,17 +7,18 @@
 //! through the batching writer, in order; an episode's end is announced only
 //! after it has committed.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use tokio::sync::{broadcast, mpsc, oneshot};
+use tokio::sync::{broadcast, mpsc, oneshot, Notify};
 use tokio::time::Instant;
 
 use crate::episode::{
-    apply_teaching, finish_episode, start_episode, step_episode, Episode, EpisodeMode,
-    EpisodeParams,
+    apply_teaching, finish_episode, halt_robot, start_episode, step_episode, Episode, EpisodeEnd,
+    EpisodeMode, EpisodeParams,
 };
 use crate::experiment::run::fnv1a;
 use crate::interpret::{
@@ -119,7 +120,32 @@ pub enum SessionCommand {
 pub struct SessionHandle {
     commands: mpsc::Sender<SessionCommand>,
     events: broadcast::Sender<Arc<ServerMessage>>,
+    teachers: Arc<TeacherPresence>,
 }
+
+/// How many teacher connections (live sockets with the session token, audio
+/// streams) a session has, shared by its handle and its task.
+#[derive(Debug, Default)]
+struct TeacherPresence {
+    connections: AtomicUsize,
+    changed: Notify,
+}
+
+/// Counts one teacher connection for as long as it lives.
+pub struct TeacherConnection {
+    teachers: Arc<TeacherPresence>,
+}
+
+impl Drop for TeacherConnection {
+    fn drop(&mut self) {
+        self.teachers.connections.fetch_sub(1, Ordering::SeqCst);
+        self.teachers.changed.notify_one();
+    }
+}
+
+/// How long a trace waits, the robot halted, for a lost teacher to come back
+/// before it ends: long enough for a page reload or a network blip.
+pub const TEACHER_LOST_GRACE: Duration = Duration::from_secs(2);
 
 impl SessionHandle {
     /// Sends a request built around a reply channel and waits for the answer.
@@ -140,6 +166,18 @@ impl SessionHandle {
     /// Starts watching the session's live messages.
     pub fn subscribe(&self) -> broadcast::Receiver<Arc<ServerMessage>> {
         self.events.subscribe()
+    }
+
+    /// Counts a teacher's connection until the guard is dropped. While a trace
+    /// runs with a teacher connected, losing the last connection halts the
+    /// robot at once and ends the trace after [`TEACHER_LOST_GRACE`] unless a
+    /// teacher is back.
+    pub fn teacher_connected(&self) -> TeacherConnection {
+        self.teachers.connections.fetch_add(1, Ordering::SeqCst);
+        self.teachers.changed.notify_one();
+        TeacherConnection {
+            teachers: self.teachers.clone(),
+        }
     }
 }
 
@@ -178,6 +216,11 @@ struct RunningEpisode {
     /// A trace waits, without taking steps, for its first command.
     waiting_for_first_command: bool,
     last_live_at: Option<Instant>,
+    /// A teacher was connected during this trace, so the watchdog is armed
+    /// (a trace given over REST alone has no connection to lose).
+    teacher_seen: bool,
+    /// The watchdog's deadline: the trace ends then unless a teacher is back.
+    teacher_lost_deadline: Option<Instant>,
 }
 
 struct SessionTask {
@@ -192,6 +235,7 @@ struct SessionTask {
     metrics: Arc<Metrics>,
     rng: ChaCha8Rng,
     events: broadcast::Sender<Arc<ServerMessage>>,
+    teachers: Arc<TeacherPresence>,
     running: Option<RunningEpisode>,
 }
 
@@ -199,6 +243,7 @@ struct SessionTask {
 pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
     let (commands, mailbox) = mpsc::channel(64);
     let (events, _) = broadcast::channel(BROADCAST_CAPACITY);
+    let teachers = Arc::new(TeacherPresence::default());
     // Each restart continues with fresh randomness that still depends only on
     // the seed, the session and how far it had come.
     let rng_seed = setup.params.seed
@@ -216,10 +261,15 @@ pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
         metrics: setup.metrics,
         rng: ChaCha8Rng::seed_from_u64(rng_seed),
         events: events.clone(),
+        teachers: teachers.clone(),
         running: None,
     };
     tokio::spawn(task.run(mailbox));
-    SessionHandle { commands, events }
+    SessionHandle {
+        commands,
+        events,
+        teachers,
+    }
 }
 
 /// Sends to every watcher. No watcher is not an error; a lagging watcher is
@@ -248,17 +298,25 @@ fn kind_name(kind: &InterpretationKind) -> &'static str {
 
 impl SessionTask {
     async fn run(mut self, mut mailbox: mpsc::Receiver<SessionCommand>) {
+        let teachers = self.teachers.clone();
         loop {
             let next_step_at = self
                 .running
                 .as_ref()
                 .filter(|running| !running.waiting_for_first_command)
                 .map(|running| running.next_step_at);
+            let teacher_lost_deadline = self
+                .running
+                .as_ref()
+                .and_then(|running| running.teacher_lost_deadline);
             tokio::select! {
                 command = mailbox.recv() => match command {
                     Some(command) => self.handle(command).await,
                     None => break,
                 },
+                _ = teachers.changed.notified() => self.teacher_presence_changed(),
+                _ = tokio::time::sleep_until(teacher_lost_deadline.unwrap_or_else(Instant::now)),
+                    if teacher_lost_deadline.is_some() => self.teacher_lost().await,
                 _ = tokio::time::sleep_until(next_step_at.unwrap_or_else(Instant::now)),
                     if next_step_at.is_some() => self.advance().await,
             }
@@ -270,6 +328,43 @@ impl SessionTask {
                 let _ = self.writer.send(WriteCommand::Step(row)).await;
             }
         }
+    }
+
+    /// The watchdog: during a trace that had a teacher, losing the last
+    /// connection halts the robot now and sets a deadline; a teacher back in
+    /// time clears it (the robot waits for the next command).
+    fn teacher_presence_changed(&mut self) {
+        let connected = self.teachers.connections.load(Ordering::SeqCst) > 0;
+        let Some(running) = self.running.as_mut() else {
+            return;
+        };
+        if running.episode.params.mode != EpisodeMode::Trace {
+            return;
+        }
+        if connected {
+            running.teacher_seen = true;
+            running.teacher_lost_deadline = None;
+        } else if running.teacher_seen && running.teacher_lost_deadline.is_none() {
+            halt_robot(&mut running.episode);
+            running.waiting_for_first_command = true;
+            running.teacher_lost_deadline = Some(Instant::now() + TEACHER_LOST_GRACE);
+            tracing::warn!(session = %self.row.id, "teacher connection lost during a trace: robot halted");
+        }
+    }
+
+    /// The grace period is over: end the trace if no teacher came back.
+    async fn teacher_lost(&mut self) {
+        let connected = self.teachers.connections.load(Ordering::SeqCst) > 0;
+        let Some(running) = self.running.as_mut() else {
+            return;
+        };
+        running.teacher_lost_deadline = None;
+        if connected {
+            return;
+        }
+        running.episode.ended = Some(EpisodeEnd::TeacherLost);
+        tracing::warn!(session = %self.row.id, "teacher did not come back: trace ended");
+        self.end_episode_logged().await;
     }
 
     fn phase(&self) -> Phase {
@@ -463,6 +558,9 @@ impl SessionTask {
             next_step_at: Instant::now(),
             waiting_for_first_command: mode == EpisodeMode::Trace,
             last_live_at: None,
+            teacher_seen: mode == EpisodeMode::Trace
+                && self.teachers.connections.load(Ordering::SeqCst) > 0,
+            teacher_lost_deadline: None,
         };
         let summary = self.running_summary(&running);
         self.metrics.count_episode_start();

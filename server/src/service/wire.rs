@@ -103,7 +103,8 @@ pub struct EpisodeSummary {
     pub reached_goal: bool,
     /// Ended by touching a wall.
     pub collided: bool,
-    /// `reached_goal`, `collided`, `step_limit`, `stopped` (absent while running).
+    /// `reached_goal`, `collided`, `step_limit`, `stopped`, `teacher_lost` (the
+    /// teacher's connection dropped during a trace; absent while running).
     pub end_reason: Option<String>,
     /// Simulated seconds.
     pub sim_seconds: f64,

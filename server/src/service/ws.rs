@@ -97,6 +97,8 @@ fn error_message(code: &str, message: impl Into<String>) -> ServerMessage {
 }
 
 async fn run_socket(socket: WebSocket, session: SessionHandle, access: Access, laser_every: usize) {
+    // A teacher's socket keeps the trace's watchdog fed while it is open.
+    let _teacher = (access == Access::Teacher).then(|| session.teacher_connected());
     let (mut sink, mut stream) = socket.split();
     let mut events = session.subscribe();
     let laser_every = Arc::new(AtomicUsize::new(laser_every));
