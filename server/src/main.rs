@@ -15,6 +15,7 @@ use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
 use teachbot::interpret::Vocabulary;
 use teachbot::service::auth::AccessPolicy;
+use teachbot::service::registry::SessionLimits;
 use teachbot::service::voice::{load_voice_engines, RecognizerChoice, VoiceConfig};
 use teachbot::worlds::resolve_world;
 
@@ -51,6 +52,21 @@ enum Command {
         /// when the server is reachable beyond localhost.
         #[arg(long, env = "TEACHBOT_ADMIN_KEY", hide_env_values = true)]
         admin_key: Option<String>,
+        /// Sessions the database may hold; creating one more is refused (503).
+        #[arg(long, env = "TEACHBOT_MAX_SESSIONS", default_value_t = SessionLimits::default().max_sessions)]
+        max_sessions: usize,
+        /// Sessions kept in memory at once; the least recently used idle one
+        /// leaves to make room, and when all are busy a new one is refused (503).
+        #[arg(long, env = "TEACHBOT_MAX_LOADED_SESSIONS", default_value_t = SessionLimits::default().max_loaded_sessions)]
+        max_loaded_sessions: usize,
+        /// Seconds after which an idle session (no episode, nobody connected)
+        /// leaves memory; its next use loads it from the database.
+        #[arg(long, env = "TEACHBOT_IDLE_EVICT_SECS", default_value_t = SessionLimits::default().idle_eviction.as_secs_f64())]
+        idle_evict_secs: f64,
+        /// How many times real time one audio stream may send (0: no limit);
+        /// faster frames are dropped with an error, after a 10 s burst.
+        #[arg(long, env = "TEACHBOT_MAX_AUDIO_SPEED", default_value_t = SessionLimits::default().audio_speed_limit)]
+        max_audio_speed: f64,
         /// An origin besides the server's own whose pages may open the
         /// WebSockets, `scheme://host[:port]` (repeatable), e.g. behind a
         /// proxy with another name.
@@ -154,11 +170,33 @@ fn main() -> anyhow::Result<()> {
             recognizer,
             vosk_models,
             admin_key,
+            max_sessions,
+            max_loaded_sessions,
+            idle_evict_secs,
+            max_audio_speed,
             allowed_origins,
         } => {
             let voice = voice_config(&recognizer, &vosk_models)?;
             let access = AccessPolicy::new(admin_key.as_deref(), &allowed_origins);
-            serve(&addr, &db, &voice, access)
+            if !(idle_evict_secs.is_finite() && idle_evict_secs > 0.0) {
+                anyhow::bail!("--idle-evict-secs must be a positive number of seconds");
+            }
+            if max_loaded_sessions == 0 || max_sessions == 0 {
+                anyhow::bail!("--max-sessions and --max-loaded-sessions must be at least 1");
+            }
+            if !(max_audio_speed.is_finite() && max_audio_speed >= 0.0) {
+                anyhow::bail!(
+                    "--max-audio-speed must be 0 (no limit) or a positive multiple of real time"
+                );
+            }
+            let limits = SessionLimits {
+                max_sessions,
+                max_loaded_sessions,
+                idle_eviction: std::time::Duration::from_secs_f64(idle_evict_secs),
+                audio_speed_limit: max_audio_speed,
+                ..SessionLimits::default()
+            };
+            serve(&addr, &db, &voice, access, limits)
         }
         Command::Experiment {
             world,
@@ -263,7 +301,13 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// Starts the service and runs it until Ctrl-C or SIGTERM.
-fn serve(addr: &str, db: &str, voice: &VoiceConfig, access: AccessPolicy) -> anyhow::Result<()> {
+fn serve(
+    addr: &str,
+    db: &str,
+    voice: &VoiceConfig,
+    access: AccessPolicy,
+    limits: SessionLimits,
+) -> anyhow::Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -275,7 +319,7 @@ fn serve(addr: &str, db: &str, voice: &VoiceConfig, access: AccessPolicy) -> any
         if access.requires_admin_key() {
             tracing::info!("creating a session needs the admin key");
         }
-        let service = teachbot::service::open_service(db, voice, access).await?;
+        let service = teachbot::service::open_service(db, voice, access, limits).await?;
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .with_context(|| format!("listen on {addr}"))?;

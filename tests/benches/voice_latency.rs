@@ -48,7 +48,13 @@ fn is_final_with(answer: &Value, action: &str) -> bool {
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
-    let server = TestServer::start(&dir.path().join("bench.db")).await?;
+    // Push-to-talk frames go as fast as the client can send them: no pace limit.
+    let server = TestServer::start_with_args(
+        &dir.path().join("bench.db"),
+        "127.0.0.1:0",
+        &["--max-audio-speed", "0"],
+    )
+    .await?;
     let client = server.client();
     println!("voice latency, medians of {REPETITIONS} spoken commands (0.1 s frames):");
     for (language, phrase, action) in [("en", "turn left", "left"), ("ko", "왼쪽", "left")] {

@@ -118,9 +118,15 @@ async fn vocabulary_accuracy(
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_whole_vocabulary_is_heard_through_listen_by_both_engines() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    // The whole vocabulary goes through one stream as fast as it is
+    // synthesized, faster than any microphone: no pace limit here.
+    let server = TestServer::start_with_args(
+        &dir.path().join("teachbot.db"),
+        "127.0.0.1:0",
+        &["--max-audio-speed", "0"],
+    )
+    .await
+    .expect("server starts");
     let client = server.client();
     let english = vocabulary_accuracy(&client, &server, "en", "pocketsphinx").await;
     let korean = vocabulary_accuracy(&client, &server, "ko", "vosk").await;
@@ -277,6 +283,26 @@ async fn bad_audio_gets_clear_errors_and_the_stream_goes_on() {
     );
     let status = client.status(&session).await.expect("the session goes on");
     assert_eq!(status["phase"], "idle");
+
+    // A flood far faster than a microphone: past the 10 s burst, frames are
+    // dropped with an error at 10x real time, and the stream goes on.
+    let mut flood = open_listen(&server, &session, RATE_HZ).await;
+    let frame = silence(RATE_HZ, 0.1);
+    let mut too_fast = 0;
+    for _ in 0..200 {
+        flood.send_binary(frame.clone()).await.expect("frame");
+        let answer = flood.next_json(WAIT).await.expect("answer");
+        if answer["error"]["code"] == "audio_too_fast" {
+            too_fast += 1;
+        }
+    }
+    assert!(
+        too_fast >= 50,
+        "20 s of audio in a moment: {too_fast} frames dropped"
+    );
+    flood.send_json(json!({"eof": 1})).await.expect("eof");
+    let last = flood.next_json(WAIT).await.expect("final");
+    assert!(last.get("text").is_some(), "{last}");
 
     // A language with no engine: voice is unavailable, transcripts still work.
     let spanish = client

@@ -42,6 +42,10 @@ pub enum ApiError {
     /// The body is over the endpoint's size limit.
     #[error("{0}")]
     PayloadTooLarge(String),
+    /// The server is at a limit that protects it (sessions, memory); try
+    /// again later.
+    #[error("{0}")]
+    Unavailable(String),
     /// The method is not served on this path.
     #[error("method not allowed on this path")]
     MethodNotAllowed,
@@ -69,6 +73,7 @@ impl ApiError {
             ApiError::Conflict(_) => StatusCode::CONFLICT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -84,6 +89,7 @@ impl ApiError {
             ApiError::Conflict(_) => "conflict",
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::MethodNotAllowed => "method_not_allowed",
+            ApiError::Unavailable(_) => "unavailable",
             ApiError::Internal(_) => "internal",
         }
     }

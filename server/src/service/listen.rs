@@ -12,6 +12,7 @@
 //! "message"}}` and the stream goes on.
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
@@ -25,6 +26,7 @@ use tokio::sync::mpsc;
 use crate::service::auth::bearer_token;
 use crate::service::error::{not_a_websocket, ApiError, ApiQuery};
 use crate::service::metrics::Metrics;
+use crate::service::registry::SessionLimits;
 use crate::service::routes::AppState;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::speech::audio::{samples_from_le_bytes, StreamResampler};
@@ -75,9 +77,10 @@ pub async fn session_listen(
         .max_frame_size(MAX_SOCKET_MESSAGE_BYTES)
         .on_upgrade(move |socket| {
             let metrics = registry.metrics().clone();
+            let limits = registry.limits();
             async move {
                 let open = metrics.listen_stream_opened();
-                run_listen(socket, session, engine, phrases, metrics).await;
+                run_listen(socket, session, engine, phrases, metrics, limits).await;
                 drop(open);
             }
         }))
@@ -164,6 +167,48 @@ enum ListenAction {
     Ignore,
 }
 
+/// How fast one stream may send audio: a bucket holding `burst_s` seconds of
+/// audio, refilled at `speed` times real time. A microphone sends at 1x; the
+/// limit stops one client from taking a core with recordings sent as fast
+/// as the network allows. `speed` 0 lets everything through.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AudioPace {
+    speed: f64,
+    burst_s: f64,
+    allowance_s: f64,
+    last: Instant,
+}
+
+impl AudioPace {
+    /// A full bucket at `now`.
+    pub fn new(speed: f64, burst_s: f64, now: Instant) -> AudioPace {
+        AudioPace {
+            speed,
+            burst_s,
+            allowance_s: burst_s,
+            last: now,
+        }
+    }
+
+    /// Whether a frame of `audio_s` seconds may be decoded at `now`; if so
+    /// it is taken from the bucket.
+    pub fn admit(&mut self, audio_s: f64, now: Instant) -> bool {
+        if self.speed <= 0.0 {
+            return true;
+        }
+        let elapsed_s = now.saturating_duration_since(self.last).as_secs_f64();
+        self.allowance_s = (self.allowance_s + self.speed * elapsed_s).min(self.burst_s);
+        self.last = now;
+        // The tolerance keeps sums of frame lengths from failing on rounding.
+        if audio_s <= self.allowance_s + 1e-9 {
+            self.allowance_s = (self.allowance_s - audio_s).max(0.0);
+            true
+        } else {
+            false
+        }
+    }
+}
+
 /// Config keys of vosk-server's clients that are accepted: `sample_rate`,
 /// and two that change nothing here (results always carry word times and
 /// one alternative).
@@ -221,11 +266,17 @@ async fn run_listen(
     engine: Arc<dyn Engine>,
     phrases: Vec<String>,
     metrics: Arc<Metrics>,
+    limits: SessionLimits,
 ) {
     // Speaking to the robot is being there: the trace's watchdog counts it.
     let _teacher = session.teacher_connected();
     let (requests, mut replies) = spawn_decoder(engine, phrases, metrics);
-    let mut resampler: Option<StreamResampler> = None;
+    let mut resampler: Option<(StreamResampler, u32)> = None;
+    let mut pace = AudioPace::new(
+        limits.audio_speed_limit,
+        limits.audio_burst_s,
+        Instant::now(),
+    );
     while let Some(Ok(message)) = socket.recv().await {
         let action = match message {
             Message::Text(text) => parse_text_message(text.as_str()),
@@ -238,7 +289,7 @@ async fn run_listen(
             Ok(ListenAction::Ignore) => (None, false),
             Ok(ListenAction::Configure(rate)) => match StreamResampler::new(rate) {
                 Ok(new) => {
-                    resampler = Some(new);
+                    resampler = Some((new, rate));
                     (None, false)
                 }
                 Err(error) => (
@@ -256,7 +307,18 @@ async fn run_listen(
                         "frame_too_large",
                         format!("a frame of {len} bytes is over the {MAX_FRAME_BYTES}-byte limit; send 0.1 to 0.2 s per frame"),
                     ),
-                    (Some(resampler), _) => match samples_from_le_bytes(&bytes) {
+                    (Some((_, rate)), len)
+                        if !pace.admit(len as f64 / 2.0 / f64::from(*rate), Instant::now()) =>
+                    {
+                        error_json(
+                            "audio_too_fast",
+                            format!(
+                                "audio arrives faster than {}x real time; this frame was dropped, send at the microphone's pace",
+                                limits.audio_speed_limit
+                            ),
+                        )
+                    }
+                    (Some((resampler, _)), _) => match samples_from_le_bytes(&bytes) {
                         Err(error) => error_json("invalid_audio", error.to_string()),
                         Ok(samples) => {
                             let samples = resampler.process(&samples);
@@ -336,6 +398,27 @@ mod tests {
         parse_text_message(text)
             .err()
             .and_then(|error| error["error"]["code"].as_str().map(str::to_string))
+    }
+
+    #[test]
+    fn the_audio_pace_lets_a_burst_through_then_real_time_times_the_speed() {
+        let start = Instant::now();
+        let at = |s: f64| start + std::time::Duration::from_secs_f64(s);
+        let mut pace = AudioPace::new(4.0, 2.0, start);
+        // The 2 s burst goes at once, the next frame does not.
+        for _ in 0..20 {
+            assert!(pace.admit(0.1, start));
+        }
+        assert!(!pace.admit(0.1, start));
+        // 0.1 s later, 0.4 s of audio more.
+        assert!(pace.admit(0.4, at(0.1)));
+        assert!(!pace.admit(0.05, at(0.1)));
+        // The bucket never holds more than the burst.
+        assert!(pace.admit(2.0, at(100.0)));
+        assert!(!pace.admit(0.1, at(100.0)));
+        // 0 is no limit.
+        let mut free = AudioPace::new(0.0, 0.0, start);
+        assert!(free.admit(1000.0, start));
     }
 
     #[test]

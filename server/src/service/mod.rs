@@ -40,7 +40,7 @@ use crate::interpret::Vocabulary;
 use crate::service::auth::AccessPolicy;
 use crate::service::voice::VoiceConfig;
 use crate::store::{spawn_writer, Store, WriterHandle, WriterParams};
-use registry::Registry;
+use registry::{Registry, SessionLimits};
 use routes::AppState;
 
 /// Everything `serve` needs besides its listener.
@@ -58,6 +58,7 @@ pub async fn open_service(
     database_url: &str,
     voice: &VoiceConfig,
     access: AccessPolicy,
+    limits: SessionLimits,
 ) -> anyhow::Result<Service> {
     let store = Store::open(database_url)
         .await
@@ -87,7 +88,7 @@ pub async fn open_service(
             .await
             .context("load the speech engines")?
     };
-    let registry = Registry::load(store, writer.clone(), vocabularies, engines, access)
+    let registry = Registry::load(store, writer.clone(), vocabularies, engines, access, limits)
         .await
         .context("load sessions")?;
     Ok(Service {
@@ -151,10 +152,28 @@ pub async fn serve(
 ) -> anyhow::Result<()> {
     let address = listener.local_addr().context("listener address")?;
     tracing::info!(%address, "teachbot listening");
-    axum::serve(listener, router(service.state))
+    // Idle sessions leave memory in the background, checked a few times per
+    // eviction period (at most every 30 s).
+    let reaper = {
+        let registry = service.state.clone();
+        let period = (registry.limits().idle_eviction / 4).clamp(
+            std::time::Duration::from_millis(100),
+            std::time::Duration::from_secs(30),
+        );
+        tokio::spawn(async move {
+            let mut ticks = tokio::time::interval(period);
+            loop {
+                ticks.tick().await;
+                registry.evict_idle().await;
+            }
+        })
+    };
+    let served = axum::serve(listener, router(service.state))
         .with_graceful_shutdown(shutdown)
         .await
-        .context("serve")?;
+        .context("serve");
+    reaper.abort();
+    served?;
     service.writer.flush().await.context("flush the store")?;
     Ok(())
 }

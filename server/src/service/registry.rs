@@ -17,7 +17,7 @@ use crate::service::convert::learner_from_rows;
 use crate::service::error::ApiError;
 use crate::service::metrics::{Gauges, Metrics};
 use crate::service::params::{session_params_from_json, SessionParams};
-use crate::service::session::{spawn_session, SessionHandle, SessionSetup};
+use crate::service::session::{spawn_session, SessionCommand, SessionHandle, SessionSetup};
 use crate::service::voice::VoiceEngines;
 use crate::service::wire::{CreateSessionRequest, SessionCreated};
 use crate::sim::World;
@@ -63,6 +63,38 @@ impl SessionEntry {
     }
 }
 
+/// Limits that protect the server's memory; documented in the README.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SessionLimits {
+    /// Sessions the database may hold; creating one more is 503.
+    pub max_sessions: usize,
+    /// Sessions whose task (robot, learner, episode) is in memory at once.
+    /// Loading one more evicts the least recently used idle one, or is 503
+    /// when every loaded session is busy.
+    pub max_loaded_sessions: usize,
+    /// A loaded session with no episode running, nobody connected and no
+    /// request for this long leaves memory; its next use loads it again
+    /// from the database.
+    pub idle_eviction: std::time::Duration,
+    /// How many times real time one `/listen` stream may send audio (0: no
+    /// limit); frames beyond are dropped with `audio_too_fast`.
+    pub audio_speed_limit: f64,
+    /// Seconds of audio a stream may send at once before the pace applies.
+    pub audio_burst_s: f64,
+}
+
+impl Default for SessionLimits {
+    fn default() -> Self {
+        SessionLimits {
+            max_sessions: 100_000,
+            max_loaded_sessions: 2_000,
+            idle_eviction: std::time::Duration::from_secs(600),
+            audio_speed_limit: 10.0,
+            audio_burst_s: 10.0,
+        }
+    }
+}
+
 /// Every session of the server.
 pub struct Registry {
     store: Store,
@@ -76,6 +108,7 @@ pub struct Registry {
     tokens: Mutex<HashMap<String, String>>,
     access: AccessPolicy,
     metrics: Arc<Metrics>,
+    limits: SessionLimits,
 }
 
 impl Registry {
@@ -86,6 +119,7 @@ impl Registry {
         vocabularies: HashMap<String, Arc<Vocabulary>>,
         voice: VoiceEngines,
         access: AccessPolicy,
+        limits: SessionLimits,
     ) -> Result<Registry, crate::store::StoreError> {
         let worlds = BUILTIN_WORLD_NAMES
             .iter()
@@ -107,7 +141,53 @@ impl Registry {
             tokens: Mutex::new(tokens),
             access,
             metrics: Arc::new(Metrics::default()),
+            limits,
         })
+    }
+
+    /// The limits in force.
+    pub fn limits(&self) -> SessionLimits {
+        self.limits
+    }
+
+    /// Evicts from memory every loaded session that has been idle (no episode
+    /// running, nobody connected, no request) for `limits.idle_eviction`;
+    /// returns how many left. Their state is all in the database already:
+    /// an episode's end commits its Q-table.
+    pub async fn evict_idle(&self) -> usize {
+        let now = tokio::time::Instant::now();
+        let candidates: Vec<(String, SessionHandle)> = self
+            .sessions
+            .lock()
+            .await
+            .iter()
+            .filter_map(|(id, entry)| entry.task.clone().map(|task| (id.clone(), task)))
+            .filter(|(_, task)| {
+                task.is_unwatched()
+                    && now.duration_since(task.last_used()) >= self.limits.idle_eviction
+            })
+            .collect();
+        let mut evicted = 0;
+        for (id, task) in candidates {
+            if !is_idle(&task).await {
+                continue;
+            }
+            let mut sessions = self.sessions.lock().await;
+            if let Some(entry) = sessions.get_mut(&id) {
+                // Nobody took it up meanwhile.
+                let unchanged = entry.task.as_ref().is_some_and(|current| {
+                    current.is_same_task(&task)
+                        && current.is_unwatched()
+                        && now.duration_since(current.last_used()) >= self.limits.idle_eviction
+                });
+                if unchanged {
+                    entry.task = None;
+                    evicted += 1;
+                    tracing::info!(session = %id, "idle session left memory");
+                }
+            }
+        }
+        evicted
     }
 
     /// The server's counters.
@@ -202,6 +282,12 @@ impl Registry {
             n_beams: params.sim.laser.n_beams as i64,
             created_at: now_rfc3339(),
         };
+        if self.sessions.lock().await.len() >= self.limits.max_sessions {
+            return Err(ApiError::Unavailable(format!(
+                "this server holds its most sessions ({}); ask its operator to raise --max-sessions",
+                self.limits.max_sessions
+            )));
+        }
         self.store.insert_session(&row).await?;
         tracing::info!(session = %row.id, world = %row.world, language = %row.language, "session created");
         self.tokens.lock().await.extend(token_entries(&row));
@@ -267,7 +353,38 @@ impl Registry {
         if let Some(task) = &entry.task {
             return Ok(task.clone());
         }
-        let setup = self.setup(&entry.row).await?;
+        let row = entry.row.clone();
+        let loaded = sessions.values().filter(|e| e.task.is_some()).count();
+        if loaded >= self.limits.max_loaded_sessions {
+            // Make room: the least recently used session that is idle.
+            let mut idle: Vec<(tokio::time::Instant, String, SessionHandle)> = sessions
+                .iter()
+                .filter_map(|(other, e)| e.task.clone().map(|t| (t.last_used(), other.clone(), t)))
+                .filter(|(_, _, task)| task.is_unwatched())
+                .collect();
+            idle.sort_by_key(|(last_used, _, _)| *last_used);
+            let mut freed = false;
+            for (_, other, task) in idle {
+                if is_idle(&task).await {
+                    if let Some(e) = sessions.get_mut(&other) {
+                        e.task = None;
+                    }
+                    tracing::info!(session = %other, "least recently used session left memory");
+                    freed = true;
+                    break;
+                }
+            }
+            if !freed {
+                return Err(ApiError::Unavailable(format!(
+                    "{} sessions are busy in memory, the most this server holds; try again later",
+                    self.limits.max_loaded_sessions
+                )));
+            }
+        }
+        let setup = self.setup(&row).await?;
+        let entry = sessions
+            .get_mut(id)
+            .ok_or_else(|| ApiError::NotFound(format!("no session {id:?}")))?;
         let task = spawn_session(setup);
         entry.task = Some(task.clone());
         Ok(task)
@@ -322,4 +439,12 @@ fn token_entries(row: &SessionRow) -> [(String, String); 2] {
             row.id.clone(),
         ),
     ]
+}
+
+/// Whether a session's task has no episode running (asked without marking
+/// the session used).
+async fn is_idle(task: &SessionHandle) -> bool {
+    task.request_quietly(SessionCommand::Status)
+        .await
+        .is_ok_and(|status| status.phase == "idle")
 }

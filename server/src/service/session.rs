@@ -121,6 +121,8 @@ pub struct SessionHandle {
     commands: mpsc::Sender<SessionCommand>,
     events: broadcast::Sender<Arc<ServerMessage>>,
     teachers: Arc<TeacherPresence>,
+    /// When the session was last asked anything, for idle eviction.
+    last_used: Arc<std::sync::Mutex<Instant>>,
 }
 
 /// How many teacher connections (live sockets with the session token, audio
@@ -153,6 +155,16 @@ impl SessionHandle {
         &self,
         make: impl FnOnce(oneshot::Sender<T>) -> SessionCommand,
     ) -> Result<T, ApiError> {
+        self.touch();
+        self.request_quietly(make).await
+    }
+
+    /// `request` without marking the session used (the idle check's own
+    /// questions must not keep it in memory).
+    pub async fn request_quietly<T>(
+        &self,
+        make: impl FnOnce(oneshot::Sender<T>) -> SessionCommand,
+    ) -> Result<T, ApiError> {
         let (reply, answer) = oneshot::channel();
         self.commands
             .send(make(reply))
@@ -166,6 +178,32 @@ impl SessionHandle {
     /// Starts watching the session's live messages.
     pub fn subscribe(&self) -> broadcast::Receiver<Arc<ServerMessage>> {
         self.events.subscribe()
+    }
+
+    /// Marks the session as used now.
+    pub fn touch(&self) {
+        if let Ok(mut last_used) = self.last_used.lock() {
+            *last_used = Instant::now();
+        }
+    }
+
+    /// When the session was last used.
+    pub fn last_used(&self) -> Instant {
+        self.last_used
+            .lock()
+            .map(|last_used| *last_used)
+            .unwrap_or_else(|_| Instant::now())
+    }
+
+    /// Whether `other` is a handle on the same running task.
+    pub fn is_same_task(&self, other: &SessionHandle) -> bool {
+        Arc::ptr_eq(&self.last_used, &other.last_used)
+    }
+
+    /// Whether nobody is connected: no live socket watches it and no audio
+    /// stream speaks to it.
+    pub fn is_unwatched(&self) -> bool {
+        self.events.receiver_count() == 0 && self.teachers.connections.load(Ordering::SeqCst) == 0
     }
 
     /// Counts a teacher's connection until the guard is dropped. While a trace
@@ -269,6 +307,7 @@ pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
         commands,
         events,
         teachers,
+        last_used: Arc::new(std::sync::Mutex::new(Instant::now())),
     }
 }
 
