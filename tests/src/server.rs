@@ -102,6 +102,11 @@ impl TestServer {
         }
     }
 
+    /// The server's process id (to read its memory from /proc).
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
     /// `127.0.0.1:PORT`.
     pub fn addr(&self) -> &str {
         self.base_url.trim_start_matches("http://")

@@ -10,6 +10,15 @@ pub fn now_rfc3339() -> String {
     rfc3339_from_unix_ms(since_epoch.as_millis() as i64)
 }
 
+/// Now, as milliseconds since the Unix epoch, with a fraction.
+pub fn unix_ms_now() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default()
+        .as_secs_f64()
+        * 1000.0
+}
+
 /// Formats milliseconds since the Unix epoch as RFC 3339 UTC.
 pub fn rfc3339_from_unix_ms(unix_ms: i64) -> String {
     let seconds = unix_ms.div_euclid(1000);

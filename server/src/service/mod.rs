@@ -32,6 +32,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
+use axum::serve::ListenerExt;
 use axum::{Json, Router};
 use tokio::net::TcpListener;
 use tower_http::trace::TraceLayer;
@@ -168,6 +169,14 @@ pub async fn serve(
             }
         })
     };
+    // Live steps are small messages sent a few at a time: without
+    // TCP_NODELAY, Nagle's algorithm and the client's delayed ACK hold every
+    // other one back by 40 ms.
+    let listener = listener.tap_io(|stream| {
+        if let Err(error) = stream.set_nodelay(true) {
+            tracing::debug!(%error, "could not set TCP_NODELAY");
+        }
+    });
     let served = axum::serve(listener, router(service.state))
         .with_graceful_shutdown(shutdown)
         .await

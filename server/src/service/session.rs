@@ -25,7 +25,7 @@ use crate::interpret::{
     interpret, CommandWord, Interpretation, InterpretationKind, Phase, Vocabulary,
 };
 use crate::learn::{Action, Learner, TeachingEvent};
-use crate::service::clock::now_rfc3339;
+use crate::service::clock::{now_rfc3339, unix_ms_now};
 use crate::service::convert::{end_reason_name, state_rows, state_wires, step_row, step_wire};
 use crate::service::error::ApiError;
 use crate::service::metrics::{Metrics, UtteranceCounter};
@@ -693,6 +693,7 @@ impl SessionTask {
                         step: step_wire(row),
                         laser: running.episode.readings().laser_m.clone(),
                         laser_every: 1,
+                        taken_at_unix_ms: unix_ms_now(),
                     });
                     broadcast_to(&self.events, message);
                 }

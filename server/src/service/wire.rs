@@ -302,6 +302,9 @@ pub struct LiveStep {
     pub laser: Vec<f32>,
     /// Which readings `laser` keeps.
     pub laser_every: usize,
+    /// When the server took the step, milliseconds since the Unix epoch (so
+    /// a client on the same clock can tell how late the message reached it).
+    pub taken_at_unix_ms: f64,
 }
 
 /// A message from the server on the WebSocket.
