@@ -92,10 +92,7 @@ fn count<'a>(message: &'a Value, figures: &mut SessionFigures) -> Option<&'a str
                 figures.step_delays_ms.push(unix_ms() - taken);
             }
         }
-        Some("error") => {
-            figures.errors += 1;
-            eprintln!("error message: {message}");
-        }
+        Some("error") => figures.errors += 1,
         _ => {}
     }
     kind
@@ -156,14 +153,14 @@ async fn one_session(
             Err(_) => {}
             Ok(Err(error)) => return Err(error),
             Ok(Ok(message)) => {
-                if count(&message, &mut figures) == Some("episode_ended") {
-                    if client
+                let ended = count(&message, &mut figures) == Some("episode_ended");
+                if ended
+                    && client
                         .start_episode(&session, "learn", 1.0, 2400)
                         .await
                         .is_err()
-                    {
-                        figures.errors += 1;
-                    }
+                {
+                    figures.errors += 1;
                 }
             }
         }
