@@ -8,8 +8,15 @@
 //! an utterance to its interpretation arriving (applied in the session), the
 //! server's resident memory, and errors.
 //!
+//! With `--audio N[,N...]` it also runs N concurrent microphone streams on
+//! `/listen` (PocketSphinx, English grammar): each plays espeak-ng's "turn
+//! left" in 0.1 s frames at real time, releases push-to-talk, and repeats;
+//! reported are the delays from a frame to its answer and from the release
+//! to the final result. A stream keeps up while its frames are answered
+//! within their own 100 ms.
+//!
 //! ```text
-//! cargo bench -p teachbot-e2e --bench load -- --sessions 10,100,500 --seconds 20
+//! cargo bench -p teachbot-e2e --bench load -- --sessions 10,100,500 --seconds 20 --audio 4,8,16
 //! ```
 //!
 //! Bounded: the session counts and the window are given; it talks only to
@@ -195,19 +202,22 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
         }));
     }
     // Memory, sampled through the window; the largest is reported.
+    // Memory, sampled through the window: the largest, and the first and
+    // last tenth's means (growth between them would be a leak).
     let pid = server.pid();
-    let mut rss_max: f64 = 0.0;
-    let sampler = {
-        let until = tokio::time::Instant::now() + window + Duration::from_secs(3);
-        async move {
-            while tokio::time::Instant::now() < until {
-                rss_max = rss_max.max(memory_mib(pid).0);
-                tokio::time::sleep(Duration::from_millis(500)).await;
-            }
-            rss_max
-        }
-    };
-    let rss_max = sampler.await;
+    let mut samples = Vec::new();
+    let until = tokio::time::Instant::now() + window + Duration::from_secs(3);
+    while tokio::time::Instant::now() < until {
+        samples.push(memory_mib(pid).0);
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
+    let rss_max = samples.iter().copied().fold(0.0, f64::max);
+    let tenth = (samples.len() / 10).max(1);
+    let mean = |part: &[f64]| part.iter().sum::<f64>() / part.len().max(1) as f64;
+    // Past the trace (a few seconds in): the first tenth of the learning.
+    let skip = (samples.len() / 20).min(samples.len().saturating_sub(tenth));
+    let rss_early = mean(&samples[skip..skip + tenth.min(samples.len() - skip)]);
+    let rss_late = mean(&samples[samples.len() - tenth..]);
     for task in tasks {
         task.await.context("session task")?;
     }
@@ -234,16 +244,111 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
     utterance_delays.sort_by(f64::total_cmp);
     // The trace's steps count too; the window is what learning adds to them.
     let trace_and_window_s = window.as_secs_f64() + 2.0;
-    let (_, peak) = memory_mib(pid);
     println!(
-        "{n:>5} | {:>9.0} | {:>7.1} | {:>7.1} | {:>8.1} | {:>8.1} | {:>7.0} | {:>7.0} | {errors}",
+        "{n:>5} | {:>9.0} | {:>7.1} | {:>7.1} | {:>8.1} | {:>8.1} | {:>7.0} | {:>5.0} -> {:>5.0} | {errors}",
         steps as f64 / trace_and_window_s,
         percentile(&step_delays, 0.5),
         percentile(&step_delays, 0.99),
         percentile(&utterance_delays, 0.5),
         percentile(&utterance_delays, 0.99),
         rss_max,
-        peak,
+        rss_early,
+        rss_late,
+    );
+    Ok(())
+}
+
+/// One real-time microphone stream: frame answer delays and final delays, ms.
+async fn one_stream(
+    server: &TestServer,
+    session: TestSession,
+    utterance: Arc<Vec<u8>>,
+    window: Duration,
+) -> anyhow::Result<(Vec<f64>, Vec<f64>, u64)> {
+    let mut listen = WsClient::connect_path(
+        server,
+        &session.id,
+        "listen",
+        &format!("token={}", session.token),
+    )
+    .await?;
+    listen
+        .send_json(json!({"config": {"sample_rate": 16000}}))
+        .await?;
+    let (mut frame_delays, mut final_delays, mut errors) = (Vec::new(), Vec::new(), 0);
+    let frame_bytes = 1600 * 2;
+    let deadline = tokio::time::Instant::now() + window;
+    let mut next_frame = tokio::time::Instant::now();
+    while tokio::time::Instant::now() < deadline {
+        for frame in utterance.chunks(frame_bytes) {
+            tokio::time::sleep_until(next_frame).await;
+            next_frame += Duration::from_millis(100);
+            let sent = unix_ms();
+            listen.send_binary(frame.to_vec()).await?;
+            let answer = listen.next_json(Duration::from_secs(30)).await?;
+            if answer.get("error").is_some() {
+                errors += 1;
+            }
+            frame_delays.push(unix_ms() - sent);
+        }
+        let released = unix_ms();
+        listen.send_json(json!({"reset": 1})).await?;
+        let answer = listen.next_json(Duration::from_secs(30)).await?;
+        if answer.get("error").is_some() {
+            errors += 1;
+        }
+        final_delays.push(unix_ms() - released);
+    }
+    Ok((frame_delays, final_delays, errors))
+}
+
+async fn run_audio_load(n: usize, window: Duration) -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let server = Arc::new(TestServer::start(&dir.path().join("audio.db")).await?);
+    let client = server.client();
+    let utterance = Arc::new(teachbot_e2e::speech::synthesize(
+        "en",
+        "turn left",
+        16_000,
+        0.3,
+    )?);
+    let mut tasks = Vec::new();
+    for _ in 0..n {
+        let session = client
+            .create_session(json!({"world": "t1", "language": "en"}))
+            .await?;
+        let server = server.clone();
+        let utterance = utterance.clone();
+        tasks.push(tokio::spawn(async move {
+            one_stream(&server, session, utterance, window).await
+        }));
+    }
+    let (mut frames, mut finals, mut errors) = (Vec::new(), Vec::new(), 0);
+    for task in tasks {
+        match task.await.context("stream task")? {
+            Ok((f, l, e)) => {
+                frames.extend(f);
+                finals.extend(l);
+                errors += e;
+            }
+            Err(error) => {
+                errors += 1;
+                eprintln!("a stream failed: {error:#}");
+            }
+        }
+    }
+    frames.sort_by(f64::total_cmp);
+    finals.sort_by(f64::total_cmp);
+    let late = frames.iter().filter(|d| **d > 100.0).count() as f64 / frames.len().max(1) as f64;
+    let (rss, _) = memory_mib(server.pid());
+    println!(
+        "{n:>5} | {:>9.1} | {:>9.1} | {:>7.1}% | {:>9.1} | {:>9.1} | {:>7.0} | {errors}",
+        percentile(&frames, 0.5),
+        percentile(&frames, 0.99),
+        late * 100.0,
+        percentile(&finals, 0.5),
+        percentile(&finals, 0.99),
+        rss,
     );
     Ok(())
 }
@@ -252,6 +357,7 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
 async fn main() -> anyhow::Result<()> {
     let mut sessions = vec![10, 100];
     let mut seconds = 15.0;
+    let mut audio_streams: Vec<usize> = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -266,6 +372,14 @@ async fn main() -> anyhow::Result<()> {
             "--seconds" => {
                 seconds = args.next().context("--seconds needs S")?.parse()?;
             }
+            "--audio" => {
+                audio_streams = args
+                    .next()
+                    .context("--audio needs N[,N...]")?
+                    .split(',')
+                    .map(|n| n.trim().parse().context("a stream count"))
+                    .collect::<anyhow::Result<_>>()?;
+            }
             // cargo bench passes --bench.
             _ => {}
         }
@@ -274,10 +388,19 @@ async fn main() -> anyhow::Result<()> {
         "load: real-time sessions on one server (t1, transcripts, live sockets), {seconds} s of learning each"
     );
     println!(
-        "    N | steps/s   | step p50 | step p99 | utter p50 | utter p99 | RSS MiB | peak MiB | errors"
+        "    N | steps/s   | step p50 | step p99 | utter p50 | utter p99 | RSS MiB | early -> late MiB | errors"
     );
     for n in sessions {
         run_load(n, Duration::from_secs_f64(seconds)).await?;
+    }
+    if !audio_streams.is_empty() {
+        println!("audio: real-time microphone streams on /listen (pocketsphinx, en grammar), {seconds} s each");
+        println!(
+            "    N | frame p50 | frame p99 | late     | final p50 | final p99 | RSS MiB | errors"
+        );
+        for n in audio_streams {
+            run_audio_load(n, Duration::from_secs_f64(seconds)).await?;
+        }
     }
     Ok(())
 }
