@@ -70,6 +70,18 @@ fn memory_mib(pid: u32) -> (f64, f64) {
     (field("VmRSS:"), field("VmHWM:"))
 }
 
+/// `teachbot_states_created_total` from `/metrics`.
+async fn states_created(server: &TestServer) -> f64 {
+    let Ok(response) = reqwest::get(format!("{}/metrics", server.base_url)).await else {
+        return f64::NAN;
+    };
+    let text = response.text().await.unwrap_or_default();
+    text.lines()
+        .find_map(|line| line.strip_prefix("teachbot_states_created_total "))
+        .and_then(|value| value.parse().ok())
+        .unwrap_or(f64::NAN)
+}
+
 /// Sends a transcript and waits for its interpretation; the delay, ms.
 /// Step and other messages met on the way are counted as usual.
 async fn say(
@@ -204,11 +216,16 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
     // Memory, sampled through the window; the largest is reported.
     // Memory, sampled through the window: the largest, and the first and
     // last tenth's means (growth between them would be a leak).
+    // States created are read alongside: the learners' knowledge grows
+    // memory by design (a prototype scan per state), a leak would not
+    // follow them.
     let pid = server.pid();
     let mut samples = Vec::new();
+    let mut states = Vec::new();
     let until = tokio::time::Instant::now() + window + Duration::from_secs(3);
     while tokio::time::Instant::now() < until {
         samples.push(memory_mib(pid).0);
+        states.push(states_created(&server).await);
         tokio::time::sleep(Duration::from_millis(500)).await;
     }
     let rss_max = samples.iter().copied().fold(0.0, f64::max);
@@ -216,8 +233,12 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
     let mean = |part: &[f64]| part.iter().sum::<f64>() / part.len().max(1) as f64;
     // Past the trace (a few seconds in): the first tenth of the learning.
     let skip = (samples.len() / 20).min(samples.len().saturating_sub(tenth));
-    let rss_early = mean(&samples[skip..skip + tenth.min(samples.len() - skip)]);
-    let rss_late = mean(&samples[samples.len() - tenth..]);
+    let early = skip..skip + tenth.min(samples.len() - skip);
+    let late = samples.len() - tenth..samples.len();
+    let rss_early = mean(&samples[early.clone()]);
+    let rss_late = mean(&samples[late.clone()]);
+    let states_grown = mean(&states[late]) - mean(&states[early]);
+    let kib_per_state = (rss_late - rss_early) * 1024.0 / states_grown.max(1.0);
     for task in tasks {
         task.await.context("session task")?;
     }
@@ -245,7 +266,7 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
     // The trace's steps count too; the window is what learning adds to them.
     let trace_and_window_s = window.as_secs_f64() + 2.0;
     println!(
-        "{n:>5} | {:>9.0} | {:>7.1} | {:>7.1} | {:>8.1} | {:>8.1} | {:>7.0} | {:>5.0} -> {:>5.0} | {errors}",
+        "{n:>5} | {:>9.0} | {:>7.1} | {:>7.1} | {:>8.1} | {:>8.1} | {:>7.0} | {:>5.0} -> {:>5.0} | {:>8.0} | {:>6.1} | {errors}",
         steps as f64 / trace_and_window_s,
         percentile(&step_delays, 0.5),
         percentile(&step_delays, 0.99),
@@ -254,6 +275,8 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
         rss_max,
         rss_early,
         rss_late,
+        states_grown,
+        kib_per_state,
     );
     Ok(())
 }
@@ -388,7 +411,7 @@ async fn main() -> anyhow::Result<()> {
         "load: real-time sessions on one server (t1, transcripts, live sockets), {seconds} s of learning each"
     );
     println!(
-        "    N | steps/s   | step p50 | step p99 | utter p50 | utter p99 | RSS MiB | early -> late MiB | errors"
+        "    N | steps/s   | step p50 | step p99 | utter p50 | utter p99 | RSS MiB | early -> late MiB | +states | KiB/state | errors"
     );
     for n in sessions {
         run_load(n, Duration::from_secs_f64(seconds)).await?;

@@ -71,6 +71,32 @@ async fn an_idle_session_leaves_memory_and_comes_back_whole() {
     client.wait_until_idle(&session, WAIT).await.expect("idle");
 }
 
+/// `GET /api/sessions/{id}`, retried while the server answers 503 (no room
+/// yet), within a bound.
+async fn status_once_loaded(
+    client: &teachbot_e2e::server::TestClient,
+    session: &teachbot_e2e::server::TestSession,
+) -> Value {
+    let deadline = tokio::time::Instant::now() + WAIT;
+    loop {
+        let answer = client
+            .send(
+                reqwest::Method::GET,
+                &format!("/api/sessions/{}", session.id),
+                Some(&session.token),
+                None,
+            )
+            .await
+            .expect("answer");
+        match answer.status {
+            200 => return answer.body,
+            503 => assert!(tokio::time::Instant::now() < deadline, "never loaded"),
+            other => panic!("unexpected {other}: {:?}", answer.body),
+        }
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_loaded_sessions_are_bounded_and_busy_ones_are_never_evicted() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -116,13 +142,14 @@ async fn the_loaded_sessions_are_bounded_and_busy_ones_are_never_evicted() {
         "the busy session was not evicted: {still}"
     );
 
-    // Idle, the first makes room for the second, and back.
+    // Idle (and past the few seconds a just-used session is kept), the first
+    // makes room for the second, and back.
     let stopped = client.stop_episode(&first).await.expect("stop");
     assert_eq!(stopped.status, 200, "{:?}", stopped.body);
-    let status = client.status(&second).await.expect("second loads");
+    let status = status_once_loaded(&client, &second).await;
     assert_eq!(status["world"], "t2");
     assert_eq!(loaded_sessions(&server).await, 1.0);
-    let status = client.status(&first).await.expect("first loads again");
+    let status = status_once_loaded(&client, &first).await;
     assert_eq!(status["episodes"], 1, "{status}");
 }
 

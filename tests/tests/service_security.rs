@@ -164,6 +164,8 @@ async fn sockets_refuse_other_sites_pages() {
             if endpoint == "ws" {
                 let first = socket.next_json(WAIT).await.expect("first message");
                 assert_eq!(first["type"], "hello", "{first}");
+                // The hello's status names the engine, as GET does.
+                assert_eq!(first["session"]["voice"], "pocketsphinx", "{first}");
             }
         }
     }

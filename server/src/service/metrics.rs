@@ -43,6 +43,7 @@ impl UtteranceCounter {
 #[derive(Debug, Default)]
 pub struct Metrics {
     steps: AtomicU64,
+    states_created: AtomicU64,
     episodes_running: AtomicI64,
     episodes_ended: AtomicU64,
     utterances: [AtomicU64; 3],
@@ -66,6 +67,12 @@ impl Metrics {
     /// One simulated step taken by some session.
     pub fn count_step(&self) {
         self.steps.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// One state created by some session's learner (memory grows with them:
+    /// each holds its prototype scan).
+    pub fn count_state_created(&self) {
+        self.states_created.fetch_add(1, Ordering::Relaxed);
     }
 
     /// One episode started.
@@ -156,6 +163,12 @@ impl Metrics {
             "counter",
             "Simulated control steps taken, all sessions (rate() gives steps per second).",
             &plain(self.steps.load(Ordering::Relaxed).to_string()),
+        );
+        metric(
+            "teachbot_states_created_total",
+            "counter",
+            "States created by the learners, all sessions (each keeps a prototype scan in memory).",
+            &plain(self.states_created.load(Ordering::Relaxed).to_string()),
         );
         metric(
             "teachbot_episodes_ended_total",
@@ -261,6 +274,7 @@ mod tests {
         }
         metrics.count_episode_start();
         metrics.count_episode_start();
+        metrics.count_state_created();
         metrics.count_episode_end();
         metrics.count_utterance(UtteranceCounter::Speech);
         metrics.count_utterance(UtteranceCounter::Speech);
@@ -278,6 +292,7 @@ mod tests {
             "teachbot_episodes_running 1",
             "teachbot_steps_total 3",
             "teachbot_episodes_ended_total 1",
+            "teachbot_states_created_total 1",
             "teachbot_utterances_total{source=\"speech\"} 2",
             "teachbot_utterances_total{source=\"rest\"} 1",
             "teachbot_utterances_total{source=\"ws\"} 0",

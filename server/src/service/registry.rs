@@ -95,6 +95,10 @@ impl Default for SessionLimits {
     }
 }
 
+/// A session just handed to a request is never evicted to make room: the
+/// request may still be on its way to the task.
+const LRU_EVICTION_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Every session of the server.
 pub struct Registry {
     store: Store,
@@ -351,6 +355,10 @@ impl Registry {
             .get_mut(id)
             .ok_or_else(|| ApiError::NotFound(format!("no session {id:?}")))?;
         if let Some(task) = &entry.task {
+            // Marked used while the registry is locked, so the evictor (which
+            // re-checks under the same lock) never takes a task that a
+            // request is about to use.
+            task.touch();
             return Ok(task.clone());
         }
         let row = entry.row.clone();
@@ -360,7 +368,9 @@ impl Registry {
             let mut idle: Vec<(tokio::time::Instant, String, SessionHandle)> = sessions
                 .iter()
                 .filter_map(|(other, e)| e.task.clone().map(|t| (t.last_used(), other.clone(), t)))
-                .filter(|(_, _, task)| task.is_unwatched())
+                .filter(|(last_used, _, task)| {
+                    task.is_unwatched() && last_used.elapsed() >= LRU_EVICTION_GRACE
+                })
                 .collect();
             idle.sort_by_key(|(last_used, _, _)| *last_used);
             let mut freed = false;
@@ -386,6 +396,7 @@ impl Registry {
             .get_mut(id)
             .ok_or_else(|| ApiError::NotFound(format!("no session {id:?}")))?;
         let task = spawn_session(setup);
+        task.touch();
         entry.task = Some(task.clone());
         Ok(task)
     }
@@ -426,6 +437,7 @@ impl Registry {
             episodes_started,
             writer: self.writer.clone(),
             metrics: self.metrics.clone(),
+            voice: self.voice.engine_name(&row.language).map(str::to_string),
         })
     }
 }

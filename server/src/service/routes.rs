@@ -157,11 +157,7 @@ pub async fn get_session(
     headers: HeaderMap,
 ) -> Result<ApiJson<SessionStatus>, ApiError> {
     let session = authorized(&registry, &id, &headers).await?;
-    let mut status = session.request(SessionCommand::Status).await?;
-    status.voice = registry
-        .voice()
-        .engine_name(&status.language)
-        .map(str::to_string);
+    let status = session.request(SessionCommand::Status).await?;
     Ok(ApiJson(status))
 }
 

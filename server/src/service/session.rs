@@ -239,6 +239,8 @@ pub struct SessionSetup {
     pub writer: WriterHandle,
     /// The server's counters.
     pub metrics: Arc<Metrics>,
+    /// The speech engine that serves its language, if any.
+    pub voice: Option<String>,
 }
 
 /// The episode in progress.
@@ -271,6 +273,7 @@ struct SessionTask {
     episodes_started: i64,
     writer: WriterHandle,
     metrics: Arc<Metrics>,
+    voice: Option<String>,
     rng: ChaCha8Rng,
     events: broadcast::Sender<Arc<ServerMessage>>,
     teachers: Arc<TeacherPresence>,
@@ -297,6 +300,7 @@ pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
         episodes_started: setup.episodes_started,
         writer: setup.writer,
         metrics: setup.metrics,
+        voice: setup.voice,
         rng: ChaCha8Rng::seed_from_u64(rng_seed),
         events: events.clone(),
         teachers: teachers.clone(),
@@ -522,7 +526,7 @@ impl SessionTask {
             current_episode: self.running.as_ref().map(|r| self.running_summary(r)),
             states: self.learner.states.len(),
             episodes: self.episodes_started,
-            voice: None,
+            voice: self.voice.clone(),
             created_at: self.row.created_at.clone(),
         }
     }
@@ -664,6 +668,7 @@ impl SessionTask {
         }
         for _ in states_before..self.learner.states.len() {
             self.state_created_in.push(running.number);
+            self.metrics.count_state_created();
         }
         let ended = running.episode.ended.is_some();
         let now = Instant::now();
