@@ -72,13 +72,9 @@ fn memory_mib(pid: u32) -> (f64, f64) {
 
 /// `teachbot_states_created_total` from `/metrics`.
 async fn states_created(server: &TestServer) -> f64 {
-    let Ok(response) = reqwest::get(format!("{}/metrics", server.base_url)).await else {
-        return f64::NAN;
-    };
-    let text = response.text().await.unwrap_or_default();
-    text.lines()
-        .find_map(|line| line.strip_prefix("teachbot_states_created_total "))
-        .and_then(|value| value.parse().ok())
+    server
+        .metric("teachbot_states_created_total")
+        .await
         .unwrap_or(f64::NAN)
 }
 

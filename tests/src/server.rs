@@ -102,6 +102,23 @@ impl TestServer {
         }
     }
 
+    /// The `/metrics` exposition.
+    pub async fn metrics_text(&self) -> anyhow::Result<String> {
+        reqwest::get(format!("{}/metrics", self.base_url))
+            .await
+            .context("GET /metrics")?
+            .text()
+            .await
+            .context("metrics body")
+    }
+
+    /// One sample of `/metrics`, by its name with labels
+    /// (`teachbot_utterances_total{source="ws"}`).
+    pub async fn metric(&self, name: &str) -> anyhow::Result<f64> {
+        let text = self.metrics_text().await?;
+        metric_sample(&text, name).with_context(|| format!("no sample {name} in\n{text}"))
+    }
+
     /// The server's process id (to read its memory from /proc).
     pub fn pid(&self) -> u32 {
         self.child.id()
@@ -136,6 +153,16 @@ impl Drop for TestServer {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// The value of the sample `name` (with its labels) in a Prometheus text
+/// exposition.
+pub fn metric_sample(text: &str, name: &str) -> Option<f64> {
+    text.lines().find_map(|line| {
+        line.strip_prefix(name)
+            .and_then(|rest| rest.strip_prefix(' '))
+            .and_then(|value| value.parse().ok())
+    })
 }
 
 /// A response's status and JSON body.

@@ -11,15 +11,9 @@ use teachbot_e2e::server::TestServer;
 const WAIT: Duration = Duration::from_secs(60);
 
 async fn loaded_sessions(server: &TestServer) -> f64 {
-    let text = reqwest::get(format!("{}/metrics", server.base_url))
+    server
+        .metric("teachbot_sessions_loaded")
         .await
-        .expect("metrics")
-        .text()
-        .await
-        .expect("body");
-    text.lines()
-        .find_map(|line| line.strip_prefix("teachbot_sessions_loaded "))
-        .and_then(|value| value.parse().ok())
         .expect("teachbot_sessions_loaded")
 }
 
@@ -181,11 +175,8 @@ async fn the_stored_sessions_are_bounded() {
         .expect("answer");
     assert_eq!(refused.status, 503, "{:?}", refused.body);
     assert_eq!(refused.body["error"]["code"], "unavailable");
-    let text = reqwest::get(format!("{}/metrics", server.base_url))
-        .await
-        .expect("metrics")
-        .text()
-        .await
-        .expect("body");
-    assert!(text.lines().any(|l| l == "teachbot_sessions 2"), "{text}");
+    assert_eq!(
+        server.metric("teachbot_sessions").await.expect("metric"),
+        2.0
+    );
 }

@@ -5,20 +5,14 @@
 use std::time::Duration;
 
 use serde_json::json;
-use teachbot_e2e::server::{TestServer, WsClient};
+use teachbot_e2e::server::{metric_sample, TestServer, WsClient};
 use teachbot_e2e::speech::spoken_wav;
 
 const WAIT: Duration = Duration::from_secs(30);
 
-/// The value of the sample line `name` (with its labels) in an exposition.
+/// The value of the sample `name` (with its labels) in an exposition.
 fn sample(text: &str, name: &str) -> f64 {
-    text.lines()
-        .find_map(|line| {
-            line.strip_prefix(name)
-                .and_then(|rest| rest.strip_prefix(' '))
-                .and_then(|value| value.parse().ok())
-        })
-        .unwrap_or_else(|| panic!("no sample {name} in\n{text}"))
+    metric_sample(text, name).unwrap_or_else(|| panic!("no sample {name} in\n{text}"))
 }
 
 async fn scrape(server: &TestServer) -> String {
