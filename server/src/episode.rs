@@ -439,17 +439,30 @@ mod tests {
         .expect("valid world")
     }
 
-    #[test]
-    fn a_trace_follows_the_standing_command_to_the_goal_and_learns() {
+    /// The corridor, a fresh learner with `params`, a generator seeded with
+    /// `seed`, and an episode of `mode` at the start.
+    fn corridor_episode(
+        mode: EpisodeMode,
+        params: LearnerParams,
+        seed: u64,
+    ) -> (SimParams, World, Learner, ChaCha8Rng, Episode) {
         let sim = SimParams::default();
         let world = corridor();
-        let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
-        let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let mut episode = start_episode(
-            &sim,
-            EpisodeParams::for_mode(EpisodeMode::Trace),
-            world.start,
-        );
+        let learner = Learner::new(params, sim.laser.n_beams);
+        let episode = start_episode(&sim, EpisodeParams::for_mode(mode), world.start);
+        (
+            sim,
+            world,
+            learner,
+            ChaCha8Rng::seed_from_u64(seed),
+            episode,
+        )
+    }
+
+    #[test]
+    fn a_trace_follows_the_standing_command_to_the_goal_and_learns() {
+        let (sim, world, mut learner, mut rng, mut episode) =
+            corridor_episode(EpisodeMode::Trace, LearnerParams::default(), 1);
         // Before the first command the robot waits.
         let idle =
             step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
@@ -483,15 +496,8 @@ mod tests {
 
     #[test]
     fn a_halted_trace_waits_in_place_until_the_next_command() {
-        let sim = SimParams::default();
-        let world = corridor();
-        let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut episode = start_episode(
-            &sim,
-            EpisodeParams::for_mode(EpisodeMode::Trace),
-            world.start,
-        );
+        let (sim, world, mut learner, mut rng, mut episode) =
+            corridor_episode(EpisodeMode::Trace, LearnerParams::default(), 3);
         let forward = TeachingEvent::Command {
             action: Action::Forward,
             qualifier: None,
@@ -516,15 +522,8 @@ mod tests {
 
     #[test]
     fn a_qualifier_adds_to_the_last_step_and_stop_ends_the_episode() {
-        let sim = SimParams::default();
-        let world = corridor();
-        let mut learner = Learner::new(LearnerParams::default(), sim.laser.n_beams);
-        let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let mut episode = start_episode(
-            &sim,
-            EpisodeParams::for_mode(EpisodeMode::Learn),
-            world.start,
-        );
+        let (sim, world, mut learner, mut rng, mut episode) =
+            corridor_episode(EpisodeMode::Learn, LearnerParams::default(), 2);
         // Nothing to reward before the first step.
         let early = apply_teaching(
             &mut episode,
@@ -577,17 +576,10 @@ mod tests {
 
     #[test]
     fn a_decision_that_finds_a_new_state_earns_the_novelty_bonus() {
-        let sim = SimParams::default();
-        let world = corridor();
         let mut params = LearnerParams::default();
         params.rewards.new_state_bonus = 7.0;
-        let mut learner = Learner::new(params, sim.laser.n_beams);
-        let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let mut episode = start_episode(
-            &sim,
-            EpisodeParams::for_mode(EpisodeMode::Learn),
-            world.start,
-        );
+        let (sim, world, mut learner, mut rng, mut episode) =
+            corridor_episode(EpisodeMode::Learn, params, 4);
         let first =
             step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
         // The very first state is new, but no decision led to it: no bonus.

@@ -23,9 +23,24 @@ pub struct TestServer {
     pub base_url: String,
     /// The database file it uses.
     pub db_path: PathBuf,
+    /// The folder of a server started with [`TestServer::start_fresh`],
+    /// removed once the server is gone.
+    _temp_dir: Option<tempfile::TempDir>,
 }
 
 impl TestServer {
+    /// Starts `teachbot serve` on port 0 with a new database in a folder of
+    /// its own and more command-line arguments (`--admin-key K`, say); the
+    /// folder goes with the server.
+    pub async fn start_fresh(extra_args: &[&str]) -> anyhow::Result<TestServer> {
+        let dir = tempfile::tempdir().context("temp dir")?;
+        let mut server =
+            TestServer::start_with_args(&dir.path().join("teachbot.db"), "127.0.0.1:0", extra_args)
+                .await?;
+        server._temp_dir = Some(dir);
+        Ok(server)
+    }
+
     /// Starts `teachbot serve` on port 0 with the database at `db_path` and
     /// waits until it says where it listens and answers `/healthz`.
     pub async fn start(db_path: &Path) -> anyhow::Result<TestServer> {
@@ -81,6 +96,7 @@ impl TestServer {
             child,
             base_url,
             db_path: db_path.to_path_buf(),
+            _temp_dir: None,
         };
         let health: Value = reqwest::get(format!("{}/healthz", server.base_url))
             .await

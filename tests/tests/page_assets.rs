@@ -6,10 +6,7 @@ use teachbot_e2e::server::TestServer;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_page_its_script_worklet_and_style_are_served_with_their_types() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let http = reqwest::Client::new();
     for (path, content_type, needle) in [
         ("/", "text/html", "id=\"mic\""),
@@ -39,10 +36,7 @@ async fn the_page_its_script_worklet_and_style_are_served_with_their_types() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_vocabulary_lists_every_meaning_with_its_phrases_and_rewards() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     for language in ["es", "en", "ko"] {
         let response = client

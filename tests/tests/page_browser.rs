@@ -36,6 +36,21 @@ async fn create_session_on_page(browser: &Browser, server: &TestServer, language
         .expect("the session opens and its socket connects");
 }
 
+/// Waits until the live view's robot line names `action` (what the robot is
+/// doing) and returns the line; `what` says what failed otherwise.
+async fn robot_line_with(browser: &Browser, action: &str, what: &str) -> String {
+    let script = format!(
+        "const t = document.getElementById('robot-info').textContent; return t.includes('{action}') ? t : '';"
+    );
+    browser
+        .wait_until(&format!("a {action} step"), &script, WAIT)
+        .await
+        .unwrap_or_else(|error| panic!("{what}: {error}"))
+        .as_str()
+        .unwrap_or_default()
+        .to_string()
+}
+
 /// Starts a trace from the page and commands forward with its button, until
 /// the live view shows the robot going forward.
 async fn start_trace_going_forward(browser: &Browser) {
@@ -44,14 +59,7 @@ async fn start_trace_going_forward(browser: &Browser) {
         .click("[data-action=forward]")
         .await
         .expect("forward");
-    browser
-        .wait_until(
-            "a forward step",
-            "return document.getElementById('robot-info').textContent.includes('forward');",
-            WAIT,
-        )
-        .await
-        .expect("the robot goes forward");
+    robot_line_with(browser, "forward", "the robot goes forward").await;
 }
 
 /// Fails if the browser logged an error (Chromium's console) or the page
@@ -90,10 +98,7 @@ async fn assert_no_page_errors_but_refused_connections(
 
 /// The whole teaching flow with buttons in one browser.
 async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let browser = Browser::start_with(BrowserOptions::desktop(kind))
         .await
         .expect("the browser starts");
@@ -112,32 +117,15 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
     let before = canvas(&browser, "world-canvas").await;
     start_trace_going_forward(&browser).await;
     browser.click("[data-action=left]").await.expect("left");
-    let info = browser
-        .wait_until(
-            "a left step",
-            "const t = document.getElementById('robot-info').textContent; return t.includes('left') ? t : '';",
-            WAIT,
-        )
-        .await
-        .expect("the robot turns left");
-    assert!(
-        info.as_str().is_some_and(|t| t.contains("episode 1")),
-        "{info}"
-    );
+    let info = robot_line_with(&browser, "left", "the robot turns left").await;
+    assert!(info.contains("episode 1"), "{info}");
     assert!(
         canvas(&browser, "world-canvas").await != before,
         "the canvas shows the move"
     );
     // The keyboard shortcut for right.
     browser.press_key("\u{E014}").await.expect("right arrow");
-    browser
-        .wait_until(
-            "a right step",
-            "return document.getElementById('robot-info').textContent.includes('right');",
-            WAIT,
-        )
-        .await
-        .expect("the right arrow turns the robot right");
+    robot_line_with(&browser, "right", "the right arrow turns the robot right").await;
     let heard = browser
         .execute(
             "return document.getElementById('heard').textContent;",
@@ -265,10 +253,7 @@ async fn assert_fits_width(browser: &Browser, selectors: &[&str]) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_page_fits_a_tablet_upright_and_sideways() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     // An iPad's 768 x 1024 CSS pixels, upright.
     let browser = Browser::start_with(BrowserOptions {
         window: (768, 1024),
@@ -332,14 +317,7 @@ async fn the_page_fits_a_tablet_upright_and_sideways() {
         .expect("turn the tablet");
     assert_fits_width(&browser, &teaching_view).await;
     browser.click("[data-action=right]").await.expect("right");
-    browser
-        .wait_until(
-            "a right step",
-            "return document.getElementById('robot-info').textContent.includes('right');",
-            WAIT,
-        )
-        .await
-        .expect("the robot turns right");
+    robot_line_with(&browser, "right", "the robot turns right").await;
     browser.click("#stop").await.expect("stop");
     assert_no_page_errors(&browser).await;
 }
@@ -401,11 +379,9 @@ async fn the_page_says_when_the_server_is_gone_and_reconnects_when_it_is_back() 
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     // Chromium loops the file as its microphone: "turn left" and a pause.
+    let dir = tempfile::tempdir().expect("temp dir");
     let wav = dir.path().join("turn-left.wav");
     std::fs::write(
         &wav,
@@ -455,38 +431,24 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
         .click("[data-action=forward]")
         .await
         .expect("forward");
-    browser
-        .wait_until(
-            "a forward step",
-            "return document.getElementById('robot-info').textContent.includes('forward');",
-            WAIT,
-        )
-        .await
-        .expect("the robot goes forward");
+    robot_line_with(&browser, "forward", "the robot goes forward").await;
     browser.click("#mic-toggle").await.expect("toggle");
     browser.click("#mic").await.expect("mic on");
-    browser
-        .wait_until(
-            "the spoken command carried out again",
-            "return document.getElementById('robot-info').textContent.includes('left');",
-            WAIT,
-        )
-        .await
-        .expect("the robot turns left on the spoken command, listening on");
+    robot_line_with(
+        &browser,
+        "left",
+        "the robot turns left on the spoken command, listening on",
+    )
+    .await;
     browser.click("#mic").await.expect("mic off");
     assert_no_page_errors(&browser).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_server_with_an_admin_key_asks_for_it_on_the_page() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start_with_args(
-        &dir.path().join("teachbot.db"),
-        "127.0.0.1:0",
-        &["--admin-key", "page-key"],
-    )
-    .await
-    .expect("server starts");
+    let server = TestServer::start_fresh(&["--admin-key", "page-key"])
+        .await
+        .expect("server starts");
     let browser = Browser::start(None).await.expect("chromium starts");
     browser
         .open(&format!("{}/", server.base_url))

@@ -45,10 +45,7 @@ async fn trace_going_forward(server: &TestServer, session: &TestSession) -> WsCl
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_teacher_halts_the_robot_and_ends_the_trace_cleanly() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let session = client
         .create_session(json!({"world": "t1", "language": "en"}))
@@ -93,10 +90,7 @@ async fn a_lost_teacher_halts_the_robot_and_ends_the_trace_cleanly() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_teacher_back_within_the_grace_period_keeps_the_trace() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let session = client
         .create_session(json!({"world": "t1", "language": "en"}))

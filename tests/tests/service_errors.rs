@@ -20,10 +20,7 @@ fn assert_error(response: &JsonResponse, status: u16, code: &str, mentions: &str
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_get_json_errors_with_fitting_statuses() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let get = reqwest::Method::GET;
     let post = reqwest::Method::POST;
@@ -225,10 +222,7 @@ async fn bad_requests_get_json_errors_with_fitting_statuses() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_socket_messages_get_an_error_and_the_socket_stays_open() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let session = client
         .create_session(json!({"world": "t1", "language": "es"}))
@@ -348,10 +342,7 @@ async fn bad_socket_messages_get_an_error_and_the_socket_stays_open() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_api_describes_itself_and_its_worlds() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let document = client
         .send(reqwest::Method::GET, "/api/openapi.json", None, None)

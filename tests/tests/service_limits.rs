@@ -19,14 +19,9 @@ async fn loaded_sessions(server: &TestServer) -> f64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_idle_session_leaves_memory_and_comes_back_whole() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start_with_args(
-        &dir.path().join("teachbot.db"),
-        "127.0.0.1:0",
-        &["--idle-evict-secs", "0.5"],
-    )
-    .await
-    .expect("server starts");
+    let server = TestServer::start_fresh(&["--idle-evict-secs", "0.5"])
+        .await
+        .expect("server starts");
     let client = server.client();
     let session = client
         .create_session(json!({"world": "t1", "language": "en"}))
@@ -93,14 +88,10 @@ async fn status_once_loaded(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_loaded_sessions_are_bounded_and_busy_ones_are_never_evicted() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start_with_args(
-        &dir.path().join("teachbot.db"),
-        "127.0.0.1:0",
-        &["--max-loaded-sessions", "1", "--idle-evict-secs", "3600"],
-    )
-    .await
-    .expect("server starts");
+    let server =
+        TestServer::start_fresh(&["--max-loaded-sessions", "1", "--idle-evict-secs", "3600"])
+            .await
+            .expect("server starts");
     let client = server.client();
     let first = client
         .create_session(json!({"world": "t1", "language": "en"}))
@@ -149,14 +140,9 @@ async fn the_loaded_sessions_are_bounded_and_busy_ones_are_never_evicted() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_stored_sessions_are_bounded() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start_with_args(
-        &dir.path().join("teachbot.db"),
-        "127.0.0.1:0",
-        &["--max-sessions", "2"],
-    )
-    .await
-    .expect("server starts");
+    let server = TestServer::start_fresh(&["--max-sessions", "2"])
+        .await
+        .expect("server starts");
     let client = server.client();
     for _ in 0..2 {
         client

@@ -35,10 +35,7 @@ async fn scrape(server: &TestServer) -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn metrics_count_sessions_steps_episodes_utterances_sockets_and_recognition() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let empty = scrape(&server).await;
     assert_eq!(sample(&empty, "teachbot_sessions"), 0.0);
     assert_eq!(sample(&empty, "teachbot_steps_total"), 0.0);

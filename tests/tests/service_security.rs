@@ -29,14 +29,9 @@ async fn create(server: &TestServer, admin_key: Option<&str>, body: &str) -> (u1
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_admin_key_guards_session_creation() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start_with_args(
-        &dir.path().join("teachbot.db"),
-        "127.0.0.1:0",
-        &["--admin-key", "s3cret-key"],
-    )
-    .await
-    .expect("server starts");
+    let server = TestServer::start_fresh(&["--admin-key", "s3cret-key"])
+        .await
+        .expect("server starts");
     let health: Value = reqwest::get(format!("{}/healthz", server.base_url))
         .await
         .expect("healthz")
@@ -130,14 +125,9 @@ async fn open_socket(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sockets_refuse_other_sites_pages() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start_with_args(
-        &dir.path().join("teachbot.db"),
-        "127.0.0.1:0",
-        &["--allowed-origin", "https://Teach.Example.org"],
-    )
-    .await
-    .expect("server starts");
+    let server = TestServer::start_fresh(&["--allowed-origin", "https://Teach.Example.org"])
+        .await
+        .expect("server starts");
     let session = server
         .client()
         .create_session(json!({"world": "t1", "language": "en"}))
@@ -185,10 +175,7 @@ async fn sockets_refuse_other_sites_pages() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_listen_config_cannot_name_a_model_or_file() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let session = server
         .client()
         .create_session(json!({"world": "t1", "language": "en"}))

@@ -29,10 +29,7 @@ async fn say_expecting(
 
 /// A trace by transcripts, then learning episodes with qualifiers, in one language.
 async fn teach_a_session(language: &str, trace: &[(&str, &str)], end_word: &str, praise: &str) {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let session = client
         .create_session(json!({"world": "t1", "language": language}))

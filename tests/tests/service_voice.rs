@@ -144,10 +144,7 @@ async fn the_whole_vocabulary_is_heard_through_listen_by_both_engines() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_spoken_command_moves_the_robot_in_english_and_in_korean() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     for (language, command, action, rate_hz) in [
         ("en", "turn left", "left", 44_100),
@@ -193,10 +190,7 @@ async fn a_spoken_command_moves_the_robot_in_english_and_in_korean() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_audio_gets_clear_errors_and_the_stream_goes_on() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let session = client
         .create_session(json!({"world": "t1", "language": "en"}))
@@ -344,10 +338,7 @@ fn chunk_offset(wav: &[u8], id: &[u8; 4]) -> usize {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_recorded_wav_is_heard_and_broken_files_get_clear_errors() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let server = TestServer::start(&dir.path().join("teachbot.db"))
-        .await
-        .expect("server starts");
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
     let session = client
         .create_session(json!({"world": "t1", "language": "en"}))

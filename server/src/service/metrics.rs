@@ -7,37 +7,12 @@ use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+use crate::service::session::UtteranceSource;
+
 /// Upper bounds, seconds, of the recognition latency histogram: one
 /// decoding call (0.1 s of audio, or the end of an utterance).
 pub const RECOGNITION_BUCKETS_S: [f64; 9] =
     [0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0];
-
-/// Where an utterance came from, as counted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum UtteranceCounter {
-    /// `POST /utterances`.
-    Rest,
-    /// A transcript, command or qualifier on the live socket.
-    WebSocket,
-    /// A final result of speech recognition.
-    Speech,
-}
-
-impl UtteranceCounter {
-    const ALL: [UtteranceCounter; 3] = [
-        UtteranceCounter::Rest,
-        UtteranceCounter::WebSocket,
-        UtteranceCounter::Speech,
-    ];
-
-    fn label(self) -> &'static str {
-        match self {
-            UtteranceCounter::Rest => "rest",
-            UtteranceCounter::WebSocket => "ws",
-            UtteranceCounter::Speech => "speech",
-        }
-    }
-}
 
 /// Every counter of the server.
 #[derive(Debug, Default)]
@@ -87,8 +62,8 @@ impl Metrics {
     }
 
     /// One utterance applied to a session.
-    pub fn count_utterance(&self, source: UtteranceCounter) {
-        let index = UtteranceCounter::ALL
+    pub fn count_utterance(&self, source: UtteranceSource) {
+        let index = UtteranceSource::ALL
             .iter()
             .position(|s| *s == source)
             .unwrap_or(0);
@@ -123,11 +98,6 @@ impl Metrics {
             OpenKind::LiveSocket => &self.live_sockets,
             OpenKind::ListenStream => &self.listen_streams,
         }
-    }
-
-    /// Steps taken so far, all sessions.
-    pub fn steps(&self) -> u64 {
-        self.steps.load(Ordering::Relaxed)
     }
 
     /// The Prometheus text exposition (format 0.0.4) of every figure.
@@ -176,12 +146,12 @@ impl Metrics {
             "Episodes ended, any way.",
             &plain(self.episodes_ended.load(Ordering::Relaxed).to_string()),
         );
-        let utterances: Vec<(String, String)> = UtteranceCounter::ALL
+        let utterances: Vec<(String, String)> = UtteranceSource::ALL
             .iter()
             .zip(&self.utterances)
             .map(|(source, count)| {
                 (
-                    format!("{{source=\"{}\"}}", source.label()),
+                    format!("{{source=\"{}\"}}", source.name()),
                     count.load(Ordering::Relaxed).to_string(),
                 )
             })
@@ -276,9 +246,9 @@ mod tests {
         metrics.count_episode_start();
         metrics.count_state_created();
         metrics.count_episode_end();
-        metrics.count_utterance(UtteranceCounter::Speech);
-        metrics.count_utterance(UtteranceCounter::Speech);
-        metrics.count_utterance(UtteranceCounter::Rest);
+        metrics.count_utterance(UtteranceSource::Speech);
+        metrics.count_utterance(UtteranceSource::Speech);
+        metrics.count_utterance(UtteranceSource::Rest);
         metrics.observe_recognition(Duration::from_millis(3));
         metrics.observe_recognition(Duration::from_millis(300));
         let socket = metrics.live_socket_opened();

@@ -28,7 +28,7 @@ use crate::learn::{Action, Learner, TeachingEvent};
 use crate::service::clock::{now_rfc3339, unix_ms_now};
 use crate::service::convert::{end_reason_name, state_rows, state_wires, step_row, step_wire};
 use crate::service::error::ApiError;
-use crate::service::metrics::{Metrics, UtteranceCounter};
+use crate::service::metrics::Metrics;
 use crate::service::params::SessionParams;
 use crate::service::wire::{
     EpisodeSummary, InterpretationWire, LiveStep, PolicyWire, ServerMessage, SessionStatus,
@@ -58,7 +58,15 @@ pub enum UtteranceSource {
 }
 
 impl UtteranceSource {
-    fn name(self) -> &'static str {
+    /// Every source, in a fixed order (the metrics count by it).
+    pub const ALL: [UtteranceSource; 3] = [
+        UtteranceSource::Rest,
+        UtteranceSource::WebSocket,
+        UtteranceSource::Speech,
+    ];
+
+    /// The name stored with an utterance and used as a metrics label.
+    pub fn name(self) -> &'static str {
         match self {
             UtteranceSource::Rest => "rest",
             UtteranceSource::WebSocket => "ws",
@@ -789,11 +797,7 @@ impl SessionTask {
         interpretation: Interpretation,
         source: UtteranceSource,
     ) -> Result<InterpretationWire, ApiError> {
-        self.metrics.count_utterance(match source {
-            UtteranceSource::Rest => UtteranceCounter::Rest,
-            UtteranceSource::WebSocket => UtteranceCounter::WebSocket,
-            UtteranceSource::Speech => UtteranceCounter::Speech,
-        });
+        self.metrics.count_utterance(source);
         let mut applied = false;
         let mut ends_episode = false;
         let episode_number = self.running.as_ref().map(|r| r.number);
