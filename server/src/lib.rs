@@ -16,6 +16,7 @@
 //! - [`speech`]: streaming speech recognizers (Vosk, PocketSphinx) behind one trait.
 //! - [`store`]: SQLite persistence of sessions, states, Q-values, episodes, steps and utterances.
 //! - [`service`]: the axum server: sessions, REST, live WebSocket.
+//! - [`fuzz_entry`]: the fuzz targets' entry points, one per kind of untrusted input.
 //!
 //! Invariant: `sim`, `learn`, `interpret`, `teacher` and `episode` are pure and
 //! deterministic for a given seed; files, threads and the terminal live in
@@ -23,6 +24,7 @@
 
 pub mod episode;
 pub mod experiment;
+pub mod fuzz_entry;
 pub mod interpret;
 pub mod learn;
 pub mod service;

@@ -160,7 +160,7 @@ pub(crate) fn final_json(result: &FinalResult) -> Value {
 }
 
 /// What one client message asks for.
-enum ListenAction {
+pub(crate) enum ListenAction {
     Configure(u32),
     Audio(Vec<u8>),
     EndUtterance { close: bool },
@@ -212,9 +212,11 @@ impl AudioPace {
 /// Config keys of vosk-server's clients that are accepted: `sample_rate`,
 /// and two that change nothing here (results always carry word times and
 /// one alternative).
-const HARMLESS_CONFIG_KEYS: [&str; 3] = ["sample_rate", "words", "max_alternatives"];
+pub(crate) const HARMLESS_CONFIG_KEYS: [&str; 3] = ["sample_rate", "words", "max_alternatives"];
 
-fn parse_text_message(text: &str) -> Result<ListenAction, Value> {
+/// What a text message of a `/listen` stream asks for, or the error JSON to
+/// answer it with.
+pub(crate) fn parse_text_message(text: &str) -> Result<ListenAction, Value> {
     let message: Value = serde_json::from_str(text).map_err(|error| {
         error_json("invalid_message", format!("not JSON ({error}); expected {{\"config\": ...}}, {{\"eof\": 1}} or {{\"reset\": 1}}"))
     })?;

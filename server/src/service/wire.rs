@@ -1,12 +1,16 @@
 //! The JSON of the REST API and the WebSocket, separate from the core types
 //! and converted by hand, so the core can change without breaking clients.
+//!
+//! The client's messages serialize as well as parse, so that the fuzz target
+//! (`crate::fuzz_entry::json_messages`) can hold every accepted message to a
+//! round trip, and programs in Rust can build them.
 
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use utoipa::ToSchema;
 
 /// `POST /api/sessions`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CreateSessionRequest {
     /// A built-in world: t1, t2, t3 or t4.
@@ -67,7 +71,7 @@ pub struct SessionStatus {
 }
 
 /// `POST /api/sessions/{id}/episodes`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct StartEpisodeRequest {
     /// `trace`, `learn` or `evaluate`.
@@ -188,7 +192,7 @@ pub struct PolicyWire {
 }
 
 /// `POST /api/sessions/{id}/utterances`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UtteranceRequest {
     /// What the teacher said, as text.
@@ -265,7 +269,7 @@ pub struct Health {
 }
 
 /// A message from a WebSocket client.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ClientMessage {
     /// A transcript of what the teacher said.

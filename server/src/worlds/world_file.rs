@@ -177,6 +177,22 @@ pub(super) fn parse_world_toml_named(
     file: &str,
     default_name: &str,
 ) -> Result<World, WorldFileError> {
+    parse_world_toml_reading(text, base_dir, file, default_name, &mut |path| {
+        std::fs::read(path)
+    })
+}
+
+/// [`parse_world_toml_named`] with the bitmap's bytes from `read_bitmap`
+/// (given the resolved path) instead of the file system, so that the fuzz
+/// target can parse world files with no IO: a fuzzed `bitmap = "/dev/zero"`
+/// must not be read.
+pub(crate) fn parse_world_toml_reading(
+    text: &str,
+    base_dir: Option<&Path>,
+    file: &str,
+    default_name: &str,
+    read_bitmap: &mut dyn FnMut(&Path) -> std::io::Result<Vec<u8>>,
+) -> Result<World, WorldFileError> {
     let parsed: WorldFileToml = toml::from_str(text).map_err(|source| WorldFileError::BadToml {
         file: file.to_owned(),
         source,
@@ -186,7 +202,13 @@ pub(super) fn parse_world_toml_named(
     if let Some(floorplan) = &parsed.floorplan {
         walls.extend(floorplan.walls.iter().map(segment_from_toml));
         if let Some(bitmap) = &floorplan.bitmap {
-            walls.extend(trace_bitmap(file, base_dir, bitmap, floorplan.size)?);
+            walls.extend(trace_bitmap(
+                file,
+                base_dir,
+                bitmap,
+                floorplan.size,
+                read_bitmap,
+            )?);
         }
     }
     if walls.is_empty() {
@@ -212,12 +234,14 @@ fn segment_from_toml(wall: &[f32; 4]) -> Segment {
     Segment::new(wall[0], wall[1], wall[2], wall[3])
 }
 
-/// Reads, decodes and traces the floorplan bitmap into wall segments.
+/// Reads (through `read_bitmap`), decodes and traces the floorplan bitmap
+/// into wall segments.
 fn trace_bitmap(
     file: &str,
     base_dir: Option<&Path>,
     bitmap: &Path,
     size_m: Option<[f32; 2]>,
+    read_bitmap: &mut dyn FnMut(&Path) -> std::io::Result<Vec<u8>>,
 ) -> Result<Vec<Segment>, WorldFileError> {
     // Check the size first: it is cheaper than decoding and a mistake in the file itself.
     let size_m = size_m.ok_or_else(|| WorldFileError::MissingBitmapSize {
@@ -236,12 +260,11 @@ fn trace_bitmap(
         Some(base_dir) => base_dir.join(bitmap),
         None => bitmap.to_path_buf(),
     };
-    let png_bytes =
-        std::fs::read(&bitmap_path).map_err(|source| WorldFileError::MissingBitmap {
-            file: file.to_owned(),
-            bitmap: bitmap_path.clone(),
-            source,
-        })?;
+    let png_bytes = read_bitmap(&bitmap_path).map_err(|source| WorldFileError::MissingBitmap {
+        file: file.to_owned(),
+        bitmap: bitmap_path.clone(),
+        source,
+    })?;
     let floorplan =
         decode_png_floorplan(&png_bytes).map_err(|source| WorldFileError::UndecodableBitmap {
             file: file.to_owned(),

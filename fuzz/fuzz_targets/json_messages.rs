@@ -1,0 +1,8 @@
+//! The REST and WebSocket JSON messages and `/listen`'s text messages.
+//! The body and its assertions are `teachbot::fuzz_entry::json_messages`, which
+//! `server/tests/fuzz_regressions.rs` also runs on every committed input.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| teachbot::fuzz_entry::json_messages(data));

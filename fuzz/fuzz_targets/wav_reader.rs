@@ -1,0 +1,8 @@
+//! `POST /audio`'s WAV files: read and resampled.
+//! The body and its assertions are `teachbot::fuzz_entry::wav_reader`, which
+//! `server/tests/fuzz_regressions.rs` also runs on every committed input.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| teachbot::fuzz_entry::wav_reader(data));
