@@ -60,8 +60,30 @@ impl TestServer {
         addr: &str,
         extra_args: &[&str],
     ) -> anyhow::Result<TestServer> {
+        TestServer::start_wrapped(&[], db_path, addr, extra_args).await
+    }
+
+    /// [`TestServer::start_with_args`], run by a wrapper command that execs
+    /// the server in its place (`nsenter -t PID -m --`, which runs it in
+    /// another process's mount namespace): the process started, and killed
+    /// by [`TestServer::kill_9`], is the server itself. `db_path` is the path
+    /// the server sees.
+    pub async fn start_wrapped(
+        wrapper: &[&str],
+        db_path: &Path,
+        addr: &str,
+        extra_args: &[&str],
+    ) -> anyhow::Result<TestServer> {
         let binary = teachbot_binary();
-        let mut child = Command::new(&binary)
+        let mut command = match wrapper.split_first() {
+            Some((program, wrapper_args)) => {
+                let mut command = Command::new(program);
+                command.args(wrapper_args).arg(&binary);
+                command
+            }
+            None => Command::new(&binary),
+        };
+        let mut child = command
             .current_dir(workspace_root())
             .args(["serve", "--addr", addr, "--db"])
             .arg(format!("sqlite://{}", db_path.display()))
@@ -502,4 +524,49 @@ impl WsClient {
             }
         }
     }
+}
+
+/// Opens the SQLite database at `db_path` read-only, as a checker from
+/// outside the server would. A read-only connection never checkpoints or
+/// deletes the write-ahead log, so a crashed server's log is still there for
+/// the next server to recover.
+pub async fn open_database_read_only(db_path: &Path) -> anyhow::Result<sqlx::SqliteConnection> {
+    use sqlx::Connection;
+    let options = sqlx::sqlite::SqliteConnectOptions::new()
+        .filename(db_path)
+        .read_only(true);
+    sqlx::SqliteConnection::connect_with(&options)
+        .await
+        .with_context(|| format!("open {} read-only", db_path.display()))
+}
+
+/// What is wrong with a database file: every line of `PRAGMA
+/// integrity_check` other than its lone `ok`, and every row of `PRAGMA
+/// foreign_key_check` (a row that names a parent that is not there). Empty
+/// when the file is sound.
+pub async fn database_problems(
+    connection: &mut sqlx::SqliteConnection,
+) -> anyhow::Result<Vec<String>> {
+    use sqlx::Row;
+    let mut problems: Vec<String> = sqlx::query_scalar::<_, String>("PRAGMA integrity_check")
+        .fetch_all(&mut *connection)
+        .await
+        .context("PRAGMA integrity_check")?
+        .into_iter()
+        .filter(|line| line != "ok")
+        .map(|line| format!("integrity_check: {line}"))
+        .collect();
+    for row in sqlx::query("PRAGMA foreign_key_check")
+        .fetch_all(&mut *connection)
+        .await
+        .context("PRAGMA foreign_key_check")?
+    {
+        let table: String = row.try_get(0).unwrap_or_default();
+        let rowid: Option<i64> = row.try_get(1).unwrap_or_default();
+        let parent: String = row.try_get(2).unwrap_or_default();
+        problems.push(format!(
+            "foreign_key_check: a row of {table} (rowid {rowid:?}) names a missing row of {parent}"
+        ));
+    }
+    Ok(problems)
 }

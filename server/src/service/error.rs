@@ -46,6 +46,11 @@ pub enum ApiError {
     /// again later.
     #[error("{0}")]
     Unavailable(String),
+    /// The database cannot take writes for now (a full disk, a read-only
+    /// file); the message names the cause. Nothing was changed; try again
+    /// once the operator has made room.
+    #[error("{0}")]
+    StorageUnavailable(String),
     /// The method is not served on this path.
     #[error("method not allowed on this path")]
     MethodNotAllowed,
@@ -73,7 +78,9 @@ impl ApiError {
             ApiError::Conflict(_) => StatusCode::CONFLICT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
-            ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Unavailable(_) | ApiError::StorageUnavailable(_) => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -90,6 +97,7 @@ impl ApiError {
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::MethodNotAllowed => "method_not_allowed",
             ApiError::Unavailable(_) => "unavailable",
+            ApiError::StorageUnavailable(_) => "storage_unavailable",
             ApiError::Internal(_) => "internal",
         }
     }
@@ -126,6 +134,9 @@ impl IntoResponse for ApiError {
         if let ApiError::Internal(detail) = &self {
             tracing::error!(%detail, "internal error");
         }
+        if let ApiError::StorageUnavailable(message) = &self {
+            tracing::warn!(%message, "request refused: storage unavailable");
+        }
         (self.status(), Json(self.body())).into_response()
     }
 }
@@ -153,7 +164,24 @@ impl From<QueryRejection> for ApiError {
 
 impl From<crate::store::StoreError> for ApiError {
     fn from(error: crate::store::StoreError) -> ApiError {
-        ApiError::Internal(format!("store: {error}"))
+        match error.storage_fault() {
+            // The client can do nothing about it but wait, and must know
+            // that it is the disk, not its request: named, not hidden.
+            Some(fault) => ApiError::storage_unavailable(fault),
+            None => ApiError::Internal(format!("store: {error}")),
+        }
+    }
+}
+
+impl ApiError {
+    /// The 503 of a request that needs to write while the database cannot
+    /// take writes (see `WriterHandle::storage_fault`).
+    pub fn storage_unavailable(fault: crate::store::StorageFault) -> ApiError {
+        ApiError::StorageUnavailable(format!(
+            "{}: nothing new can be stored until the server's operator makes room \
+             or makes it writable again; what was already stored is safe",
+            fault.describe()
+        ))
     }
 }
 

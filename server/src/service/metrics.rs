@@ -1,5 +1,6 @@
 //! Counters for `/metrics`, in Prometheus's text format: sessions, steps,
-//! episodes, utterances by source, open sockets and recognition latency.
+//! episodes, utterances by source, open sockets, recognition latency, and
+//! whether the database takes writes.
 //! Counting is lock-free (atomics, relaxed: each figure stands alone), so the
 //! hot step loop pays one atomic add.
 
@@ -36,6 +37,11 @@ pub struct Gauges {
     pub sessions: usize,
     /// Sessions whose task runs (loaded in memory).
     pub sessions_loaded: usize,
+    /// Whether the store's writer is waiting out a storage fault (a full
+    /// disk, a read-only file), its writes kept in memory.
+    pub storage_unavailable: bool,
+    /// Writes that failed for the storage, every try counted.
+    pub storage_errors: u64,
 }
 
 impl Metrics {
@@ -174,6 +180,18 @@ impl Metrics {
             "Open audio streams (/listen).",
             &plain(self.listen_streams.load(Ordering::Relaxed).to_string()),
         );
+        metric(
+            "teachbot_storage_available",
+            "gauge",
+            "1 while the database takes writes; 0 while a full disk or a read-only file holds them in memory.",
+            &plain(u8::from(!gauges.storage_unavailable).to_string()),
+        );
+        metric(
+            "teachbot_storage_errors_total",
+            "counter",
+            "Writes that failed for the storage (disk full, read-only, input/output error), every retry counted.",
+            &plain(gauges.storage_errors.to_string()),
+        );
         let count = self.recognition_count.load(Ordering::Relaxed);
         let mut histogram: Vec<(String, String)> = RECOGNITION_BUCKETS_S
             .iter()
@@ -255,6 +273,8 @@ mod tests {
         let text = metrics.render(Gauges {
             sessions: 4,
             sessions_loaded: 2,
+            storage_unavailable: true,
+            storage_errors: 5,
         });
         for line in [
             "teachbot_sessions 4",
@@ -267,6 +287,8 @@ mod tests {
             "teachbot_utterances_total{source=\"rest\"} 1",
             "teachbot_utterances_total{source=\"ws\"} 0",
             "teachbot_live_sockets 1",
+            "teachbot_storage_available 0",
+            "teachbot_storage_errors_total 5",
             "teachbot_recognition_seconds_bucket{le=\"0.001\"} 0",
             "teachbot_recognition_seconds_bucket{le=\"0.005\"} 1",
             "teachbot_recognition_seconds_bucket{le=\"0.25\"} 1",
@@ -285,6 +307,10 @@ mod tests {
         let text = metrics.render(Gauges::default());
         assert!(
             text.lines().any(|l| l == "teachbot_live_sockets 0"),
+            "{text}"
+        );
+        assert!(
+            text.lines().any(|l| l == "teachbot_storage_available 1"),
             "{text}"
         );
     }

@@ -40,9 +40,12 @@ use tower_http::trace::TraceLayer;
 use crate::interpret::Vocabulary;
 use crate::service::auth::AccessPolicy;
 use crate::service::voice::VoiceConfig;
-use crate::store::{spawn_writer, Store, WriterHandle, WriterParams};
+use crate::store::{spawn_writer, Store, StoreError, WriterHandle, WriterParams};
 use registry::{Registry, SessionLimits};
 use routes::AppState;
+
+/// How long a stopping server waits for its last writes to be stored.
+const SHUTDOWN_FLUSH_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// Everything `serve` needs besides its listener.
 pub struct Service {
@@ -64,17 +67,10 @@ pub async fn open_service(
     let store = Store::open(database_url)
         .await
         .with_context(|| format!("open database {database_url}"))?;
-    let interrupted = store
-        .mark_running_episodes_interrupted()
+    let writer = spawn_writer(store.clone(), WriterParams::default());
+    mark_interrupted_episodes(&writer)
         .await
         .context("mark interrupted episodes")?;
-    if interrupted > 0 {
-        tracing::warn!(
-            interrupted,
-            "episodes were running when the server last stopped"
-        );
-    }
-    let writer = spawn_writer(store.clone(), WriterParams::default());
     let mut vocabularies = HashMap::new();
     for language in Vocabulary::BUILTIN_LANGUAGES {
         let vocabulary = Vocabulary::builtin(language)
@@ -96,6 +92,64 @@ pub async fn open_service(
         state: Arc::new(registry),
         writer,
     })
+}
+
+/// Marks the episodes the last process left running as interrupted, through
+/// the writer: on a database that takes no writes (a full disk, a read-only
+/// file) the server still starts, serves what is stored, refuses new work
+/// with 503 `storage_unavailable`, and the writer marks them as soon as it
+/// can, before any later write.
+async fn mark_interrupted_episodes(writer: &WriterHandle) -> anyhow::Result<()> {
+    let marking = {
+        let writer = writer.clone();
+        tokio::spawn(async move { writer.mark_running_episodes_interrupted().await })
+    };
+    let mut storage = writer.storage_fault_changes();
+    let fault = async {
+        loop {
+            if let Some(fault) = *storage.borrow_and_update() {
+                return fault;
+            }
+            if storage.changed().await.is_err() {
+                std::future::pending::<()>().await;
+            }
+        }
+    };
+    let mut marking = marking;
+    let report = |marked: Result<Result<u64, StoreError>, tokio::task::JoinError>| match marked {
+        Ok(Ok(0)) => Ok(()),
+        Ok(Ok(interrupted)) => {
+            tracing::warn!(
+                interrupted,
+                "episodes were running when the server last stopped"
+            );
+            Ok(())
+        }
+        Ok(Err(error)) => Err(anyhow::Error::new(error)),
+        Err(error) => Err(anyhow::Error::new(error)),
+    };
+    let outcome = tokio::select! {
+        biased;
+        marked = &mut marking => Ok(marked),
+        fault = fault => Err(fault),
+    };
+    match outcome {
+        Ok(marked) => report(marked),
+        Err(fault) => {
+            tracing::error!(
+                cause = fault.name(),
+                "starting on a database that takes no writes ({}): what is stored can be read; \
+                 new work is refused until it is writable again",
+                fault.describe(),
+            );
+            tokio::spawn(async move {
+                if let Err(error) = report(marking.await) {
+                    tracing::error!(error = %error, "could not mark interrupted episodes");
+                }
+            });
+            Ok(())
+        }
+    }
 }
 
 /// The router of every endpoint.
@@ -183,6 +237,15 @@ pub async fn serve(
         .context("serve");
     reaper.abort();
     served?;
-    service.writer.flush().await.context("flush the store")?;
+    // A database that takes no writes would hold the flush for as long as it
+    // lasts; a stopping server waits a while, then says what it drops.
+    match tokio::time::timeout(SHUTDOWN_FLUSH_WAIT, service.writer.flush()).await {
+        Ok(flushed) => flushed.context("flush the store")?,
+        Err(_) => tracing::error!(
+            cause = service.writer.storage_fault().map_or("unknown", |fault| fault.name()),
+            "stopping with writes not stored: the database took none for {} s",
+            SHUTDOWN_FLUSH_WAIT.as_secs()
+        ),
+    }
     Ok(())
 }

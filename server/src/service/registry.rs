@@ -205,6 +205,8 @@ impl Registry {
         Gauges {
             sessions: sessions.len(),
             sessions_loaded: sessions.values().filter(|e| e.task.is_some()).count(),
+            storage_unavailable: self.writer.storage_fault().is_some(),
+            storage_errors: self.writer.storage_errors(),
         }
     }
 

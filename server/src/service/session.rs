@@ -6,6 +6,12 @@
 //! no lock guards them. Every step row, episode and state reaches the store
 //! through the batching writer, in order; an episode's end is announced only
 //! after it has committed.
+//!
+//! While the writer waits out a storage fault (a full disk, a read-only
+//! file), the task ends its running episode at once (`storage_unavailable`),
+//! and refuses new episodes and teaching with a 503 naming the cause, so
+//! what waits in memory to be stored stays small; the ended episode is
+//! stored, and announced, once the storage is back.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -13,7 +19,7 @@ use std::time::Duration;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use tokio::sync::{broadcast, mpsc, oneshot, Notify};
+use tokio::sync::{broadcast, mpsc, oneshot, watch, Notify};
 use tokio::time::Instant;
 
 use crate::episode::{
@@ -35,8 +41,13 @@ use crate::service::wire::{
 };
 use crate::sim::World;
 use crate::store::{
-    EpisodeEndRow, EpisodeStartRow, SessionRow, StepRow, UtteranceRow, WriteCommand, WriterHandle,
+    EpisodeEndRow, EpisodeStartRow, SessionRow, StepRow, StorageFault, UtteranceRow, WriteCommand,
+    WriterHandle,
 };
+
+/// The end reason of an episode the session ended because the database
+/// stopped taking writes.
+pub const STORAGE_UNAVAILABLE_END: &str = "storage_unavailable";
 
 /// Steps run back to back at speed 0 before the task looks at its mailbox again.
 const FAST_BURST_STEPS: u32 = 256;
@@ -286,6 +297,8 @@ struct SessionTask {
     events: broadcast::Sender<Arc<ServerMessage>>,
     teachers: Arc<TeacherPresence>,
     running: Option<RunningEpisode>,
+    /// The storage fault the watchers were last told of, so each is told once.
+    announced_fault: Option<StorageFault>,
 }
 
 /// Starts a session's task and returns its handle.
@@ -313,6 +326,7 @@ pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
         events: events.clone(),
         teachers: teachers.clone(),
         running: None,
+        announced_fault: None,
     };
     tokio::spawn(task.run(mailbox));
     SessionHandle {
@@ -350,6 +364,8 @@ fn kind_name(kind: &InterpretationKind) -> &'static str {
 impl SessionTask {
     async fn run(mut self, mut mailbox: mpsc::Receiver<SessionCommand>) {
         let teachers = self.teachers.clone();
+        let mut storage = self.writer.storage_fault_changes();
+        let mut writer_running = true;
         loop {
             let next_step_at = self
                 .running
@@ -366,6 +382,16 @@ impl SessionTask {
                     None => break,
                 },
                 _ = teachers.changed.notified() => self.teacher_presence_changed(),
+                changed = storage.changed(), if writer_running => match changed {
+                    Ok(()) => {
+                        let fault = *storage.borrow_and_update();
+                        match fault {
+                            Some(fault) => self.storage_failed(fault).await,
+                            None => self.announced_fault = None,
+                        }
+                    }
+                    Err(_) => writer_running = false,
+                },
                 _ = tokio::time::sleep_until(teacher_lost_deadline.unwrap_or_else(Instant::now)),
                     if teacher_lost_deadline.is_some() => self.teacher_lost().await,
                 _ = tokio::time::sleep_until(next_step_at.unwrap_or_else(Instant::now)),
@@ -400,6 +426,53 @@ impl SessionTask {
             running.waiting_for_first_command = true;
             running.teacher_lost_deadline = Some(Instant::now() + TEACHER_LOST_GRACE);
             tracing::warn!(session = %self.row.id, "teacher connection lost during a trace: robot halted");
+        }
+    }
+
+    /// The writer cannot store: say so to every watcher and end the running
+    /// episode now, so that no more steps pile up in memory. The episode is
+    /// kept by the writer and stored once the storage is back.
+    async fn storage_failed(&mut self, fault: StorageFault) {
+        let running = self.running.as_ref().map(|running| running.number);
+        let message = match running {
+            Some(number) => format!(
+                "{}: episode {number} was ended and is kept in memory until it can be stored; \
+                 no new episode can start until then",
+                fault.describe()
+            ),
+            None => format!(
+                "{}: no new episode can start until it can be stored again",
+                fault.describe()
+            ),
+        };
+        if self.announced_fault != Some(fault) || running.is_some() {
+            self.announced_fault = Some(fault);
+            self.broadcast(ServerMessage::Error {
+                code: "storage_unavailable".into(),
+                message,
+            });
+        }
+        if running.is_some() {
+            tracing::warn!(
+                session = %self.row.id,
+                cause = fault.name(),
+                "storage unavailable: running episode ended",
+            );
+            if let Err(error) = self
+                .end_episode_because(Some(STORAGE_UNAVAILABLE_END))
+                .await
+            {
+                tracing::warn!(%error, session = %self.row.id, "episode end waits for the storage");
+            }
+        }
+    }
+
+    /// Refuses work that would have to be stored while the writer waits out
+    /// a storage fault.
+    fn refuse_while_storage_fails(&self) -> Result<(), ApiError> {
+        match self.writer.storage_fault() {
+            Some(fault) => Err(ApiError::storage_unavailable(fault)),
+            None => Ok(()),
         }
     }
 
@@ -580,6 +653,9 @@ impl SessionTask {
                 running.number
             )));
         }
+        // Refused before it starts: an episode that could not be stored
+        // would only grow what waits in memory.
+        self.refuse_while_storage_fails()?;
         let number = self.episodes_started + 1;
         let params = EpisodeParams {
             max_steps,
@@ -628,6 +704,12 @@ impl SessionTask {
         };
         let burst = if speed > 0.0 { 1 } else { FAST_BURST_STEPS };
         for _ in 0..burst {
+            // Checked at every step, so a fast episode stops within one
+            // step of the writer's first failure, not a burst later.
+            if let Some(fault) = self.writer.storage_fault() {
+                self.storage_failed(fault).await;
+                return;
+            }
             if !self.take_step().await {
                 self.end_episode_logged().await;
                 return;
@@ -724,6 +806,18 @@ impl SessionTask {
     /// Completes the running episode's update and commits it: its last
     /// steps, its summary and the whole state table in one transaction.
     async fn end_episode(&mut self) -> Result<EpisodeSummary, ApiError> {
+        self.end_episode_because(None).await
+    }
+
+    /// `end_episode`, with `reason` as the stored end reason instead of the
+    /// episode's own. If the storage fails before the end has committed, the
+    /// answer is a 503 at once (the session must not hang on the disk): the
+    /// writer keeps the end and stores it when it can, and only then is
+    /// `episode_ended` broadcast.
+    async fn end_episode_because(
+        &mut self,
+        reason: Option<&'static str>,
+    ) -> Result<EpisodeSummary, ApiError> {
         let Some(mut running) = self.running.take() else {
             return Err(ApiError::Conflict("no episode is running".into()));
         };
@@ -742,6 +836,9 @@ impl SessionTask {
         let ended_at = now_rfc3339();
         summary.ended_at = Some(ended_at.clone());
         summary.status = "ended".into();
+        if let Some(reason) = reason {
+            summary.end_reason = Some(reason.to_string());
+        }
         let end = EpisodeEndRow {
             session_id: self.row.id.clone(),
             number: running.number,
@@ -767,12 +864,30 @@ impl SessionTask {
                 .map_err(|error| ApiError::Internal(format!("writer: {error}")))?;
         }
         let states = state_rows(&self.row.id, &self.learner, &self.state_created_in);
-        let (done, committed) = oneshot::channel();
+        let (done, mut committed) = oneshot::channel();
         self.writer
             .send(WriteCommand::FinishEpisode { end, states, done })
             .await
             .map_err(|error| ApiError::Internal(format!("writer: {error}")))?;
-        match committed.await {
+        let mut storage = self.writer.storage_fault_changes();
+        let outcome = tokio::select! {
+            biased;
+            committed = &mut committed => Ok(committed),
+            fault = storage_failing(&mut storage) => Err(fault),
+        };
+        let committed = match outcome {
+            Ok(committed) => committed,
+            Err(fault) => {
+                self.announce_when_stored(committed, summary.clone());
+                return Err(ApiError::StorageUnavailable(format!(
+                    "{}: episode {} has ended and is kept in memory until it can be stored; \
+                     its end is announced then",
+                    fault.describe(),
+                    running.number
+                )));
+            }
+        };
+        match committed {
             Ok(Ok(())) => {}
             Ok(Err(error)) => return Err(ApiError::Internal(format!("finish episode: {error}"))),
             Err(_) => return Err(ApiError::Internal("writer dropped an episode".into())),
@@ -789,6 +904,40 @@ impl SessionTask {
         Ok(summary)
     }
 
+    /// Waits, off the session's task, for an episode's end that the storage
+    /// held up, and announces it once it has committed.
+    fn announce_when_stored(
+        &self,
+        committed: oneshot::Receiver<Result<(), crate::store::StoreError>>,
+        summary: EpisodeSummary,
+    ) {
+        let events = self.events.clone();
+        let session = self.row.id.clone();
+        tokio::spawn(async move {
+            match committed.await {
+                Ok(Ok(())) => {
+                    tracing::info!(
+                        session = %session,
+                        number = summary.number,
+                        "episode stored once the storage was back"
+                    );
+                    broadcast_to(&events, ServerMessage::EpisodeEnded(summary));
+                }
+                Ok(Err(error)) => tracing::error!(
+                    %error,
+                    session = %session,
+                    number = summary.number,
+                    "could not store an episode's end"
+                ),
+                Err(_) => tracing::error!(
+                    session = %session,
+                    number = summary.number,
+                    "the writer dropped an episode's end"
+                ),
+            }
+        });
+    }
+
     /// Applies an interpretation's events to the running episode, stores the
     /// utterance and tells the watchers.
     async fn apply_interpretation(
@@ -797,6 +946,8 @@ impl SessionTask {
         interpretation: Interpretation,
         source: UtteranceSource,
     ) -> Result<InterpretationWire, ApiError> {
+        // Nothing is applied that could not be stored with it.
+        self.refuse_while_storage_fails()?;
         self.metrics.count_utterance(source);
         let mut applied = false;
         let mut ends_episode = false;
@@ -849,5 +1000,18 @@ impl SessionTask {
             self.end_episode().await?;
         }
         Ok(wire)
+    }
+}
+
+/// Resolves with the storage fault once the writer reports one (at once if
+/// it already does); never, if the writer has stopped.
+async fn storage_failing(storage: &mut watch::Receiver<Option<StorageFault>>) -> StorageFault {
+    loop {
+        if let Some(fault) = *storage.borrow_and_update() {
+            return fault;
+        }
+        if storage.changed().await.is_err() {
+            std::future::pending::<()>().await;
+        }
     }
 }

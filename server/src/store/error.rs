@@ -103,6 +103,71 @@ impl StoreError {
     pub(crate) fn sql(operation: &'static str) -> impl FnOnce(sqlx::Error) -> StoreError {
         move |source| StoreError::Sql { operation, source }
     }
+
+    /// Whether this error is the storage failing (a full disk, a read-only
+    /// file, an input/output error) rather than the data: the same write can
+    /// succeed once the disk is writable again, so it is worth keeping and
+    /// retrying, and the client is told to wait rather than that it erred.
+    pub fn storage_fault(&self) -> Option<StorageFault> {
+        let source = match self {
+            StoreError::Sql { source, .. } | StoreError::Connect { source, .. } => source,
+            _ => return None,
+        };
+        match source {
+            sqlx::Error::Database(database_error) => {
+                // sqlx gives SQLite's extended result code; its low byte is
+                // the primary code (SQLITE_IOERR_WRITE is 778 = 10 + 3 * 256).
+                let code: i32 = database_error.code()?.parse().ok()?;
+                match code & 0xff {
+                    SQLITE_FULL => Some(StorageFault::Full),
+                    SQLITE_READONLY => Some(StorageFault::ReadOnly),
+                    SQLITE_IOERR | SQLITE_CANTOPEN => Some(StorageFault::Io),
+                    _ => None,
+                }
+            }
+            sqlx::Error::Io(_) => Some(StorageFault::Io),
+            _ => None,
+        }
+    }
+}
+
+/// SQLite's primary result codes that mean the storage, not the statement,
+/// failed (<https://www.sqlite.org/rescode.html>).
+const SQLITE_READONLY: i32 = 8;
+const SQLITE_IOERR: i32 = 10;
+const SQLITE_FULL: i32 = 13;
+const SQLITE_CANTOPEN: i32 = 14;
+
+/// Why the database cannot take writes for now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StorageFault {
+    /// `SQLITE_FULL`: the disk (or the file system's quota) has no room.
+    Full,
+    /// `SQLITE_READONLY`: the file or its file system is read-only.
+    ReadOnly,
+    /// `SQLITE_IOERR`, `SQLITE_CANTOPEN`: the disk reports an error, or the
+    /// file cannot be opened.
+    Io,
+}
+
+impl StorageFault {
+    /// The name used in logs and metrics labels.
+    pub fn name(self) -> &'static str {
+        match self {
+            StorageFault::Full => "disk_full",
+            StorageFault::ReadOnly => "read_only",
+            StorageFault::Io => "io_error",
+        }
+    }
+
+    /// The cause in words, for clients and the log.
+    pub fn describe(self) -> &'static str {
+        match self {
+            StorageFault::Full => "the database's disk is full",
+            StorageFault::ReadOnly => "the database is read-only",
+            StorageFault::Io => "the database's disk reports input/output errors",
+        }
+    }
 }
 
 impl From<Box<TrySendError<WriteCommand>>> for StoreError {

@@ -30,13 +30,15 @@ mod utterances;
 pub mod writer;
 
 use std::str::FromStr;
-use std::time::Duration;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use sqlx::migrate::Migrator;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::SqlitePool;
 
-pub use error::StoreError;
+pub use error::{StorageFault, StoreError};
 pub use rows::{
     EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, SessionRow, StateRow, StepRow,
     UtteranceRow,
@@ -63,6 +65,31 @@ const BEGIN_WRITE: &str = "BEGIN IMMEDIATE";
 #[derive(Clone, Debug)]
 pub struct Store {
     pool: SqlitePool,
+    retired: Arc<RetiredConnections>,
+}
+
+/// Which connections the pool must close rather than hand out again: those
+/// opened before the last storage fault. SQLite opens a file on a read-only
+/// file system read-only and keeps it so for the connection's life, so a
+/// connection from before the fault would go on failing after the file is
+/// writable again; a fresh one sees the file as it is now.
+#[derive(Debug)]
+struct RetiredConnections {
+    /// The pool's time origin.
+    origin: Instant,
+    /// Milliseconds after `origin` before which every opened connection is
+    /// retired; 0 for none.
+    opened_before_ms: AtomicU64,
+}
+
+impl RetiredConnections {
+    /// Whether a connection `age` old is still to be used.
+    fn keeps(&self, age: Duration) -> bool {
+        let opened_before_ms = self.opened_before_ms.load(Ordering::Relaxed);
+        let now_ms = self.origin.elapsed().as_millis() as u64;
+        let opened_ms = now_ms.saturating_sub(age.as_millis() as u64);
+        opened_before_ms == 0 || opened_ms >= opened_before_ms
+    }
 }
 
 impl Store {
@@ -96,13 +123,37 @@ impl Store {
                 }
             })?;
         }
+        let retired = Arc::new(RetiredConnections {
+            origin: Instant::now(),
+            opened_before_ms: AtomicU64::new(0),
+        });
+        let (on_acquire, on_release) = (retired.clone(), retired.clone());
         let pool = SqlitePoolOptions::new()
             .max_connections(MAX_CONNECTIONS)
+            .before_acquire(move |_, meta| {
+                let keep = on_acquire.keeps(meta.age);
+                Box::pin(async move { Ok(keep) })
+            })
+            .after_release(move |_, meta| {
+                let keep = on_release.keeps(meta.age);
+                Box::pin(async move { Ok(keep) })
+            })
             .connect_with(options)
             .await
             .map_err(|source| StoreError::Connect { path, source })?;
         MIGRATOR.run(&pool).await.map_err(StoreError::Migrate)?;
-        Ok(Store { pool })
+        Ok(Store { pool, retired })
+    }
+
+    /// Closes every connection opened until now as it is next released or
+    /// acquired, so later statements run on fresh ones. The writer calls it
+    /// after a storage fault (see [`RetiredConnections`]).
+    pub fn retire_connections(&self) {
+        let now_ms = self.retired.origin.elapsed().as_millis() as u64;
+        // A connection opened in this same millisecond is retired too.
+        self.retired
+            .opened_before_ms
+            .fetch_max(now_ms + 1, Ordering::Relaxed);
     }
 
     /// Closes every connection, waiting for those in use to be returned.

@@ -5,11 +5,23 @@
 //! buffer that is written in one transaction when it holds `max_batch_rows`,
 //! when `max_delay` has passed since its first row, and before any other
 //! command, so order is kept. An episode's end takes that episode's buffered
-//! steps into its own transaction. A failed write is logged and, where the
-//! command carries a `done` channel, reported there; it never stops the task.
-//! When every handle is gone the task writes what it holds and exits.
+//! steps into its own transaction. A write that fails for its data (a broken
+//! constraint) is logged and, where the command carries a `done` channel,
+//! reported there; it never stops the task.
+//!
+//! A write that fails for the storage (a full disk, a read-only file, an
+//! input/output error: [`StoreError::storage_fault`]) is kept and tried
+//! again, with pauses growing to [`MAX_RETRY_PAUSE`], until it succeeds;
+//! everything sent after it waits behind it in the queue, so nothing is lost
+//! and the order is kept. Meanwhile [`WriterHandle::storage_fault`] names the
+//! fault, so the service refuses new work instead of piling it up, and the
+//! log says once that the storage failed and once that it is back. When
+//! every handle is gone the task writes what it holds and exits.
 
 use std::fmt;
+use std::future::Future;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 use sqlx::error::ErrorKind;
@@ -17,7 +29,16 @@ use tokio::sync::mpsc::error::TrySendError;
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::Instant;
 
-use super::{EpisodeEndRow, EpisodeStartRow, StateRow, StepRow, Store, StoreError, UtteranceRow};
+use super::{
+    EpisodeEndRow, EpisodeStartRow, StateRow, StepRow, StorageFault, Store, StoreError,
+    UtteranceRow,
+};
+
+/// The first pause before a write that failed for the storage is tried again.
+pub const FIRST_RETRY_PAUSE: Duration = Duration::from_millis(100);
+/// The longest pause between two tries of a write the storage refuses: how
+/// long, at most, the writer takes to notice that the disk is writable again.
+pub const MAX_RETRY_PAUSE: Duration = Duration::from_secs(1);
 
 /// Tunables of the writer.
 #[derive(Clone, Debug, PartialEq)]
@@ -61,6 +82,12 @@ pub enum WriteCommand {
         /// Told whether the episode's end committed.
         done: oneshot::Sender<Result<(), StoreError>>,
     },
+    /// Mark every running episode interrupted (at start-up: none survives
+    /// its process), with `Store::mark_running_episodes_interrupted`.
+    MarkRunningEpisodesInterrupted {
+        /// Told how many episodes were marked.
+        done: oneshot::Sender<Result<u64, StoreError>>,
+    },
     /// Write the buffered steps now.
     Flush {
         /// Told whether every buffered step committed.
@@ -75,17 +102,33 @@ pub struct WriterHandle {
     commands: mpsc::Sender<WriteCommand>,
     /// Never sent on; its sender is dropped when the task exits.
     stopped: watch::Receiver<()>,
+    /// The storage fault the writer is waiting out, `None` while writes succeed.
+    fault: watch::Receiver<Option<StorageFault>>,
+    /// Writes that failed for the storage, each try counted.
+    storage_errors: Arc<AtomicU64>,
 }
 
 /// Starts a writer task on the current tokio runtime.
 pub fn spawn_writer(store: Store, params: WriterParams) -> WriterHandle {
     let (commands, receiver) = mpsc::channel(params.queue_capacity.max(1));
     let (stopped_sender, stopped) = watch::channel(());
+    let (fault_sender, fault) = watch::channel(None);
+    let storage_errors = Arc::new(AtomicU64::new(0));
+    let health = Health {
+        store: store.clone(),
+        fault: fault_sender,
+        storage_errors: storage_errors.clone(),
+    };
     tokio::spawn(async move {
-        run_writer(store, params, receiver).await;
+        run_writer(store, params, receiver, health).await;
         drop(stopped_sender);
     });
-    WriterHandle { commands, stopped }
+    WriterHandle {
+        commands,
+        stopped,
+        fault,
+        storage_errors,
+    }
 }
 
 impl WriterHandle {
@@ -118,6 +161,32 @@ impl WriterHandle {
         answer.await.map_err(|_| StoreError::WriterClosed)?
     }
 
+    /// The storage fault the writer is waiting out (its queued writes kept
+    /// in memory until they can be stored), or `None` while writes succeed.
+    pub fn storage_fault(&self) -> Option<StorageFault> {
+        *self.fault.borrow()
+    }
+
+    /// A receiver that sees every change of [`WriterHandle::storage_fault`].
+    pub fn storage_fault_changes(&self) -> watch::Receiver<Option<StorageFault>> {
+        self.fault.clone()
+    }
+
+    /// How many writes have failed for the storage since the start, every
+    /// try counted.
+    pub fn storage_errors(&self) -> u64 {
+        self.storage_errors.load(Ordering::Relaxed)
+    }
+
+    /// Marks every running episode interrupted (see
+    /// `WriteCommand::MarkRunningEpisodesInterrupted`) and waits until done.
+    pub async fn mark_running_episodes_interrupted(&self) -> Result<u64, StoreError> {
+        let (done, answer) = oneshot::channel();
+        self.send(WriteCommand::MarkRunningEpisodesInterrupted { done })
+            .await?;
+        answer.await.map_err(|_| StoreError::WriterClosed)?
+    }
+
     /// Writes every step queued so far and waits until they have committed.
     pub async fn flush(&self) -> Result<(), StoreError> {
         let (done, answer) = oneshot::channel();
@@ -133,6 +202,7 @@ impl WriterHandle {
         let WriterHandle {
             commands,
             mut stopped,
+            ..
         } = self;
         let was_last = commands.strong_count() == 1;
         drop(commands);
@@ -168,11 +238,83 @@ impl StepBuffer {
     }
 }
 
+/// The writer's view of the storage: it publishes the fault it is waiting
+/// out, counts failed tries and logs the changes.
+struct Health {
+    store: Store,
+    fault: watch::Sender<Option<StorageFault>>,
+    storage_errors: Arc<AtomicU64>,
+}
+
+impl Health {
+    /// A try of `what` failed for the storage.
+    fn failed(&self, fault: StorageFault, what: &str, error: &StoreError) {
+        self.storage_errors.fetch_add(1, Ordering::Relaxed);
+        // A connection opened read-only stays so; later tries need new ones.
+        self.store.retire_connections();
+        if *self.fault.borrow() != Some(fault) {
+            tracing::error!(
+                cause = fault.name(),
+                error = %ErrorChain(error),
+                "storage unavailable: {}; {what} failed and is kept in memory, \
+                 with every write after it, and tried again until it succeeds",
+                fault.describe(),
+            );
+            self.fault.send_replace(Some(fault));
+        }
+    }
+
+    /// A write succeeded: if the storage had failed, it is back.
+    fn succeeded(&self) {
+        if let Some(fault) = self.fault.send_replace(None) {
+            tracing::warn!(
+                cause = fault.name(),
+                storage_errors = self.storage_errors.load(Ordering::Relaxed),
+                "storage writable again: the writes kept in memory are being stored",
+            );
+        }
+    }
+}
+
+/// Runs `attempt` until it succeeds or fails for a reason other than the
+/// storage (that error is the caller's to report). While the storage fails,
+/// `health` says so, and the pause between tries grows from
+/// [`FIRST_RETRY_PAUSE`] to [`MAX_RETRY_PAUSE`]. Every attempt must be safe
+/// to repeat: each is one transaction, which a failure rolls back whole.
+async fn until_stored<T, F, Fut>(
+    health: &Health,
+    what: &str,
+    mut attempt: F,
+) -> Result<T, StoreError>
+where
+    F: FnMut() -> Fut,
+    Fut: Future<Output = Result<T, StoreError>>,
+{
+    let mut pause = FIRST_RETRY_PAUSE;
+    loop {
+        match attempt().await {
+            Err(error) => match error.storage_fault() {
+                Some(fault) => {
+                    health.failed(fault, what, &error);
+                    tokio::time::sleep(pause).await;
+                    pause = (pause * 2).min(MAX_RETRY_PAUSE);
+                }
+                None => return Err(error),
+            },
+            Ok(value) => {
+                health.succeeded();
+                return Ok(value);
+            }
+        }
+    }
+}
+
 /// The writer task: processes commands in order until every handle is gone.
 async fn run_writer(
     store: Store,
     params: WriterParams,
     mut commands: mpsc::Receiver<WriteCommand>,
+    health: Health,
 ) {
     let max_batch_rows = params.max_batch_rows.max(1);
     let mut buffer = StepBuffer {
@@ -187,7 +329,7 @@ async fn run_writer(
                 // hold buffered steps back past it.
                 biased;
                 () = tokio::time::sleep_until(deadline) => {
-                    let _ = write_steps(&store, &buffer.take()).await;
+                    let _ = write_steps(&store, &health, &buffer.take()).await;
                     continue;
                 }
                 command = commands.recv() => command,
@@ -198,12 +340,14 @@ async fn run_writer(
             WriteCommand::Step(row) => {
                 buffer.push(row, params.max_delay);
                 if buffer.rows.len() >= max_batch_rows {
-                    let _ = write_steps(&store, &buffer.take()).await;
+                    let _ = write_steps(&store, &health, &buffer.take()).await;
                 }
             }
             WriteCommand::StartEpisode(row) => {
-                let _ = write_steps(&store, &buffer.take()).await;
-                if let Err(error) = store.start_episode(&row).await {
+                let _ = write_steps(&store, &health, &buffer.take()).await;
+                let started =
+                    until_stored(&health, "start episode", || store.start_episode(&row)).await;
+                if let Err(error) = started {
                     tracing::error!(
                         session_id = %row.session_id,
                         episode_number = row.number,
@@ -213,8 +357,11 @@ async fn run_writer(
                 }
             }
             WriteCommand::Utterance(row) => {
-                let _ = write_steps(&store, &buffer.take()).await;
-                if let Err(error) = store.insert_utterance(&row).await {
+                let _ = write_steps(&store, &health, &buffer.take()).await;
+                let inserted =
+                    until_stored(&health, "insert utterance", || store.insert_utterance(&row))
+                        .await;
+                if let Err(error) = inserted {
                     tracing::error!(
                         session_id = %row.session_id,
                         error = %ErrorChain(&error),
@@ -223,16 +370,24 @@ async fn run_writer(
                 }
             }
             WriteCommand::FinishEpisode { end, states, done } => {
-                let result = finish_episode(&store, &end, buffer.take(), &states).await;
+                let result = finish_episode(&store, &health, &end, buffer.take(), &states).await;
                 // The caller may have stopped waiting; the result is logged anyway.
                 let _ = done.send(result);
             }
+            WriteCommand::MarkRunningEpisodesInterrupted { done } => {
+                let _ = write_steps(&store, &health, &buffer.take()).await;
+                let marked = until_stored(&health, "mark running episodes interrupted", || {
+                    store.mark_running_episodes_interrupted()
+                })
+                .await;
+                let _ = done.send(marked);
+            }
             WriteCommand::Flush { done } => {
-                let _ = done.send(write_steps(&store, &buffer.take()).await);
+                let _ = done.send(write_steps(&store, &health, &buffer.take()).await);
             }
         }
     }
-    let _ = write_steps(&store, &buffer.take()).await;
+    let _ = write_steps(&store, &health, &buffer.take()).await;
 }
 
 /// Ends an episode with its buffered steps. Buffered steps of other episodes
@@ -241,6 +396,7 @@ async fn run_writer(
 /// order is kept.
 async fn finish_episode(
     store: &Store,
+    health: &Health,
     end: &EpisodeEndRow,
     buffered: Vec<StepRow>,
     states: &[StateRow],
@@ -248,8 +404,11 @@ async fn finish_episode(
     let (own, others): (Vec<StepRow>, Vec<StepRow>) = buffered
         .into_iter()
         .partition(|row| row.session_id == end.session_id && row.episode_number == end.number);
-    let _ = write_steps(store, &others).await;
-    let result = store.finish_episode(end, &own, states).await;
+    let _ = write_steps(store, health, &others).await;
+    let result = until_stored(health, "finish episode", || {
+        store.finish_episode(end, &own, states)
+    })
+    .await;
     if let Err(error) = &result {
         tracing::error!(
             session_id = %end.session_id,
@@ -263,11 +422,16 @@ async fn finish_episode(
     result
 }
 
-/// Writes `rows` in one transaction. If a row breaks a constraint, the batch
-/// is retried row by row so that only the bad rows are lost; each lost row is
-/// logged. Returns the first error, if any row was lost.
-async fn write_steps(store: &Store, rows: &[StepRow]) -> Result<(), StoreError> {
-    let Err(batch_error) = store.append_steps(rows).await else {
+/// Writes `rows` in one transaction, tried again while the storage fails.
+/// If a row breaks a constraint, the batch is retried row by row so that
+/// only the bad rows are lost; each lost row is logged. Returns the first
+/// error, if any row was lost.
+async fn write_steps(store: &Store, health: &Health, rows: &[StepRow]) -> Result<(), StoreError> {
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let Err(batch_error) = until_stored(health, "append steps", || store.append_steps(rows)).await
+    else {
         return Ok(());
     };
     if rows.len() == 1 || !breaks_a_constraint(&batch_error) {
@@ -276,7 +440,9 @@ async fn write_steps(store: &Store, rows: &[StepRow]) -> Result<(), StoreError> 
     }
     let mut first_error = None;
     for row in rows {
-        if let Err(error) = store.append_steps(std::slice::from_ref(row)).await {
+        let one = std::slice::from_ref(row);
+        if let Err(error) = until_stored(health, "append a step", || store.append_steps(one)).await
+        {
             tracing::error!(
                 session_id = %row.session_id,
                 episode_number = row.episode_number,
@@ -328,7 +494,7 @@ impl fmt::Display for ErrorChain<'_> {
 mod tests {
     use super::super::fixtures::{
         episode_end, episode_start, open_fresh, open_with_running_episode, session_row, state_rows,
-        step_row, utterance_row,
+        step_row, url_of, utterance_row,
     };
     use super::super::EpisodeStatus;
     use super::*;
@@ -597,6 +763,55 @@ mod tests {
             .unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 1);
         assert_eq!(store.states("s1").await.unwrap().len(), 2);
+    }
+
+    #[tokio::test]
+    async fn a_write_the_storage_refuses_is_kept_and_tried_again_not_dropped() {
+        let (dir, store) = open_with_running_episode().await;
+        // The same file opened read-only: every write fails with
+        // SQLITE_READONLY, as on a file system mounted read-only.
+        let read_only = Store::open(&format!("{}?mode=ro", url_of(&dir)))
+            .await
+            .unwrap();
+        let writer = spawn_writer(read_only, params(512, NEVER));
+        assert_eq!(writer.storage_fault(), None);
+        writer
+            .send(WriteCommand::Step(step_row("s1", 1, 0)))
+            .await
+            .unwrap();
+        let (done, mut flushed) = oneshot::channel();
+        writer.send(WriteCommand::Flush { done }).await.unwrap();
+        writer
+            .storage_fault_changes()
+            .wait_for(Option::is_some)
+            .await
+            .unwrap();
+        assert_eq!(writer.storage_fault(), Some(StorageFault::ReadOnly));
+        // It goes on trying; the bound only keeps a broken writer from
+        // hanging the test.
+        for _ in 0..1000 {
+            if writer.storage_errors() >= 2 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        assert!(writer.storage_errors() >= 2);
+        // The flush is not answered: its step is kept, not reported lost.
+        assert!(matches!(
+            flushed.try_recv(),
+            Err(oneshot::error::TryRecvError::Empty)
+        ));
+        assert!(store.steps("s1", 1).await.unwrap().is_empty());
+    }
+
+    #[test]
+    fn errors_of_the_data_are_no_storage_fault() {
+        assert_eq!(StoreError::WriterClosed.storage_fault(), None);
+        let closed = StoreError::Sql {
+            operation: "append steps",
+            source: sqlx::Error::PoolClosed,
+        };
+        assert_eq!(closed.storage_fault(), None);
     }
 
     #[tokio::test]
