@@ -1,10 +1,11 @@
 //! A real `teachbot serve` process on port 0 with its own database, and thin
 //! HTTP and WebSocket clients for it (one method per endpoint).
 
+use std::io::Write;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{anyhow, bail, Context};
@@ -26,6 +27,9 @@ pub struct TestServer {
     /// The folder of a server started with [`TestServer::start_fresh`],
     /// removed once the server is gone.
     _temp_dir: Option<tempfile::TempDir>,
+    /// Every line the server wrote, stdout (its log) and stderr (where a
+    /// panic is reported) interleaved as they were read.
+    log: Arc<Mutex<Vec<String>>>,
 }
 
 impl TestServer {
@@ -90,18 +94,40 @@ impl TestServer {
             .args(extra_args)
             .env("RUST_LOG", "teachbot=warn")
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
+            .stderr(Stdio::piped())
             .spawn()
             .with_context(|| format!("start {}", binary.display()))?;
         let stdout = child.stdout.take().context("server stdout")?;
+        let stderr = child.stderr.take().context("server stderr")?;
+        let log = Arc::new(Mutex::new(Vec::new()));
         let (lines, line_box) = mpsc::channel();
-        std::thread::spawn(move || {
-            // Keeps draining after the start-up line is read, so the
-            // server's later log lines never meet a closed pipe.
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                let _ = lines.send(line);
-            }
-        });
+        {
+            let log = log.clone();
+            std::thread::spawn(move || {
+                // Keeps draining after the start-up line is read, so the
+                // server's later log lines never meet a closed pipe.
+                for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                    if let Ok(mut log) = log.lock() {
+                        log.push(line.clone());
+                    }
+                    let _ = lines.send(line);
+                }
+            });
+        }
+        {
+            let log = log.clone();
+            std::thread::spawn(move || {
+                // Kept for `log_lines` and passed on to the test's own
+                // stderr (past the test harness's capture, as an inherited
+                // stderr was), so a failing run still shows what the server said.
+                for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                    let _ = writeln!(std::io::stderr().lock(), "{line}");
+                    if let Ok(mut log) = log.lock() {
+                        log.push(line);
+                    }
+                }
+            });
+        }
         let base_url = loop {
             let line = match line_box.recv_timeout(Duration::from_secs(60)) {
                 Ok(line) => line,
@@ -119,6 +145,7 @@ impl TestServer {
             base_url,
             db_path: db_path.to_path_buf(),
             _temp_dir: None,
+            log,
         };
         let health: Value = reqwest::get(format!("{}/healthz", server.base_url))
             .await
@@ -157,6 +184,30 @@ impl TestServer {
         metric_sample(&text, name).with_context(|| format!("no sample {name} in\n{text}"))
     }
 
+    /// Every line the server has written so far, on stdout (its log) and
+    /// stderr (panics), in the order they were read.
+    pub fn log_lines(&self) -> Vec<String> {
+        self.log.lock().map(|log| log.clone()).unwrap_or_default()
+    }
+
+    /// The lines of the server's output that report a panic (Rust's panic
+    /// hook writes `thread '...' panicked at ...`).
+    pub fn panic_lines(&self) -> Vec<String> {
+        self.log_lines()
+            .into_iter()
+            .filter(|line| line.contains("panicked"))
+            .collect()
+    }
+
+    /// Every row of every table of the server's database, and its schema,
+    /// as text in a stable order (tables by name, rows sorted), read
+    /// through a read-only connection: two dumps are equal exactly when
+    /// the database holds the same data. Rows a writer has not committed
+    /// yet are not seen; wait for the sessions to be idle first.
+    pub async fn database_dump(&self) -> anyhow::Result<Vec<String>> {
+        database_dump(&self.db_path).await
+    }
+
     /// The server's process id (to read its memory from /proc).
     pub fn pid(&self) -> u32 {
         self.child.id()
@@ -191,6 +242,60 @@ impl Drop for TestServer {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// See [`TestServer::database_dump`]: the schema and every row of the
+/// SQLite database at `db_path`, as text, tables by name and rows sorted.
+pub async fn database_dump(db_path: &Path) -> anyhow::Result<Vec<String>> {
+    use sqlx::{Connection, Row};
+    let mut connection = open_database_read_only(db_path).await?;
+    let mut dump = Vec::new();
+    let schema =
+        sqlx::query("SELECT type, name, coalesce(sql, '') FROM sqlite_master ORDER BY type, name")
+            .fetch_all(&mut connection)
+            .await
+            .context("read the schema")?;
+    let mut tables = Vec::new();
+    for row in &schema {
+        let (kind, name, sql): (String, String, String) = (row.get(0), row.get(1), row.get(2));
+        if kind == "table" {
+            tables.push(name.clone());
+        }
+        dump.push(format!("{kind} {name}: {sql}"));
+    }
+    for table in tables {
+        let columns: Vec<String> = sqlx::query(&format!("PRAGMA table_info(\"{table}\")"))
+            .fetch_all(&mut connection)
+            .await
+            .with_context(|| format!("columns of {table}"))?
+            .iter()
+            .map(|row| row.get::<String, _>("name"))
+            .collect();
+        // quote() renders every SQLite value (blobs as X'..', reals exactly)
+        // as text, so rows compare and sort as strings.
+        let select = format!(
+            "SELECT {} FROM \"{table}\"",
+            columns
+                .iter()
+                .map(|column| format!("quote(\"{column}\")"))
+                .collect::<Vec<_>>()
+                .join(" || ',' || ")
+        );
+        let mut rows: Vec<String> = sqlx::query(&select)
+            .fetch_all(&mut connection)
+            .await
+            .with_context(|| format!("rows of {table}"))?
+            .iter()
+            .map(|row| format!("{table}: {}", row.get::<String, _>(0)))
+            .collect();
+        rows.sort();
+        dump.extend(rows);
+    }
+    connection
+        .close()
+        .await
+        .context("close the dump's connection")?;
+    Ok(dump)
 }
 
 /// The value of the sample `name` (with its labels) in a Prometheus text

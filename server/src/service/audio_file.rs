@@ -5,13 +5,13 @@
 
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::HeaderMap;
 use serde::Serialize;
 use utoipa::ToSchema;
 
 use crate::service::auth::bearer_token;
-use crate::service::error::{ApiError, ApiJson, ErrorBody};
+use crate::service::error::{ApiError, ApiJson, ApiPath, ErrorBody};
 use crate::service::listen::{apply_final_result, final_json};
 use crate::service::routes::AppState;
 use crate::service::session::SessionCommand;
@@ -62,7 +62,7 @@ pub struct AudioRecognitionWire {
         (status = 413, body = ErrorBody)))]
 pub async fn post_audio(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<ApiJson<AudioRecognitionWire>, ApiError> {

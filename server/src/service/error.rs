@@ -2,7 +2,7 @@
 //! `{"error": {"code", "message"}}` with a fitting status. Internal details are
 //! logged, never sent to the client.
 
-use axum::extract::rejection::{JsonRejection, QueryRejection};
+use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -162,6 +162,22 @@ impl From<QueryRejection> for ApiError {
     }
 }
 
+/// A path segment that does not decode (`%FF` is no UTF-8) or does not
+/// parse. Without this, axum answers such a request with a plain-text 400,
+/// the one error of the API that would not be JSON.
+impl From<PathRejection> for ApiError {
+    fn from(rejection: PathRejection) -> ApiError {
+        match rejection {
+            PathRejection::FailedToDeserializePathParams(error) => {
+                ApiError::bad_request("invalid_path", error.body_text())
+            }
+            // A handler asking for parameters its route does not have: our
+            // bug, not the client's.
+            other => ApiError::Internal(format!("path parameters: {}", other.body_text())),
+        }
+    }
+}
+
 impl From<crate::store::StoreError> for ApiError {
     fn from(error: crate::store::StoreError) -> ApiError {
         match error.storage_fault() {
@@ -201,6 +217,13 @@ impl<T: Serialize> IntoResponse for ApiJson<T> {
 #[derive(Debug, Clone, Copy, Default, axum::extract::FromRequestParts)]
 #[from_request(via(axum::extract::Query), rejection(ApiError))]
 pub struct ApiQuery<T>(pub T);
+
+/// `axum::extract::Path`, with its rejections turned into [`ApiError`]:
+/// every handler takes its path segments through it, so no segment, however
+/// odd, gets an answer of another shape.
+#[derive(Debug, Clone, Copy, Default, axum::extract::FromRequestParts)]
+#[from_request(via(axum::extract::Path), rejection(ApiError))]
+pub struct ApiPath<T>(pub T);
 
 /// The error for a request to a WebSocket endpoint that is not an upgrade.
 pub fn not_a_websocket(

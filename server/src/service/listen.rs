@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
 use serde::Deserialize;
@@ -24,7 +24,7 @@ use serde_json::{json, Value};
 use tokio::sync::mpsc;
 
 use crate::service::auth::bearer_token;
-use crate::service::error::{not_a_websocket, ApiError, ApiQuery};
+use crate::service::error::{not_a_websocket, ApiError, ApiPath, ApiQuery};
 use crate::service::metrics::Metrics;
 use crate::service::registry::SessionLimits;
 use crate::service::routes::AppState;
@@ -53,7 +53,7 @@ pub struct ListenQuery {
         (status = 409, body = crate::service::error::ErrorBody, description = "no speech engine for the session's language")))]
 pub async fn session_listen(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     ApiQuery(query): ApiQuery<ListenQuery>,
     headers: HeaderMap,
     upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,

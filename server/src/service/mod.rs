@@ -21,6 +21,7 @@ pub mod params;
 pub mod registry;
 pub mod routes;
 pub mod session;
+pub mod unread_body;
 pub mod voice;
 pub mod wire;
 pub mod ws;
@@ -195,6 +196,8 @@ pub fn router(state: AppState) -> Router {
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(TraceLayer::new_for_http())
+        // Outermost, so it sees every route's answer, the fallbacks' too.
+        .layer(axum::middleware::from_fn(unread_body::drain_unread_body))
         .with_state(state)
 }
 

@@ -3,14 +3,14 @@
 
 use std::sync::Arc;
 
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::IntoResponse;
 
 use crate::episode::EpisodeMode;
 use crate::service::auth::bearer_token;
 use crate::service::convert::{episode_summary, step_wire, world_wire};
-use crate::service::error::{ApiError, ApiJson, ErrorBody};
+use crate::service::error::{ApiError, ApiJson, ApiPath, ErrorBody};
 use crate::service::registry::Registry;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::service::wire::{
@@ -78,7 +78,7 @@ pub async fn page_style() -> ([(axum::http::HeaderName, &'static str); 1], &'sta
     responses((status = 200, body = VocabularyWire), (status = 404, body = ErrorBody)))]
 pub async fn get_vocabulary(
     State(registry): State<AppState>,
-    Path(language): Path<String>,
+    ApiPath(language): ApiPath<String>,
 ) -> Result<ApiJson<VocabularyWire>, ApiError> {
     let vocabulary = registry
         .vocabulary(&language)
@@ -153,7 +153,7 @@ pub async fn create_session(
     responses((status = 200, body = SessionStatus), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
 pub async fn get_session(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
 ) -> Result<ApiJson<SessionStatus>, ApiError> {
     let session = authorized(&registry, &id, &headers).await?;
@@ -168,7 +168,7 @@ pub async fn get_session(
         (status = 401, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn start_episode(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
     ApiJson(request): ApiJson<StartEpisodeRequest>,
 ) -> Result<(StatusCode, ApiJson<EpisodeSummary>), ApiError> {
@@ -215,7 +215,7 @@ pub async fn start_episode(
     responses((status = 200, body = EpisodeSummary), (status = 401, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn stop_episode(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
 ) -> Result<ApiJson<EpisodeSummary>, ApiError> {
     let session = authorized(&registry, &id, &headers).await?;
@@ -230,7 +230,7 @@ pub async fn stop_episode(
     responses((status = 200, body = [EpisodeSummary]), (status = 401, body = ErrorBody)))]
 pub async fn list_episodes(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
 ) -> Result<ApiJson<Vec<EpisodeSummary>>, ApiError> {
     authorized(&registry, &id, &headers).await?;
@@ -245,7 +245,7 @@ pub async fn list_episodes(
     responses((status = 200, body = [StepWire]), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
 pub async fn episode_steps(
     State(registry): State<AppState>,
-    Path((id, number)): Path<(String, String)>,
+    ApiPath((id, number)): ApiPath<(String, String)>,
     headers: HeaderMap,
 ) -> Result<ApiJson<Vec<StepWire>>, ApiError> {
     authorized(&registry, &id, &headers).await?;
@@ -272,7 +272,7 @@ pub async fn episode_steps(
     responses((status = 200, body = PolicyWire), (status = 401, body = ErrorBody)))]
 pub async fn policy(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
 ) -> Result<ApiJson<PolicyWire>, ApiError> {
     let session = authorized(&registry, &id, &headers).await?;
@@ -285,7 +285,7 @@ pub async fn policy(
     responses((status = 200, body = InterpretationWire), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody)))]
 pub async fn post_utterance(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
     ApiJson(request): ApiJson<UtteranceRequest>,
 ) -> Result<ApiJson<InterpretationWire>, ApiError> {

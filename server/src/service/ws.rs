@@ -7,8 +7,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{Path, State};
+use axum::extract::ws::{close_code, CloseFrame, Message, WebSocket, WebSocketUpgrade};
+use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
 use futures_util::{SinkExt, StreamExt};
@@ -17,14 +17,23 @@ use tokio::sync::{broadcast, mpsc};
 
 use crate::learn::Action;
 use crate::service::auth::bearer_token;
-use crate::service::error::{not_a_websocket, ApiError, ApiQuery};
+use crate::service::error::{not_a_websocket, ApiError, ApiPath, ApiQuery};
 use crate::service::registry::{Access, Registry};
 use crate::service::routes::{check_utterance, AppState};
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::service::wire::{ClientMessage, LiveStep, ServerMessage};
 
-/// Longest client message accepted, bytes.
-const MAX_CLIENT_MESSAGE_BYTES: usize = 8 * 1024;
+/// Longest client message accepted, bytes; a longer one is answered with
+/// `message_too_large` and the socket goes on.
+pub const MAX_CLIENT_MESSAGE_BYTES: usize = 8 * 1024;
+
+/// Longest message the socket reads at all, bytes. Above
+/// [`MAX_CLIENT_MESSAGE_BYTES`] and up to this, the message is read and
+/// refused with an answer (as `/listen` does with its frames); a client that
+/// sends a little too much learns why instead of losing its connection. Past
+/// this the protocol cannot read on: the client gets an error message and a
+/// close frame.
+pub const MAX_SOCKET_MESSAGE_BYTES: usize = 64 * 1024;
 
 /// Query of the WebSocket URL.
 #[derive(Debug, Deserialize)]
@@ -42,7 +51,7 @@ pub struct WsQuery {
         (status = 401, body = crate::service::error::ErrorBody)))]
 pub async fn session_socket(
     State(registry): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     ApiQuery(query): ApiQuery<WsQuery>,
     headers: HeaderMap,
     upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
@@ -55,7 +64,8 @@ pub async fn session_socket(
     // as an upgrade would.
     let upgrade = upgrade.map_err(not_a_websocket)?;
     Ok(upgrade
-        .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
+        .max_message_size(MAX_SOCKET_MESSAGE_BYTES)
+        .max_frame_size(MAX_SOCKET_MESSAGE_BYTES)
         .on_upgrade(move |socket| {
             let open = registry.metrics().live_socket_opened();
             async move {
@@ -127,7 +137,18 @@ async fn run_socket(socket: WebSocket, session: SessionHandle, access: Access, l
             let message = tokio::select! {
                 reply = reply_box.recv() => match reply {
                     Some(reply) => reply,
-                    None => break,
+                    None => {
+                        // The reader gave up on a message the protocol
+                        // refused (its error is sent above): close properly
+                        // rather than drop the connection.
+                        let _ = sink
+                            .send(Message::Close(Some(CloseFrame {
+                                code: close_code::POLICY,
+                                reason: "unreadable message".into(),
+                            })))
+                            .await;
+                        break;
+                    }
                 },
                 event = events.recv() => match event {
                     Ok(event) => match &*event {
@@ -164,7 +185,24 @@ async fn run_socket(socket: WebSocket, session: SessionHandle, access: Access, l
     });
 
     let mut reader = tokio::spawn(async move {
-        while let Some(Ok(message)) = stream.next().await {
+        while let Some(message) = stream.next().await {
+            let message = match message {
+                Ok(message) => message,
+                Err(error) => {
+                    // Over MAX_SOCKET_MESSAGE_BYTES, not UTF-8, or against the
+                    // protocol: nothing more can be read. Say why, then let
+                    // the writer send what is queued and the close frame
+                    // (it does on seeing the replies end) and end the socket.
+                    let _ = replies
+                        .send(error_message(
+                            "unreadable_message",
+                            format!("{error}; this socket takes JSON text messages of at most {MAX_CLIENT_MESSAGE_BYTES} bytes, and closes"),
+                        ))
+                        .await;
+                    drop(replies);
+                    return std::future::pending::<()>().await;
+                }
+            };
             let text = match message {
                 Message::Text(text) => text,
                 Message::Close(_) => break,
@@ -179,6 +217,18 @@ async fn run_socket(socket: WebSocket, session: SessionHandle, access: Access, l
                 }
                 _ => continue,
             };
+            if text.len() > MAX_CLIENT_MESSAGE_BYTES {
+                let _ = replies
+                    .send(error_message(
+                        "message_too_large",
+                        format!(
+                            "a message of {} bytes is over the {MAX_CLIENT_MESSAGE_BYTES}-byte limit",
+                            text.len()
+                        ),
+                    ))
+                    .await;
+                continue;
+            }
             let reply = handle_client_text(&session, access, &laser_every, text.as_str()).await;
             if let Some(reply) = reply {
                 if replies.send(reply).await.is_err() {
