@@ -390,6 +390,7 @@ pub fn finish_episode<R: Rng>(
     }
     if end.is_terminal() {
         learner.learn(&mut episode.memory, None);
+        learner.replay();
         return;
     }
     sense(
@@ -409,6 +410,7 @@ pub fn finish_episode<R: Rng>(
             learner.learn(&mut episode.memory, None);
         }
     }
+    learner.replay();
 }
 
 #[cfg(test)]

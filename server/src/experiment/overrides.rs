@@ -33,7 +33,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 24] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 25] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -97,6 +97,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 24] = [
     ),
     ("max_steps", "step limit of a training episode, >= 1"),
     ("laser_noise_m", "standard deviation of laser noise, >= 0"),
+    (
+        "replay_sweeps",
+        "backward replay sweeps after each episode, >= 0; 0 turns replay off",
+    ),
 ];
 
 fn parse_number(
@@ -271,6 +275,10 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
         "laser_noise_m" => {
             spec.sim.laser.noise_std_m =
                 parse_number(key, value, 0.0, 10.0, "expected metres >= 0")? as f32
+        }
+        "replay_sweeps" => {
+            learner.replay.sweeps =
+                parse_number(key, value, 0.0, 1000.0, "expected a count >= 0")? as u32
         }
         _ => {
             return Err(OverrideError::UnknownKey {

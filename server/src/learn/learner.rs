@@ -6,6 +6,7 @@ use rand::Rng;
 
 use super::action::{Action, ActionVelocities, N_ACTIONS};
 use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
+use super::replay::{ReplayMemory, ReplayParams, Transition};
 use super::reward::RewardParams;
 use super::sarsa::{sarsa_lambda_update, EligibilityTraces, QTable, SarsaParams};
 use super::states::{StateId, StateMatch, StateRepresentation, StateStore};
@@ -68,6 +69,8 @@ pub struct LearnerParams {
     pub inherit_q_from_nearest: bool,
     /// The transform applied to each scan before matching.
     pub scan_transform: ScanTransform,
+    /// Experience replay after each episode (off in the paper's learner).
+    pub replay: ReplayParams,
 }
 
 impl Default for LearnerParams {
@@ -82,6 +85,7 @@ impl Default for LearnerParams {
             rewards: RewardParams::default(),
             inherit_q_from_nearest: false,
             scan_transform: ScanTransform::Raw,
+            replay: ReplayParams::default(),
         }
     }
 }
@@ -165,6 +169,22 @@ impl ActionChoice {
     }
 }
 
+/// The value of what the greedy policy does in a state with Q-values `row`:
+/// the weighted mix of a blend, the best action in discrete mode, and the
+/// mean of the actions it draws from when it picks at random.
+pub fn greedy_value(params: &LearnerParams, row: &[f64; N_ACTIONS]) -> f64 {
+    match decide_blend(&params.blend, row) {
+        BlendDecision::AllSimilarPickAny => row.iter().sum::<f64>() / N_ACTIONS as f64,
+        BlendDecision::OppositePickOne(a, b) => 0.5 * (row[a.index()] + row[b.index()]),
+        BlendDecision::Blend { best, second } => match params.action_mode {
+            ActionMode::Discrete => row[best.0.index()],
+            ActionMode::Continuous => {
+                best.1 * row[best.0.index()] + second.1 * row[second.0.index()]
+            }
+        },
+    }
+}
+
 /// What one episode remembers between steps: the eligibility traces and the
 /// step whose reward is still being collected.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -238,6 +258,9 @@ pub struct Learner {
     pub states: StateStore,
     /// Q(s, a) of every state.
     pub q: QTable,
+    /// The decisions kept for replay. Not stored with the session: a restarted
+    /// session replays what it has seen since.
+    pub replay_memory: ReplayMemory,
     transformed: Vec<f32>,
 }
 
@@ -248,6 +271,7 @@ impl Learner {
             params,
             states: StateStore::new(params.representation, n_beams),
             q: QTable::new(),
+            replay_memory: ReplayMemory::default(),
             transformed: Vec::with_capacity(n_beams),
         }
     }
@@ -322,6 +346,20 @@ impl Learner {
         }
     }
 
+    /// Replays the remembered decisions (see [`super::replay`]); called once
+    /// an episode has had its last update.
+    pub fn replay(&mut self) {
+        let sweeps = self.params.replay.sweeps;
+        if sweeps > 0 {
+            let (alpha, gamma) = (self.params.sarsa.alpha, self.params.sarsa.gamma);
+            let params = self.params;
+            self.replay_memory
+                .replay(&mut self.q, alpha, gamma, sweeps, |row| {
+                    greedy_value(&params, row)
+                });
+        }
+    }
+
     /// The choice for a commanded action: the teacher's word overrides the policy.
     pub fn commanded(&self, action: Action) -> ActionChoice {
         ActionChoice::single(&self.params.velocities, action, ChoiceReason::Commanded)
@@ -337,6 +375,18 @@ impl Learner {
         next: Option<(StateId, &ActionChoice)>,
     ) -> Option<f64> {
         let pending = memory.pending.take()?;
+        if self.params.replay.sweeps > 0 {
+            self.replay_memory.remember(
+                Transition::new(
+                    pending.state,
+                    pending.choice.first,
+                    pending.choice.second,
+                    pending.reward,
+                    next.map(|(state, _)| state),
+                ),
+                self.params.replay.capacity,
+            );
+        }
         let q_next = next.map_or(0.0, |(state, choice)| choice.q_value(&self.q.row(state)));
         let q_current = pending.choice.q_value(&self.q.row(pending.state));
         if self.params.sarsa.cut_traces_after_random_actions && pending.choice.reason.is_random() {
@@ -445,5 +495,37 @@ mod tests {
         assert!((learner.q.get(s0, Action::Forward) - 9.0).abs() < 1e-12);
         assert!(!memory.has_pending_step());
         assert!(!memory.add_user_reward(5.0));
+    }
+
+    #[test]
+    fn with_replay_on_the_learner_remembers_each_update_and_replays_them() {
+        let params = LearnerParams {
+            replay: ReplayParams {
+                sweeps: 1,
+                capacity: 10,
+            },
+            ..LearnerParams::default()
+        };
+        let mut learner = Learner::new(params, 4);
+        let s0 = learner
+            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
+            .state
+            .expect("state");
+        let s1 = learner
+            .perceive(&scan(&[4.0, 1.0, 3.0, 2.0]), true)
+            .state
+            .expect("another state");
+        assert_ne!(s0, s1);
+        let forward = learner.commanded(Action::Forward);
+        let mut memory = EpisodeMemory::new();
+        memory.record_step(s0, forward, -1.0);
+        learner.learn(&mut memory, Some((s1, &forward)));
+        memory.record_step(s1, forward, 100.0);
+        learner.learn(&mut memory, None);
+        assert_eq!(learner.replay_memory.len(), 2);
+        let before = learner.q.get(s0, Action::Forward);
+        learner.replay();
+        // The goal's reward, already in Q(s1, forward), reaches s0 by replay.
+        assert!(learner.q.get(s0, Action::Forward) > before);
     }
 }

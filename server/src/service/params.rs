@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 18] = [
+const SESSION_OVERRIDE_KEYS: [&str; 19] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -43,6 +43,7 @@ const SESSION_OVERRIDE_KEYS: [&str; 18] = [
     "near_wall_m",
     "commanded_reward",
     "new_state_bonus",
+    "replay_sweeps",
     "max_hold_steps",
     "laser_noise_m",
 ];
