@@ -50,15 +50,22 @@ else
 fi
 
 cd "$FUZZ_DIR"
+failed=()
 for target in "${targets[@]}"; do
     work="$FUZZ_DIR/work/$target"
     mkdir -p "$work" "$FUZZ_DIR/regressions/$target"
     log "$target for ${SECONDS_PER_TARGET}s"
     # -a: debug assertions and overflow checks, as in the tests. The first
     # corpus folder is the one libFuzzer writes to; the committed ones are
-    # only read.
-    cargo +nightly fuzz run -a "$target" \
+    # only read. A finding stops this target, not the others.
+    if ! cargo +nightly fuzz run -a "$target" \
         "$work" "$FUZZ_DIR/corpus/$target" "$FUZZ_DIR/regressions/$target" \
-        -- -max_total_time="$SECONDS_PER_TARGET" -print_final_stats=1
+        -- -max_total_time="$SECONDS_PER_TARGET" -print_final_stats=1; then
+        failed+=("$target")
+    fi
 done
-log "done: ${targets[*]}"
+if [ "${#failed[@]}" -gt 0 ]; then
+    log "findings in: ${failed[*]} (inputs in fuzz/artifacts/)"
+    exit 1
+fi
+log "done, nothing found: ${targets[*]}"

@@ -55,6 +55,14 @@ pub enum WorldError {
     /// Coordinates must be finite numbers.
     #[error("world {0:?} has a coordinate that is not a finite number")]
     NotFinite(String),
+    /// A coordinate or the goal radius is beyond [`MAX_WORLD_COORDINATE_M`].
+    #[error("world {name:?} has a coordinate of {value_m} m; coordinates must lie within {} m of the origin", MAX_WORLD_COORDINATE_M)]
+    TooFar {
+        /// World name.
+        name: String,
+        /// The first coordinate found beyond the limit.
+        value_m: f32,
+    },
     /// The goal radius must be positive.
     #[error("world {name:?} has a goal radius of {radius_m} m; it must be greater than 0")]
     BadGoalRadius {
@@ -64,6 +72,13 @@ pub enum WorldError {
         radius_m: f32,
     },
 }
+
+/// The largest coordinate (and goal radius) a world may have, metres: 10 km,
+/// larger than any building, where `f32` still resolves a millimetre. The
+/// world_file fuzz target found walls at 3.5e29 m that loaded: the square
+/// of their length overflows `f32`, so their length, and the geometry the
+/// laser and the footprint compute from it, was infinite.
+pub const MAX_WORLD_COORDINATE_M: f32 = 10_000.0;
 
 /// Walls, start and goal, with the walls indexed in a BVH for ray casts and
 /// distance queries.
@@ -114,6 +129,20 @@ impl World {
             && goal.radius_m.is_finite();
         if !all_finite {
             return Err(WorldError::NotFinite(name));
+        }
+        let too_far = walls
+            .iter()
+            .flat_map(|s| [s.a.x, s.a.y, s.b.x, s.b.y])
+            .chain([
+                start.x_m,
+                start.y_m,
+                goal.center.x,
+                goal.center.y,
+                goal.radius_m,
+            ])
+            .find(|value_m| value_m.abs() > MAX_WORLD_COORDINATE_M);
+        if let Some(value_m) = too_far {
+            return Err(WorldError::TooFar { name, value_m });
         }
         if goal.radius_m <= 0.0 {
             return Err(WorldError::BadGoalRadius {
@@ -237,6 +266,24 @@ mod tests {
         let world = square_room();
         let d = world.distance_to_walls_m(Point2::new(1.25, -0.5));
         assert!((d - 0.75).abs() < 1e-5);
+    }
+
+    #[test]
+    fn rejects_coordinates_beyond_ten_kilometres() {
+        let goal = Goal {
+            center: Point2::origin(),
+            radius_m: 0.5,
+        };
+        let far_wall = vec![Segment::new(-0.5, 3.5e29, -0.5, -3.5e29)];
+        assert_eq!(
+            World::new("far", far_wall, Pose::new(0.0, 0.0, 0.0), goal).unwrap_err(),
+            WorldError::TooFar {
+                name: "far".into(),
+                value_m: 3.5e29
+            }
+        );
+        let edge_wall = vec![Segment::new(-10_000.0, 0.0, 10_000.0, 0.0)];
+        assert!(World::new("edge", edge_wall, Pose::new(0.0, 0.0, 0.0), goal).is_ok());
     }
 
     #[test]

@@ -87,6 +87,27 @@ pub enum WorldFileError {
         /// Which file.
         file: String,
     },
+    /// The start pose lies outside the box around the walls: the robot would
+    /// begin in the open, beyond the map, where its laser sees nothing.
+    #[error(
+        "world file {file}: the start ({x_m}, {y_m}) lies outside the walls, which span x {min_x_m} to {max_x_m} and y {min_y_m} to {max_y_m}"
+    )]
+    StartOutsideWalls {
+        /// Which file.
+        file: String,
+        /// The start's x, metres.
+        x_m: f32,
+        /// The start's y, metres.
+        y_m: f32,
+        /// The walls' least x, metres.
+        min_x_m: f32,
+        /// The walls' greatest x, metres.
+        max_x_m: f32,
+        /// The walls' least y, metres.
+        min_y_m: f32,
+        /// The walls' greatest y, metres.
+        max_y_m: f32,
+    },
     /// The walls, start and goal do not make a valid world.
     #[error("world file {file} describes an invalid world: {source}")]
     InvalidWorld {
@@ -224,10 +245,32 @@ pub(crate) fn parse_world_toml_reading(
         radius_m: parsed.goal.radius,
     };
     let name = parsed.name.unwrap_or_else(|| default_name.to_owned());
-    World::new(name, walls, start, goal).map_err(|source| WorldFileError::InvalidWorld {
-        file: file.to_owned(),
-        source,
-    })
+    let world =
+        World::new(name, walls, start, goal).map_err(|source| WorldFileError::InvalidWorld {
+            file: file.to_owned(),
+            source,
+        })?;
+    // Found by the world_file fuzz target (fuzz/regressions/world_file/):
+    // a file whose start lay beyond every wall loaded, and an experiment
+    // then ran a robot that could never see a wall or learn a state. The
+    // check is here, not in `World::new`, because a world built in code
+    // (a test's single wall ahead of the robot) may start outside its
+    // walls' box; a world file describes a place, and the robot starts in it.
+    let (min, max) = (world.bounds_min, world.bounds_max);
+    let start_inside =
+        (min.x..=max.x).contains(&world.start.x_m) && (min.y..=max.y).contains(&world.start.y_m);
+    if !start_inside {
+        return Err(WorldFileError::StartOutsideWalls {
+            file: file.to_owned(),
+            x_m: world.start.x_m,
+            y_m: world.start.y_m,
+            min_x_m: min.x,
+            max_x_m: max.x,
+            min_y_m: min.y,
+            max_y_m: max.y,
+        });
+    }
+    Ok(world)
 }
 
 fn segment_from_toml(wall: &[f32; 4]) -> Segment {
@@ -494,6 +537,17 @@ mod tests {
             parse_world_toml(&bad_size, None),
             Err(WorldFileError::BadBitmapSize { .. })
         ));
+    }
+
+    #[test]
+    fn a_start_outside_the_walls_is_refused_with_both_named() {
+        let text = SQUARE_ROOM.replace("pose = [0.0, -1.0, 90.0]", "pose = [-9.5, -1.0, 0.0]");
+        let error = parse_world_toml(&text, None).expect_err("start outside");
+        assert!(
+            matches!(error, WorldFileError::StartOutsideWalls { x_m, .. } if x_m == -9.5),
+            "{error}"
+        );
+        assert!(error.to_string().contains("x -2 to 2"), "{error}");
     }
 
     #[test]
