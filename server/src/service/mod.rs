@@ -245,7 +245,10 @@ pub async fn serve(
     match tokio::time::timeout(SHUTDOWN_FLUSH_WAIT, service.writer.flush()).await {
         Ok(flushed) => flushed.context("flush the store")?,
         Err(_) => tracing::error!(
-            cause = service.writer.storage_fault().map_or("unknown", |fault| fault.name()),
+            cause = service
+                .writer
+                .storage_fault()
+                .map_or("unknown", |fault| fault.name()),
             "stopping with writes not stored: the database took none for {} s",
             SHUTDOWN_FLUSH_WAIT.as_secs()
         ),
