@@ -19,6 +19,9 @@
 //! cargo bench -p teachbot-e2e --bench load -- --sessions 10,100,500 --seconds 20 --audio 4,8,16
 //! ```
 //!
+//! `--episodes evaluate` runs greedy episodes without learning instead, for a
+//! soak whose memory is the server's alone.
+//!
 //! Bounded: the session counts and the window are given; it talks only to
 //! the server it starts on 127.0.0.1.
 
@@ -118,6 +121,7 @@ async fn one_session(
     client: TestClient,
     session: TestSession,
     window: Duration,
+    episode_mode: &'static str,
     started: Arc<AtomicU64>,
 ) -> anyhow::Result<SessionFigures> {
     let mut figures = SessionFigures::default();
@@ -149,7 +153,9 @@ async fn one_session(
 
     // Real-time learning with qualifiers, for the window.
     started.fetch_add(1, Ordering::SeqCst);
-    client.start_episode(&session, "learn", 1.0, 2400).await?;
+    client
+        .start_episode(&session, episode_mode, 1.0, 2400)
+        .await?;
     let deadline = tokio::time::Instant::now() + window;
     let mut next_qualifier = tokio::time::Instant::now() + Duration::from_secs(2);
     loop {
@@ -171,7 +177,7 @@ async fn one_session(
                 let ended = count(&message, &mut figures) == Some("episode_ended");
                 if ended
                     && client
-                        .start_episode(&session, "learn", 1.0, 2400)
+                        .start_episode(&session, episode_mode, 1.0, 2400)
                         .await
                         .is_err()
                 {
@@ -184,7 +190,7 @@ async fn one_session(
     Ok(figures)
 }
 
-async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
+async fn run_load(n: usize, window: Duration, episode_mode: &'static str) -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
     let server = Arc::new(TestServer::start(&dir.path().join("load.db")).await?);
     let client = server.client();
@@ -205,7 +211,8 @@ async fn run_load(n: usize, window: Duration) -> anyhow::Result<()> {
         let started = started.clone();
         let results = results.clone();
         tasks.push(tokio::spawn(async move {
-            let outcome = one_session(&server, client, session, window, started).await;
+            let outcome =
+                one_session(&server, client, session, window, episode_mode, started).await;
             results.lock().await.push(outcome);
         }));
     }
@@ -377,6 +384,10 @@ async fn main() -> anyhow::Result<()> {
     let mut sessions = vec![10, 100];
     let mut seconds = 15.0;
     let mut audio_streams: Vec<usize> = Vec::new();
+    // `evaluate` runs the greedy policy without learning: no state is
+    // created, so a soak shows the server's own memory apart from the
+    // learners' growing knowledge.
+    let mut episode_mode = "learn";
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -399,18 +410,25 @@ async fn main() -> anyhow::Result<()> {
                     .map(|n| n.trim().parse().context("a stream count"))
                     .collect::<anyhow::Result<_>>()?;
             }
+            "--episodes" => {
+                episode_mode = match args.next().as_deref() {
+                    Some("learn") => "learn",
+                    Some("evaluate") => "evaluate",
+                    _ => anyhow::bail!("--episodes needs learn or evaluate"),
+                };
+            }
             // cargo bench passes --bench.
             _ => {}
         }
     }
     println!(
-        "load: real-time sessions on one server (t1, transcripts, live sockets), {seconds} s of learning each"
+        "load: real-time sessions on one server (t1, transcripts, live sockets), {seconds} s of {episode_mode} episodes each"
     );
     println!(
         "    N | steps/s   | step p50 | step p99 | utter p50 | utter p99 | RSS MiB | early -> late MiB | +states | KiB/state | errors"
     );
     for n in sessions {
-        run_load(n, Duration::from_secs_f64(seconds)).await?;
+        run_load(n, Duration::from_secs_f64(seconds), episode_mode).await?;
     }
     if !audio_streams.is_empty() {
         println!("audio: real-time microphone streams on /listen (pocketsphinx, en grammar), {seconds} s each");
