@@ -526,12 +526,15 @@ fn check_world(world: &World) {
         finite(world.bounds_min) && finite(world.bounds_max),
         "{world:?}"
     );
+    let within_bounds = |x: f32, y: f32| {
+        world.bounds_min.x <= x
+            && x <= world.bounds_max.x
+            && world.bounds_min.y <= y
+            && y <= world.bounds_max.y
+    };
     for point in world.walls.iter().flat_map(|wall| [wall.a, wall.b]) {
         assert!(
-            world.bounds_min.x <= point.x
-                && point.x <= world.bounds_max.x
-                && world.bounds_min.y <= point.y
-                && point.y <= world.bounds_max.y,
+            within_bounds(point.x, point.y),
             "{point:?} outside {:?}..{:?}",
             world.bounds_min,
             world.bounds_max
@@ -543,10 +546,7 @@ fn check_world(world: &World) {
         "{start:?}"
     );
     assert!(
-        world.bounds_min.x <= start.x_m
-            && start.x_m <= world.bounds_max.x
-            && world.bounds_min.y <= start.y_m
-            && start.y_m <= world.bounds_max.y,
+        within_bounds(start.x_m, start.y_m),
         "start {start:?} outside {:?}..{:?}",
         world.bounds_min,
         world.bounds_max
