@@ -331,8 +331,9 @@ pub fn step_episode<R: Rng>(
     let state = matched.and_then(|m| m.state);
     if let (true, Some(state), Some(choice)) = (mode.learns(), state, choice) {
         if decision_continues {
-            // The same decision goes on: its reward is the sum over its steps.
-            episode.memory.add_task_reward(reward);
+            // The same decision goes on: its reward is its steps' discounted sum.
+            let step_discount = learner.params.sarsa.within_decision_discount();
+            episode.memory.continue_decision(reward, step_discount);
         } else {
             episode.memory.record_step(state, choice, reward);
         }

@@ -33,7 +33,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 25] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 26] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -47,10 +47,17 @@ pub const OVERRIDE_KEYS: [(&str, &str); 25] = [
         "ratio gate on the nearest reading for Pearson states; 0 turns it off",
     ),
     ("alpha", "SARSA step size, in (0, 1]"),
-    ("gamma", "discount rate, in [0, 1]"),
+    (
+        "gamma",
+        "discount rate, in [0, 1], per decision (per control step with discount_by_duration)",
+    ),
     ("lambda", "trace decay, in [0, 1]"),
     ("replacing_traces", "true or false"),
     ("cut_traces_after_random_actions", "true or false"),
+    (
+        "discount_by_duration",
+        "true or false: discount a decision of k control steps by gamma^k",
+    ),
     ("epsilon", "exploration rate, in [0, 1]"),
     ("blend", "proportional or as-printed: the reading of Eq. 5"),
     (
@@ -206,6 +213,7 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
         "cut_traces_after_random_actions" => {
             learner.sarsa.cut_traces_after_random_actions = parse_bool(key, value)?
         }
+        "discount_by_duration" => learner.sarsa.discount_by_duration = parse_bool(key, value)?,
         "epsilon" => learner.exploration_rate = unit("expected a number in [0, 1]")?,
         "blend" => {
             learner.blend.rule = parse_choice(

@@ -8,7 +8,7 @@ use super::action::{Action, ActionVelocities, N_ACTIONS};
 use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
 use super::replay::{ReplayMemory, ReplayParams, Transition};
 use super::reward::RewardParams;
-use super::sarsa::{sarsa_lambda_update, EligibilityTraces, QTable, SarsaParams};
+use super::sarsa::{sarsa_lambda_update, DecisionOutcome, EligibilityTraces, QTable, SarsaParams};
 use super::states::{StateId, StateMatch, StateRepresentation, StateStore};
 use crate::sim::Velocity;
 
@@ -194,13 +194,16 @@ pub struct EpisodeMemory {
     pending: Option<PendingStep>,
 }
 
-/// A step that was taken and is waiting for its update: its reward may still
-/// grow as the teacher's qualifiers arrive (Eq. 10).
+/// A decision that was taken and is waiting for its update: it may go on for
+/// more control steps, and its reward may still grow as the teacher's
+/// qualifiers arrive (Eq. 10).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct PendingStep {
     state: StateId,
     choice: ActionChoice,
     reward: f64,
+    /// Control steps the decision has lasted so far (k of gamma^k).
+    control_steps: u32,
 }
 
 impl EpisodeMemory {
@@ -215,6 +218,7 @@ impl EpisodeMemory {
             state,
             choice,
             reward: task_reward,
+            control_steps: 1,
         });
     }
 
@@ -230,8 +234,24 @@ impl EpisodeMemory {
         }
     }
 
-    /// Adds the task reward of one more control step to the decision still
-    /// being carried out (a decision may last several steps).
+    /// One more control step of the decision still being carried out: its
+    /// task reward joins the decision's, discounted by `step_discount`^j for
+    /// the j steps already gone (the decision's return from its start; see
+    /// `SarsaParams::within_decision_discount`). Returns false if no decision
+    /// is pending.
+    pub fn continue_decision(&mut self, task_reward: f64, step_discount: f64) -> bool {
+        match self.pending.as_mut() {
+            Some(step) => {
+                step.reward += step_discount.powi(step.control_steps as i32) * task_reward;
+                step.control_steps += 1;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Adds a task reward to the pending decision without lengthening it
+    /// (the bonus for finding a new state, earned by the decision that led there).
     pub fn add_task_reward(&mut self, task_reward: f64) -> bool {
         match self.pending.as_mut() {
             Some(step) => {
@@ -382,6 +402,7 @@ impl Learner {
                     pending.choice.first,
                     pending.choice.second,
                     pending.reward,
+                    self.params.sarsa.discounted_steps(pending.control_steps),
                     next.map(|(state, _)| state),
                 ),
                 self.params.replay.capacity,
@@ -398,14 +419,18 @@ impl Learner {
             components[n_components] = action;
             n_components += 1;
         }
+        let decision = DecisionOutcome {
+            state: pending.state,
+            components: &components[..n_components],
+            control_steps: self.params.sarsa.discounted_steps(pending.control_steps),
+            reward: pending.reward,
+        };
         Some(sarsa_lambda_update(
             &self.params.sarsa,
             &mut self.q,
             &mut memory.traces,
-            pending.state,
-            &components[..n_components],
+            decision,
             q_current,
-            pending.reward,
             q_next,
         ))
     }
@@ -477,6 +502,7 @@ mod tests {
                 min_trace: 1e-9,
                 replacing_traces: false,
                 cut_traces_after_random_actions: false,
+                discount_by_duration: true,
             },
             ..LearnerParams::default()
         };
@@ -495,6 +521,48 @@ mod tests {
         assert!((learner.q.get(s0, Action::Forward) - 9.0).abs() < 1e-12);
         assert!(!memory.has_pending_step());
         assert!(!memory.add_user_reward(5.0));
+    }
+
+    #[test]
+    fn a_held_decision_earns_its_steps_discounted_and_bootstraps_by_gamma_to_the_k() {
+        let params = LearnerParams {
+            sarsa: SarsaParams {
+                alpha: 1.0,
+                gamma: 0.5,
+                lambda: 0.0,
+                min_trace: 1e-9,
+                replacing_traces: false,
+                cut_traces_after_random_actions: false,
+                discount_by_duration: true,
+            },
+            ..LearnerParams::default()
+        };
+        let mut learner = Learner::new(params, 4);
+        let s0 = learner
+            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
+            .state
+            .expect("state");
+        let s1 = learner
+            .perceive(&scan(&[4.0, 1.0, 3.0, 2.0]), true)
+            .state
+            .expect("another state");
+        learner.q.set(s1, Action::Forward, 8.0);
+        let forward = learner.commanded(Action::Forward);
+        let mut memory = EpisodeMemory::new();
+        memory.record_step(s0, forward, -1.0);
+        assert!(memory.continue_decision(-1.0, 0.5));
+        assert!(memory.continue_decision(-1.0, 0.5));
+        // Three steps: reward -1 - 0.5 - 0.25 = -1.75; next valued 0.5^3 * 8 = 1.
+        // delta = -1.75 + 1 - 0 = -0.75; alpha 1, e = 1: Q(s0, forward) = -0.75.
+        let delta = learner
+            .learn(&mut memory, Some((s1, &forward)))
+            .expect("pending");
+        assert!((delta + 0.75).abs() < 1e-12, "{delta}");
+        assert!((learner.q.get(s0, Action::Forward) + 0.75).abs() < 1e-12);
+        assert!(
+            !memory.continue_decision(-1.0, 0.5),
+            "nothing pending after the update"
+        );
     }
 
     #[test]

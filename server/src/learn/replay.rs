@@ -10,7 +10,7 @@
 use std::collections::VecDeque;
 
 use super::action::{Action, N_ACTIONS};
-use super::sarsa::{td_error_eq7, QTable};
+use super::sarsa::{decision_discount, td_error_eq7, QTable};
 use super::states::StateId;
 
 /// How much is remembered and replayed.
@@ -45,6 +45,8 @@ pub struct Transition {
     reward: f32,
     /// The weight of the first component; the second has the rest.
     first_weight: f32,
+    /// Control steps the decision lasted (gamma^k), saturating.
+    control_steps: u16,
     /// The component actions (the second repeats the first for a single action).
     actions: [u8; 2],
 }
@@ -53,13 +55,14 @@ const TERMINAL: u32 = u32::MAX;
 
 impl Transition {
     /// A decision taken in `state` with `first` and maybe a `second`
-    /// component (weighted as in the blend), earning `reward`, leading to
-    /// `next_state` (`None`: the episode ended).
+    /// component (weighted as in the blend), lasting `control_steps` and
+    /// earning `reward`, leading to `next_state` (`None`: the episode ended).
     pub fn new(
         state: StateId,
         first: (Action, f64),
         second: Option<(Action, f64)>,
         reward: f64,
+        control_steps: u32,
         next_state: Option<StateId>,
     ) -> Transition {
         let (second_action, first_weight) = match second {
@@ -71,6 +74,7 @@ impl Transition {
             next_state: next_state.map_or(TERMINAL, |s| s as u32),
             reward: reward as f32,
             first_weight: first_weight as f32,
+            control_steps: control_steps.min(u32::from(u16::MAX)) as u16,
             actions: [first.0.index() as u8, second_action.index() as u8],
         }
     }
@@ -136,7 +140,8 @@ impl ReplayMemory {
                 } else {
                     weight * row[first] + (1.0 - weight) * row[second]
                 };
-                let delta = td_error_eq7(f64::from(transition.reward), gamma, q_next, q_current);
+                let discount = decision_discount(gamma, u32::from(transition.control_steps));
+                let delta = td_error_eq7(f64::from(transition.reward), discount, q_next, q_current);
                 q.set(state, Action::ALL[first], row[first] + alpha * delta);
                 if second != first {
                     q.set(state, Action::ALL[second], row[second] + alpha * delta);
@@ -163,23 +168,25 @@ mod tests {
         }
         let mut memory = ReplayMemory::default();
         memory.remember(
-            Transition::new(0, (Action::Forward, 1.0), None, -1.0, Some(1)),
+            Transition::new(0, (Action::Forward, 1.0), None, -1.0, 1, Some(1)),
             10,
         );
         memory.remember(
-            Transition::new(1, (Action::Forward, 1.0), None, -1.0, Some(2)),
+            Transition::new(1, (Action::Forward, 1.0), None, -1.0, 2, Some(2)),
             10,
         );
         memory.remember(
-            Transition::new(2, (Action::Forward, 1.0), None, 100.0, None),
+            Transition::new(2, (Action::Forward, 1.0), None, 100.0, 1, None),
             10,
         );
         memory.replay(&mut q, 1.0, 0.5, 1, best_value);
-        // Backward, alpha 1: Q(2) = 100, Q(1) = -1 + 0.5 * 100 = 49,
-        // Q(0) = -1 + 0.5 * 49 = 23.5. A forward sweep would leave Q(0) = -1.
+        // Backward, alpha 1: Q(2) = 100; state 1's decision lasted 2 steps, so
+        // Q(1) = -1 + 0.5^2 * 100 = 24; Q(0) = -1 + 0.5 * 24 = 11. A forward
+        // sweep would leave Q(0) = -1.
         assert_eq!(q.get(2, Action::Forward), 100.0);
-        assert_eq!(q.get(1, Action::Forward), 49.0);
-        assert_eq!(q.get(0, Action::Forward), 23.5);
+        assert_eq!(q.get(1, Action::Forward), 24.0);
+        assert_eq!(q.get(0, Action::Forward), 11.0);
+        assert_eq!(std::mem::size_of::<Transition>(), 20);
         assert_eq!(q.get(0, Action::Left), 0.0);
     }
 
@@ -195,6 +202,7 @@ mod tests {
                 (Action::Forward, 0.75),
                 Some((Action::Left, 0.25)),
                 7.0,
+                1,
                 None,
             ),
             10,
@@ -210,7 +218,7 @@ mod tests {
         let mut memory = ReplayMemory::default();
         for state in 0..5 {
             memory.remember(
-                Transition::new(state, (Action::Right, 1.0), None, -1.0, None),
+                Transition::new(state, (Action::Right, 1.0), None, -1.0, 1, None),
                 3,
             );
         }

@@ -9,7 +9,8 @@ use super::states::StateId;
 pub struct SarsaParams {
     /// alpha: the step size of Eq. 6.
     pub alpha: f64,
-    /// gamma: the discount rate of Eqs. 7-9.
+    /// gamma: the discount rate of Eqs. 7-9, per decision (the paper), or per
+    /// control step of 0.25 s with `discount_by_duration`.
     pub gamma: f64,
     /// lambda: the trace decay of Eqs. 8-9.
     pub lambda: f64,
@@ -25,6 +26,14 @@ pub struct SarsaParams {
     /// Q(lambda) does. Plain SARSA(lambda) blames a random slip into a wall on
     /// the good actions that led there; with this, only the slip is blamed.
     pub cut_traces_after_random_actions: bool,
+    /// Discount a decision that lasted k control steps by gamma^k, and its
+    /// steps' rewards by gamma^j within it (the semi-Markov update, see
+    /// [`decision_discount`]), instead of one gamma per decision. Off by
+    /// default: it lets RL+T+F learn t3 in half the episodes and discrete
+    /// actions learn t3/t4 for most seeds, but continuous actions then no
+    /// longer give shorter paths than discrete ones (README, "Discounting by
+    /// duration").
+    pub discount_by_duration: bool,
 }
 
 impl Default for SarsaParams {
@@ -36,6 +45,29 @@ impl Default for SarsaParams {
             min_trace: 1e-3,
             replacing_traces: false,
             cut_traces_after_random_actions: true,
+            discount_by_duration: false,
+        }
+    }
+}
+
+impl SarsaParams {
+    /// The k of gamma^k for a decision that lasted `control_steps`: that
+    /// many with `discount_by_duration`, else 1 (one step per decision).
+    pub fn discounted_steps(&self, control_steps: u32) -> u32 {
+        if self.discount_by_duration {
+            control_steps.max(1)
+        } else {
+            1
+        }
+    }
+
+    /// The discount between two control steps of one decision: gamma with
+    /// `discount_by_duration`, else 1 (a decision earns the plain sum).
+    pub fn within_decision_discount(&self) -> f64 {
+        if self.discount_by_duration {
+            self.gamma
+        } else {
+            1.0
         }
     }
 }
@@ -127,6 +159,19 @@ impl EligibilityTraces {
     }
 }
 
+/// The discount of a decision that lasted `control_steps` control steps:
+/// gamma^k. The paper's Eqs. 7-9 take one step per decision; here a decision
+/// lasts while the scan stays in the same state (up to `max_hold_steps`), and
+/// with `discount_by_duration` the update is the semi-Markov one (Bradtke and Duff 1995; Sutton, Precup
+/// and Singh 1999): the next decision's value, and every trace, is discounted
+/// by the time that passed. Counting a held decision as one step would make
+/// a long decision (driving ahead for 2 s) as cheap to wait through as a short
+/// one (a turn that changes the scan at once), and the robot would learn that
+/// turning in place costs less than driving to the goal.
+pub fn decision_discount(gamma: f64, control_steps: u32) -> f64 {
+    gamma.powi(control_steps.max(1) as i32)
+}
+
 /// Eq. 7 of the paper: the temporal-difference error
 /// delta_t = r_{t+1} + gamma Q_t(s_{t+1}, a_{t+1}) - Q_t(s_t, a_t).
 /// `q_next` is 0 after a terminal step.
@@ -136,14 +181,16 @@ pub fn td_error_eq7(reward: f64, gamma: f64, q_next: f64, q_current: f64) -> f64
 
 /// Eqs. 8 and 9 of the paper: every trace decays by gamma lambda (Eq. 9), and
 /// the pairs of the current state with either component action of the blend,
-/// a_1t and a_2t, also gain 1 (Eq. 8).
+/// a_1t and a_2t, also gain 1 (Eq. 8). The decay is (gamma lambda)^k after a
+/// decision of k control steps ([`decision_discount`]).
 pub fn update_traces_eq8_eq9(
     params: &SarsaParams,
     traces: &mut EligibilityTraces,
     state: StateId,
     components: &[Action],
+    control_steps: u32,
 ) {
-    let decay = params.gamma * params.lambda;
+    let decay = decision_discount(params.gamma * params.lambda, control_steps);
     for entry in traces.entries.iter_mut() {
         entry.2 *= decay;
     }
@@ -175,20 +222,41 @@ pub fn apply_update_eq6(
     }
 }
 
+/// The decision an update is for: where it was taken, its component actions,
+/// how long it lasted and what it earned.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DecisionOutcome<'a> {
+    /// s_t.
+    pub state: StateId,
+    /// a_1t and, for a blend, a_2t.
+    pub components: &'a [Action],
+    /// Control steps the decision lasted (k >= 1).
+    pub control_steps: u32,
+    /// Its reward: the task's rewards of its steps, each discounted from the
+    /// decision's start, plus any user reward (Eq. 10).
+    pub reward: f64,
+}
+
 /// One full update of the modified SARSA(lambda): Eq. 7, then Eqs. 8-9 for the
-/// step's components, then Eq. 6. Returns delta.
+/// decision's components, then Eq. 6, with gamma^k for a decision of k
+/// control steps. Returns delta.
 pub fn sarsa_lambda_update(
     params: &SarsaParams,
     q: &mut QTable,
     traces: &mut EligibilityTraces,
-    state: StateId,
-    components: &[Action],
+    decision: DecisionOutcome,
     q_current: f64,
-    reward: f64,
     q_next: f64,
 ) -> f64 {
-    let delta = td_error_eq7(reward, params.gamma, q_next, q_current);
-    update_traces_eq8_eq9(params, traces, state, components);
+    let discount = decision_discount(params.gamma, decision.control_steps);
+    let delta = td_error_eq7(decision.reward, discount, q_next, q_current);
+    update_traces_eq8_eq9(
+        params,
+        traces,
+        decision.state,
+        decision.components,
+        decision.control_steps,
+    );
     apply_update_eq6(params, q, traces, delta);
     delta
 }
@@ -212,6 +280,7 @@ mod tests {
             min_trace: 1e-6,
             replacing_traces: false,
             cut_traces_after_random_actions: false,
+            discount_by_duration: true,
         };
         let mut q = QTable::new();
         q.set(0, Action::Forward, 2.0);
@@ -227,18 +296,16 @@ mod tests {
             &mut traces,
             1,
             &[Action::Right],
+            1,
         );
         let q_current = 0.6 * 2.0 + 0.4 * 1.0;
-        let delta = sarsa_lambda_update(
-            &params,
-            &mut q,
-            &mut traces,
-            0,
-            &[Action::Forward, Action::Left],
-            q_current,
-            -1.0,
-            3.0,
-        );
+        let decision = DecisionOutcome {
+            state: 0,
+            components: &[Action::Forward, Action::Left],
+            control_steps: 1,
+            reward: -1.0,
+        };
+        let delta = sarsa_lambda_update(&params, &mut q, &mut traces, decision, q_current, 3.0);
         assert!((delta - 0.1).abs() < 1e-12);
         assert!((traces.get(1, Action::Right) - 0.72).abs() < 1e-12);
         assert!((traces.get(0, Action::Forward) - 1.0).abs() < 1e-12);
@@ -249,6 +316,47 @@ mod tests {
     }
 
     #[test]
+    fn a_decision_held_for_three_steps_is_discounted_by_gamma_cubed() {
+        // alpha 0.5, gamma 0.9, lambda 0.5; e(1, right) = 1 from an earlier decision.
+        // The decision: forward alone in state 0 for 3 control steps, Q = 2.
+        // Its reward, each step's -1 discounted from its start: -1 - 0.9 - 0.81 = -2.71.
+        // Q(s', a') = 10: delta = -2.71 + 0.9^3 * 10 - 2 = -2.71 + 7.29 - 2 = 2.58.
+        // Traces decay by (0.9 * 0.5)^3 = 0.091125: e(1, right) = 0.091125; e(0, forward) = 1.
+        // Q(0, forward) = 2 + 0.5 * 2.58 = 3.29; Q(1, right) = 0.5 * 2.58 * 0.091125 = 0.11755125.
+        let params = SarsaParams {
+            alpha: 0.5,
+            gamma: 0.9,
+            lambda: 0.5,
+            min_trace: 1e-6,
+            replacing_traces: false,
+            cut_traces_after_random_actions: false,
+            discount_by_duration: true,
+        };
+        assert!((decision_discount(0.9, 3) - 0.729).abs() < 1e-12);
+        assert_eq!(
+            decision_discount(0.9, 0),
+            0.9,
+            "a decision lasts at least one step"
+        );
+        let mut q = QTable::new();
+        q.set(0, Action::Forward, 2.0);
+        q.ensure_state(1);
+        let mut traces = EligibilityTraces::new();
+        update_traces_eq8_eq9(&params, &mut traces, 1, &[Action::Right], 1);
+        let decision = DecisionOutcome {
+            state: 0,
+            components: &[Action::Forward],
+            control_steps: 3,
+            reward: -1.0 - 0.9 - 0.81,
+        };
+        let delta = sarsa_lambda_update(&params, &mut q, &mut traces, decision, 2.0, 10.0);
+        assert!((delta - 2.58).abs() < 1e-12, "{delta}");
+        assert!((traces.get(1, Action::Right) - 0.091125).abs() < 1e-12);
+        assert!((q.get(0, Action::Forward) - 3.29).abs() < 1e-12);
+        assert!((q.get(1, Action::Right) - 0.11755125).abs() < 1e-12);
+    }
+
+    #[test]
     fn revisiting_a_pair_accumulates_its_trace() {
         let params = SarsaParams {
             gamma: 0.5,
@@ -256,8 +364,8 @@ mod tests {
             ..SarsaParams::default()
         };
         let mut traces = EligibilityTraces::new();
-        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left]);
-        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left]);
+        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left], 1);
+        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left], 1);
         // 1 * 0.25 + 1.
         assert!((traces.get(3, Action::Left) - 1.25).abs() < 1e-12);
     }
@@ -271,8 +379,8 @@ mod tests {
             ..SarsaParams::default()
         };
         let mut traces = EligibilityTraces::new();
-        update_traces_eq8_eq9(&params, &mut traces, 0, &[Action::Forward]);
-        update_traces_eq8_eq9(&params, &mut traces, 1, &[Action::Forward]);
+        update_traces_eq8_eq9(&params, &mut traces, 0, &[Action::Forward], 1);
+        update_traces_eq8_eq9(&params, &mut traces, 1, &[Action::Forward], 1);
         // 1 * 0.01 < 0.05: state 0's trace is gone.
         assert_eq!(traces.len(), 1);
         assert_eq!(traces.get(0, Action::Forward), 0.0);

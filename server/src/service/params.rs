@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 19] = [
+const SESSION_OVERRIDE_KEYS: [&str; 20] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -35,6 +35,7 @@ const SESSION_OVERRIDE_KEYS: [&str; 19] = [
     "lambda",
     "replacing_traces",
     "cut_traces_after_random_actions",
+    "discount_by_duration",
     "epsilon",
     "blend",
     "similar_q_tolerance",
