@@ -3,6 +3,7 @@
 
 use super::spec::ExperimentSpec;
 use crate::learn::blend::BlendRule;
+use crate::learn::coarse::CoarseParams;
 use crate::learn::learner::ScanTransform;
 use crate::learn::states::StateRepresentation;
 
@@ -20,6 +21,9 @@ pub enum OverrideError {
         /// Every key accepted.
         known: String,
     },
+    /// Two tunables that do not work together.
+    #[error("{0}")]
+    Conflict(&'static str),
     /// The value does not parse or is out of range.
     #[error("parameter {key}: {reason} (got {value:?})")]
     BadValue {
@@ -33,7 +37,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 26] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 27] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -107,6 +111,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 26] = [
     (
         "replay_sweeps",
         "backward replay sweeps after each episode, >= 0; 0 turns replay off",
+    ),
+    (
+        "coarse_threshold",
+        "similarity of a second, coarser level of states whose Q adds to each state's, in [0, 1]; 0 turns it off",
     ),
 ];
 
@@ -288,6 +296,13 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
             learner.replay.sweeps =
                 parse_number(key, value, 0.0, 1000.0, "expected a count >= 0")? as u32
         }
+        "coarse_threshold" => {
+            let threshold = unit("expected a number in [0, 1]")?;
+            learner.coarse_states = (threshold > 0.0).then(|| CoarseParams {
+                threshold,
+                ..CoarseParams::default()
+            });
+        }
         _ => {
             return Err(OverrideError::UnknownKey {
                 key: key.to_string(),
@@ -298,6 +313,18 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
                     .join(", "),
             })
         }
+    }
+    Ok(())
+}
+
+/// Checks the tunables together, once every override is applied.
+pub fn check_overrides_together(spec: &ExperimentSpec) -> Result<(), OverrideError> {
+    if spec.learner.coarse_states.is_some() && spec.learner.replay.sweeps > 0 {
+        // Replay updates the fine Q-table alone; with a coarse level it would
+        // learn from values the policy does not act on.
+        return Err(OverrideError::Conflict(
+            "coarse_threshold and replay_sweeps cannot be combined yet: replay does not update the coarse level",
+        ));
     }
     Ok(())
 }
@@ -315,6 +342,27 @@ mod tests {
             vec![ActionMode::Continuous],
             1,
         )
+    }
+
+    #[test]
+    fn coarse_threshold_turns_the_coarse_level_on_and_off_and_refuses_replay() {
+        let mut spec = ExperimentSpec::new(
+            vec![],
+            vec![TeachingMode::Rl],
+            vec![ActionMode::Continuous],
+            1,
+        );
+        assert_eq!(spec.learner.coarse_states, None);
+        apply_override(&mut spec, "coarse_threshold=0.4").unwrap();
+        assert_eq!(spec.learner.coarse_states.map(|c| c.threshold), Some(0.4));
+        check_overrides_together(&spec).unwrap();
+        apply_override(&mut spec, "replay_sweeps=2").unwrap();
+        let error = check_overrides_together(&spec).expect_err("replay with a coarse level");
+        assert!(error.to_string().contains("cannot be combined"), "{error}");
+        apply_override(&mut spec, "coarse_threshold=0").unwrap();
+        assert_eq!(spec.learner.coarse_states, None);
+        check_overrides_together(&spec).unwrap();
+        assert!(apply_override(&mut spec, "coarse_threshold=1.5").is_err());
     }
 
     #[test]

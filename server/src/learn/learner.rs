@@ -6,6 +6,7 @@ use rand::Rng;
 
 use super::action::{Action, ActionVelocities, N_ACTIONS};
 use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
+use super::coarse::{CoarseLevel, CoarseParams};
 use super::replay::{ReplayMemory, ReplayParams, Transition};
 use super::reward::RewardParams;
 use super::sarsa::{sarsa_lambda_update, DecisionOutcome, EligibilityTraces, QTable, SarsaParams};
@@ -71,6 +72,9 @@ pub struct LearnerParams {
     pub scan_transform: ScanTransform,
     /// Experience replay after each episode (off in the paper's learner).
     pub replay: ReplayParams,
+    /// A second, coarser level of states whose Q-values add to the states'
+    /// own (`None`, the default: the paper's single level). See [`super::coarse`].
+    pub coarse_states: Option<CoarseParams>,
 }
 
 impl Default for LearnerParams {
@@ -86,6 +90,7 @@ impl Default for LearnerParams {
             inherit_q_from_nearest: false,
             scan_transform: ScanTransform::Raw,
             replay: ReplayParams::default(),
+            coarse_states: None,
         }
     }
 }
@@ -191,6 +196,8 @@ pub fn greedy_value(params: &LearnerParams, row: &[f64; N_ACTIONS]) -> f64 {
 pub struct EpisodeMemory {
     /// e(s, a).
     pub traces: EligibilityTraces,
+    /// e(c, a) of the coarse states, when the learner has them.
+    pub coarse_traces: EligibilityTraces,
     pending: Option<PendingStep>,
 }
 
@@ -281,6 +288,9 @@ pub struct Learner {
     /// The decisions kept for replay. Not stored with the session: a restarted
     /// session replays what it has seen since.
     pub replay_memory: ReplayMemory,
+    /// The coarse level, when `params.coarse_states` asks for one. Not stored
+    /// with a session: sessions do not take the option yet.
+    pub coarse: Option<CoarseLevel>,
     transformed: Vec<f32>,
 }
 
@@ -292,6 +302,9 @@ impl Learner {
             states: StateStore::new(params.representation, n_beams),
             q: QTable::new(),
             replay_memory: ReplayMemory::default(),
+            coarse: params
+                .coarse_states
+                .map(|coarse| CoarseLevel::new(coarse, n_beams)),
             transformed: Vec::with_capacity(n_beams),
         }
     }
@@ -306,6 +319,11 @@ impl Learner {
         } else {
             self.states.lookup(&self.transformed)
         };
+        if let (Some(state), true, Some(coarse)) =
+            (matched.state, matched.is_new, self.coarse.as_mut())
+        {
+            coarse.file_new_state(state, &self.transformed);
+        }
         if let Some(state) = matched.state {
             self.q.ensure_state(state);
             if let (true, true, Some(nearest)) = (
@@ -320,6 +338,16 @@ impl Learner {
             }
         }
         matched
+    }
+
+    /// The Q-values the policy acts on in `state`: its own, plus its coarse
+    /// state's when there is a coarse level.
+    pub fn q_row(&self, state: StateId) -> [f64; N_ACTIONS] {
+        let mut row = self.q.row(state);
+        if let Some(coarse) = &self.coarse {
+            coarse.add_to_row(state, &mut row);
+        }
+        row
     }
 
     /// Chooses an action in `matched` following Section 4.2. `explore` enables
@@ -343,7 +371,7 @@ impl Learner {
         if explore && rng.random::<f64>() < self.params.exploration_rate {
             return ActionChoice::single(velocities, random_action(rng), ChoiceReason::Explore);
         }
-        let row = self.q.row(state);
+        let row = self.q_row(state);
         match decide_blend(&self.params.blend, &row) {
             BlendDecision::AllSimilarPickAny => {
                 ActionChoice::single(velocities, random_action(rng), ChoiceReason::AllSimilar)
@@ -408,10 +436,11 @@ impl Learner {
                 self.params.replay.capacity,
             );
         }
-        let q_next = next.map_or(0.0, |(state, choice)| choice.q_value(&self.q.row(state)));
-        let q_current = pending.choice.q_value(&self.q.row(pending.state));
+        let q_next = next.map_or(0.0, |(state, choice)| choice.q_value(&self.q_row(state)));
+        let q_current = pending.choice.q_value(&self.q_row(pending.state));
         if self.params.sarsa.cut_traces_after_random_actions && pending.choice.reason.is_random() {
             memory.traces.clear();
+            memory.coarse_traces.clear();
         }
         let mut components = [Action::Forward; 2];
         let mut n_components = 0;
@@ -425,8 +454,20 @@ impl Learner {
             control_steps: self.params.sarsa.discounted_steps(pending.control_steps),
             reward: pending.reward,
         };
+        let mut sarsa = self.params.sarsa;
+        if let Some(coarse) = self.coarse.as_mut() {
+            // Two levels share each step: the summed value moves by alpha delta.
+            sarsa.alpha *= 0.5;
+            coarse.update(
+                &sarsa,
+                &mut memory.coarse_traces,
+                decision,
+                q_current,
+                q_next,
+            );
+        }
         Some(sarsa_lambda_update(
-            &self.params.sarsa,
+            &sarsa,
             &mut self.q,
             &mut memory.traces,
             decision,
@@ -439,6 +480,8 @@ impl Learner {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::coarse::CoarseParams;
+    use crate::learn::states::StateRepresentation;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -563,6 +606,54 @@ mod tests {
             !memory.continue_decision(-1.0, 0.5),
             "nothing pending after the update"
         );
+    }
+
+    #[test]
+    fn with_a_coarse_level_learning_in_one_state_moves_the_values_of_alike_states() {
+        let params = LearnerParams {
+            sarsa: SarsaParams {
+                alpha: 1.0,
+                gamma: 0.5,
+                lambda: 0.0,
+                min_trace: 1e-9,
+                replacing_traces: false,
+                cut_traces_after_random_actions: false,
+                discount_by_duration: false,
+            },
+            representation: StateRepresentation::Pearson {
+                threshold: 0.99,
+                nearest_reading_tolerance: None,
+            },
+            coarse_states: Some(CoarseParams {
+                threshold: 0.5,
+                nearest_reading_tolerance: 0.5,
+            }),
+            ..LearnerParams::default()
+        };
+        let mut learner = Learner::new(params, 4);
+        // Two fine states (r = 0.8 < 0.99) in one coarse state (0.8 >= 0.5).
+        let s0 = learner
+            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
+            .state
+            .expect("state");
+        let s1 = learner
+            .perceive(&scan(&[1.0, 3.0, 2.0, 4.0]), true)
+            .state
+            .expect("state");
+        assert_ne!(s0, s1);
+        let coarse = learner.coarse.as_ref().expect("coarse level");
+        assert_eq!(coarse.len(), 1);
+        let backward = learner.commanded(Action::Backward);
+        let mut memory = EpisodeMemory::new();
+        memory.record_step(s0, backward, -8.0);
+        // Terminal: delta = -8; each level moves by alpha/2 * delta = -4.
+        let delta = learner.learn(&mut memory, None).expect("pending");
+        assert_eq!(delta, -8.0);
+        assert_eq!(learner.q.get(s0, Action::Backward), -4.0);
+        assert_eq!(learner.q_row(s0)[Action::Backward.index()], -8.0);
+        // s1 learned nothing itself but acts on its coarse state's -4.
+        assert_eq!(learner.q.get(s1, Action::Backward), 0.0);
+        assert_eq!(learner.q_row(s1)[Action::Backward.index()], -4.0);
     }
 
     #[test]
