@@ -169,6 +169,12 @@ mod tests {
         assert!(error.to_string().contains("alpha"), "{error}");
         let error = params(json!({"feedback_fraction": 0.5})).expect_err("a teacher key");
         assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
+        // The coarse level is not stored with a session's states, so a
+        // session may not ask for one.
+        let error = params(json!({"coarse_threshold": 0.3})).expect_err("not stored");
+        assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
+        let set = params(json!({"discount_by_duration": true})).expect("a session key");
+        assert!(set.learner.sarsa.discount_by_duration);
         let error = params(json!({"gamma": [1]})).expect_err("an array");
         assert!(error.to_string().contains("gamma"), "{error}");
         let error = params(json!({"seed": -1})).expect_err("negative seed");
