@@ -65,8 +65,10 @@ impl CoarseLevel {
     /// must be filed in creation order.
     pub fn file_new_state(&mut self, fine: StateId, prototype: &[f32]) {
         debug_assert_eq!(fine, self.coarse_of_fine.len(), "fine states in order");
+        // match_or_insert always names a state: the one matched or the one
+        // it just stored.
         let matched = self.states.match_or_insert(prototype);
-        let coarse = matched.state.unwrap_or(0);
+        let coarse = matched.state.unwrap_or(self.states.len().saturating_sub(1));
         self.q.ensure_state(coarse);
         self.coarse_of_fine.push(coarse);
     }
