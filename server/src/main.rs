@@ -274,6 +274,19 @@ fn main() -> anyhow::Result<()> {
                         row.world, row.mode, row.actions, path, row.states_mean
                     );
                 }
+                if row.learned_fraction < 1.0 {
+                    // Why a mode did not learn: a goal its exploration never
+                    // found, or one it found but could not keep to.
+                    println!(
+                        "{} {} {}: learned for {:.0}% of seeds; {:.1}% of its learning episodes reached the goal, {:.1}% ended in a collision",
+                        row.world,
+                        row.mode,
+                        row.actions,
+                        100.0 * row.learned_fraction,
+                        100.0 * row.learning_goal_fraction,
+                        100.0 * row.learning_collision_fraction
+                    );
+                }
             }
             for comparison in &output.path_comparisons {
                 println!(

@@ -6,7 +6,7 @@ use serde_json::Value;
 use teachbot_e2e::{is_png_file, read_summary, run_experiment};
 
 /// The fields of every row of `runs` in summary.json.
-const RUN_FIELDS: [&str; 12] = [
+const RUN_FIELDS: [&str; 14] = [
     "world",
     "mode",
     "actions",
@@ -18,11 +18,13 @@ const RUN_FIELDS: [&str; 12] = [
     "steps",
     "feedback_events",
     "states",
+    "training_goals",
+    "training_collisions",
     "path_length_m",
 ];
 
 /// The fields of every row of `summary` in summary.json.
-const SUMMARY_FIELDS: [&str; 8] = [
+const SUMMARY_FIELDS: [&str; 10] = [
     "world",
     "mode",
     "actions",
@@ -31,6 +33,8 @@ const SUMMARY_FIELDS: [&str; 8] = [
     "sim_minutes_mean",
     "learned_fraction",
     "path_length_m_mean",
+    "learning_goal_fraction",
+    "learning_collision_fraction",
 ];
 
 /// A small experiment: two seeds of RL+T+F on t1, six episodes at most.
@@ -104,6 +108,45 @@ fn experiment_writes_summary_curves_and_trajectories() -> anyhow::Result<()> {
             "{figure} is missing or not a PNG"
         );
     }
+    Ok(())
+}
+
+#[test]
+fn a_mode_that_did_not_learn_says_how_its_learning_episodes_ended() -> anyhow::Result<()> {
+    // Two episodes of learning alone are far too few for t2.
+    let out = tempfile::tempdir()?;
+    let args = [
+        "--world",
+        "t2",
+        "--mode",
+        "rl",
+        "--seeds",
+        "1",
+        "--max-episodes",
+        "2",
+    ];
+    let run = run_experiment(&args, out.path())?;
+    assert!(run.succeeded, "{}", run.transcript());
+    assert!(
+        run.stdout
+            .contains("t2 rl continuous: learned for 0% of seeds; "),
+        "{}",
+        run.transcript()
+    );
+    let summary = read_summary(out.path())?;
+    let row = &runs(&summary)?[0];
+    let goals = row["training_goals"].as_u64().context("training_goals")?;
+    let collisions = row["training_collisions"]
+        .as_u64()
+        .context("training_collisions")?;
+    assert!(goals + collisions <= 2, "{row:#}");
+    let share = summary["summary"][0]["learning_collision_fraction"]
+        .as_f64()
+        .context("learning_collision_fraction")?;
+    assert!(
+        (share - collisions as f64 / 2.0).abs() < 1e-9,
+        "{summary:#}"
+    );
     Ok(())
 }
 

@@ -37,7 +37,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 27] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 28] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -69,6 +69,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 27] = [
         "Q spread under which an action is drawn at random, >= 0",
     ),
     ("inherit_q_from_nearest", "true or false"),
+    (
+        "initial_q",
+        "Q-value every action of a new state starts with (0 in the paper)",
+    ),
     (
         "scan_transform",
         "raw, log or inverse: how a scan is transformed before matching",
@@ -239,6 +243,10 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
                 parse_number(key, value, 0.0, 1e6, "expected a number >= 0")?
         }
         "inherit_q_from_nearest" => learner.inherit_q_from_nearest = parse_bool(key, value)?,
+        "initial_q" => {
+            learner.initial_q =
+                parse_number(key, value, -1e6, 1e6, "expected a number in [-1e6, 1e6]")?
+        }
         "scan_transform" => {
             learner.scan_transform = parse_choice(
                 key,

@@ -6,6 +6,7 @@ use serde::Serialize;
 use super::channel::RecognitionTally;
 use super::run::RunOutcome;
 use super::spec::{action_mode_name, TeachingMode};
+use crate::episode::EpisodeEnd;
 use crate::learn::ActionMode;
 
 /// One run, as written to summary.json.
@@ -33,6 +34,11 @@ pub struct RunRow {
     pub feedback_events: u32,
     /// States created.
     pub states: usize,
+    /// Learning episodes (traces excluded) that reached the goal: whether the
+    /// robot's own exploration found it at all.
+    pub training_goals: u32,
+    /// Learning episodes that ended in a collision.
+    pub training_collisions: u32,
     /// Learned greedy path length, metres (null if it did not learn).
     pub path_length_m: Option<f32>,
     /// What the robot heard of the teacher's voice (with `--teacher-voice`).
@@ -61,6 +67,10 @@ pub struct SummaryRow {
     pub path_length_m_mean: Option<f64>,
     /// Mean states created.
     pub states_mean: f64,
+    /// Share of all learning episodes (traces excluded) that reached the goal.
+    pub learning_goal_fraction: f64,
+    /// Share of all learning episodes that ended in a collision.
+    pub learning_collision_fraction: f64,
 }
 
 /// The whole summary.json.
@@ -119,6 +129,15 @@ impl TeacherVoiceSummary {
     }
 }
 
+/// Learning episodes (traces excluded) of a run that ended as `end`.
+fn count_learning_episodes(outcome: &RunOutcome, end: EpisodeEnd) -> u32 {
+    outcome
+        .episode_figures
+        .iter()
+        .filter(|figures| !figures.is_trace && figures.end == Some(end))
+        .count() as u32
+}
+
 /// Converts one outcome (with its wall time) into its JSON row.
 pub fn run_row(outcome: &RunOutcome, wall_seconds: f64) -> RunRow {
     RunRow {
@@ -133,6 +152,8 @@ pub fn run_row(outcome: &RunOutcome, wall_seconds: f64) -> RunRow {
         steps: outcome.steps,
         feedback_events: outcome.feedback_events,
         states: outcome.states,
+        training_goals: count_learning_episodes(outcome, EpisodeEnd::ReachedGoal),
+        training_collisions: count_learning_episodes(outcome, EpisodeEnd::Collided),
         path_length_m: outcome.path_length_m,
         recognition: outcome.recognition,
     }
@@ -164,6 +185,17 @@ pub fn summarize(
         .filter_map(|o| o.path_length_m.map(f64::from))
         .collect();
     let (episodes_mean, episodes_std) = mean_and_std(&episodes);
+    let learning_episodes: u32 = outcomes
+        .iter()
+        .map(|o| o.episode_figures.iter().filter(|f| !f.is_trace).count() as u32)
+        .sum();
+    let share_ending = |end| {
+        let count: u32 = outcomes
+            .iter()
+            .map(|o| count_learning_episodes(o, end))
+            .sum();
+        f64::from(count) / f64::from(learning_episodes.max(1))
+    };
     SummaryRow {
         world: world.to_string(),
         mode: mode.name().to_string(),
@@ -178,12 +210,65 @@ pub fn summarize(
         },
         path_length_m_mean: (!paths.is_empty()).then(|| mean_and_std(&paths).0),
         states_mean: mean_and_std(&states).0,
+        learning_goal_fraction: share_ending(EpisodeEnd::ReachedGoal),
+        learning_collision_fraction: share_ending(EpisodeEnd::Collided),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiment::run::EpisodeFigures;
+
+    fn figures(is_trace: bool, end: EpisodeEnd) -> EpisodeFigures {
+        EpisodeFigures {
+            is_trace,
+            steps: 10,
+            sim_seconds: 2.5,
+            total_reward: 0.0,
+            end: Some(end),
+            states_after: 1,
+            feedback_events: 0,
+            evaluation_end: None,
+        }
+    }
+
+    #[test]
+    fn learning_episodes_are_counted_by_how_they_ended_and_traces_are_not() {
+        let outcome = RunOutcome {
+            world: "t1".into(),
+            mode: TeachingMode::RlTF,
+            action_mode: ActionMode::Continuous,
+            seed: 0,
+            learned: false,
+            episodes: 5,
+            sim_minutes: 0.2,
+            steps: 50,
+            feedback_events: 0,
+            states: 1,
+            path_length_m: None,
+            greedy_path: Vec::new(),
+            episode_figures: vec![
+                // A trace that reached the goal is the teacher's doing.
+                figures(true, EpisodeEnd::ReachedGoal),
+                figures(false, EpisodeEnd::ReachedGoal),
+                figures(false, EpisodeEnd::Collided),
+                figures(false, EpisodeEnd::Collided),
+                figures(false, EpisodeEnd::StepLimit),
+            ],
+            recognition: None,
+        };
+        let row = run_row(&outcome, 1.0);
+        assert_eq!((row.training_goals, row.training_collisions), (1, 2));
+        let summary = summarize(
+            "t1",
+            TeachingMode::RlTF,
+            ActionMode::Continuous,
+            &[&outcome],
+        );
+        assert!((summary.learning_goal_fraction - 0.25).abs() < 1e-12);
+        assert!((summary.learning_collision_fraction - 0.5).abs() < 1e-12);
+    }
 
     #[test]
     fn mean_and_std_of_a_small_sample() {

@@ -102,6 +102,8 @@ mod tests {
             learned_fraction: 0.8,
             path_length_m_mean: Some(7.0),
             states_mean: 30.0,
+            learning_goal_fraction: 0.25,
+            learning_collision_fraction: 0.5,
         };
         let text = render_table2(&[row], &[TeachingMode::Rl]);
         assert!(text.contains("4.5 (13.0) 80%"), "{text}");

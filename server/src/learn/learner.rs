@@ -68,6 +68,12 @@ pub struct LearnerParams {
     /// to, instead of zeros: what the robot learned in the most alike place is
     /// its best guess for a new one. (The paper starts states at zero.)
     pub inherit_q_from_nearest: bool,
+    /// The Q-value every action of a new state starts with (the paper's 0).
+    /// Well above what the robot can expect (optimism), each action it has
+    /// tried falls below the untried ones, so it tries them all in turn
+    /// (systematic exploration); measured, it does not help learning alone
+    /// (README, "Learning alone"), so the paper's 0 stays.
+    pub initial_q: f64,
     /// The transform applied to each scan before matching.
     pub scan_transform: ScanTransform,
     /// Experience replay after each episode (off in the paper's learner).
@@ -88,6 +94,7 @@ impl Default for LearnerParams {
             velocities: ActionVelocities::default(),
             rewards: RewardParams::default(),
             inherit_q_from_nearest: false,
+            initial_q: 0.0,
             scan_transform: ScanTransform::Raw,
             replay: ReplayParams::default(),
             coarse_states: None,
@@ -326,12 +333,11 @@ impl Learner {
         }
         if let Some(state) = matched.state {
             self.q.ensure_state(state);
-            if let (true, true, Some(nearest)) = (
-                matched.is_new,
-                self.params.inherit_q_from_nearest,
-                matched.nearest,
-            ) {
-                let row = self.q.row(nearest);
+            if matched.is_new {
+                let row = match (self.params.inherit_q_from_nearest, matched.nearest) {
+                    (true, Some(nearest)) => self.q.row(nearest),
+                    _ => [self.params.initial_q; N_ACTIONS],
+                };
                 for action in Action::ALL {
                     self.q.set(state, action, row[action.index()]);
                 }
@@ -498,6 +504,38 @@ mod tests {
         let choice = learner.choose(&matched, true, &mut rng);
         assert_eq!(choice.reason, ChoiceReason::NewState);
         assert!(choice.second.is_none());
+    }
+
+    #[test]
+    fn a_new_state_starts_at_initial_q_unless_it_inherits_from_its_nearest() {
+        let params = LearnerParams {
+            initial_q: 30.0,
+            ..LearnerParams::default()
+        };
+        let mut learner = Learner::new(params, 4);
+        let first = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        assert_eq!(learner.q.row(first.state.unwrap()), [30.0; N_ACTIONS]);
+        learner.q.set(0, Action::Left, -7.0);
+        // Seen again, the state keeps what it learned.
+        learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        assert_eq!(learner.q.get(0, Action::Left), -7.0);
+
+        let mut inheriting = Learner::new(
+            LearnerParams {
+                inherit_q_from_nearest: true,
+                ..params
+            },
+            4,
+        );
+        inheriting.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        inheriting.q.set(0, Action::Left, -7.0);
+        // Anti-correlated: a new state, whose nearest is state 0.
+        let second = inheriting.perceive(&scan(&[4.0, 3.0, 2.0, 1.0]), true);
+        assert!(second.is_new && second.nearest == Some(0), "{second:?}");
+        assert_eq!(
+            inheriting.q.row(second.state.unwrap()),
+            [30.0, 30.0, -7.0, 30.0]
+        );
     }
 
     #[test]

@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 20] = [
+const SESSION_OVERRIDE_KEYS: [&str; 21] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -40,6 +40,7 @@ const SESSION_OVERRIDE_KEYS: [&str; 20] = [
     "blend",
     "similar_q_tolerance",
     "inherit_q_from_nearest",
+    "initial_q",
     "scan_transform",
     "near_wall_m",
     "commanded_reward",
@@ -175,6 +176,10 @@ mod tests {
         assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
         let set = params(json!({"discount_by_duration": true})).expect("a session key");
         assert!(set.learner.sarsa.discount_by_duration);
+        let set = params(json!({"initial_q": -2.5})).expect("a session key");
+        assert_eq!(set.learner.initial_q, -2.5);
+        let error = params(json!({"initial_q": "high"})).expect_err("not a number");
+        assert!(error.to_string().contains("initial_q"), "{error}");
         let error = params(json!({"gamma": [1]})).expect_err("an array");
         assert!(error.to_string().contains("gamma"), "{error}");
         let error = params(json!({"seed": -1})).expect_err("negative seed");
