@@ -8,8 +8,11 @@
 use rand::Rng;
 
 use crate::learn::reward::task_reward;
+use crate::learn::shield::safe_actions;
 use crate::learn::states::StateId;
-use crate::learn::{Action, ActionChoice, ChoiceReason, EpisodeMemory, Learner, TeachingEvent};
+use crate::learn::{
+    Action, ActionChoice, ChoiceReason, EpisodeMemory, Learner, TeachingEvent, N_ACTIONS,
+};
 use crate::sim::step::SensorReadings;
 use crate::sim::{sense, step_robot, Pose, RobotState, SimParams, StepReport, Velocity, World};
 
@@ -312,7 +315,20 @@ pub fn step_episode<R: Rng>(
             None => {
                 let choice = match commanded {
                     Some(action) => learner.commanded(action),
-                    None => learner.choose(&matched, mode == EpisodeMode::Learn, rng),
+                    None => {
+                        // Asked only if the learner draws an action at random.
+                        let safe = || {
+                            learner.params.shield.map_or([true; N_ACTIONS], |shield| {
+                                safe_actions(
+                                    &shield,
+                                    sim,
+                                    &learner.params.velocities,
+                                    &episode.readings,
+                                )
+                            })
+                        };
+                        learner.choose_among(&matched, mode == EpisodeMode::Learn, safe, rng)
+                    }
                 };
                 if let (true, Some(state)) = (mode.learns(), matched.state) {
                     learner.learn(&mut episode.memory, Some((state, &choice)));

@@ -5,6 +5,7 @@ use super::spec::ExperimentSpec;
 use crate::learn::blend::BlendRule;
 use crate::learn::coarse::CoarseParams;
 use crate::learn::learner::ScanTransform;
+use crate::learn::shield::ShieldParams;
 use crate::learn::states::StateRepresentation;
 
 /// Why an override was refused.
@@ -37,7 +38,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 28] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 29] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -115,6 +116,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 28] = [
     (
         "replay_sweeps",
         "backward replay sweeps after each episode, >= 0; 0 turns replay off",
+    ),
+    (
+        "shield",
+        "true (the default) or false (the paper): draw random actions only among those the sensors show to be safe",
     ),
     (
         "coarse_threshold",
@@ -303,6 +308,9 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
         "replay_sweeps" => {
             learner.replay.sweeps =
                 parse_number(key, value, 0.0, 1000.0, "expected a count >= 0")? as u32
+        }
+        "shield" => {
+            learner.shield = parse_bool(key, value)?.then(ShieldParams::default);
         }
         "coarse_threshold" => {
             let threshold = unit("expected a number in [0, 1]")?;

@@ -10,6 +10,7 @@ use super::coarse::{CoarseLevel, CoarseParams};
 use super::replay::{ReplayMemory, ReplayParams, Transition};
 use super::reward::RewardParams;
 use super::sarsa::{sarsa_lambda_update, DecisionOutcome, EligibilityTraces, QTable, SarsaParams};
+use super::shield::ShieldParams;
 use super::states::{StateId, StateMatch, StateRepresentation, StateStore};
 use crate::sim::Velocity;
 
@@ -81,6 +82,9 @@ pub struct LearnerParams {
     /// A second, coarser level of states whose Q-values add to the states'
     /// own (`None`, the default: the paper's single level). See [`super::coarse`].
     pub coarse_states: Option<CoarseParams>,
+    /// Random actions drawn only among those the sensors show to be safe
+    /// (the default; `None` is the paper's uniform draw). See [`super::shield`].
+    pub shield: Option<ShieldParams>,
 }
 
 impl Default for LearnerParams {
@@ -98,6 +102,7 @@ impl Default for LearnerParams {
             scan_transform: ScanTransform::Raw,
             replay: ReplayParams::default(),
             coarse_states: None,
+            shield: Some(ShieldParams::default()),
         }
     }
 }
@@ -359,12 +364,38 @@ impl Learner {
     /// Chooses an action in `matched` following Section 4.2. `explore` enables
     /// the epsilon exploration (learning); evaluation passes false.
     pub fn choose<R: Rng>(&self, matched: &StateMatch, explore: bool, rng: &mut R) -> ActionChoice {
+        self.choose_among(matched, explore, || [true; N_ACTIONS], rng)
+    }
+
+    /// [`Learner::choose`], with the actions drawn at random limited to those
+    /// `safe` allows (indexed by `Action::index`; see [`super::shield`]),
+    /// asked only when an action is drawn at random. When none is allowed
+    /// every action may be drawn. A chosen blend is not changed.
+    pub fn choose_among<R: Rng>(
+        &self,
+        matched: &StateMatch,
+        explore: bool,
+        safe: impl FnOnce() -> [bool; N_ACTIONS],
+        rng: &mut R,
+    ) -> ActionChoice {
         let velocities = &self.params.velocities;
-        let random_action = |rng: &mut R| Action::ALL[rng.random_range(0..N_ACTIONS)];
+        let random_action = |safe: [bool; N_ACTIONS], rng: &mut R| {
+            let n_safe = safe.iter().filter(|&&allowed| allowed).count();
+            if n_safe == 0 || n_safe == N_ACTIONS {
+                Action::ALL[rng.random_range(0..N_ACTIONS)]
+            } else {
+                let pick = rng.random_range(0..n_safe);
+                Action::ALL
+                    .into_iter()
+                    .filter(|action| safe[action.index()])
+                    .nth(pick)
+                    .unwrap_or(Action::Forward)
+            }
+        };
         let Some(state) = matched.state else {
             return ActionChoice::single(
                 velocities,
-                random_action(rng),
+                random_action(safe(), rng),
                 ChoiceReason::UnknownState,
             );
         };
@@ -372,18 +403,35 @@ impl Learner {
         // Q-values of its nearest neighbour has something better to go on.
         let has_inherited = self.params.inherit_q_from_nearest && matched.nearest.is_some();
         if matched.is_new && !has_inherited {
-            return ActionChoice::single(velocities, random_action(rng), ChoiceReason::NewState);
+            return ActionChoice::single(
+                velocities,
+                random_action(safe(), rng),
+                ChoiceReason::NewState,
+            );
         }
         if explore && rng.random::<f64>() < self.params.exploration_rate {
-            return ActionChoice::single(velocities, random_action(rng), ChoiceReason::Explore);
+            return ActionChoice::single(
+                velocities,
+                random_action(safe(), rng),
+                ChoiceReason::Explore,
+            );
         }
         let row = self.q_row(state);
         match decide_blend(&self.params.blend, &row) {
-            BlendDecision::AllSimilarPickAny => {
-                ActionChoice::single(velocities, random_action(rng), ChoiceReason::AllSimilar)
-            }
+            BlendDecision::AllSimilarPickAny => ActionChoice::single(
+                velocities,
+                random_action(safe(), rng),
+                ChoiceReason::AllSimilar,
+            ),
             BlendDecision::OppositePickOne(a, b) => {
-                let pick = if rng.random::<bool>() { a } else { b };
+                let coin = rng.random::<bool>();
+                let safe = safe();
+                let pick = match (safe[a.index()], safe[b.index()]) {
+                    (true, false) => a,
+                    (false, true) => b,
+                    _ if coin => a,
+                    _ => b,
+                };
                 ActionChoice::single(velocities, pick, ChoiceReason::OppositePickOne)
             }
             BlendDecision::Blend { best, second } => match self.params.action_mode {
@@ -536,6 +584,57 @@ mod tests {
             inheriting.q.row(second.state.unwrap()),
             [30.0, 30.0, -7.0, 30.0]
         );
+    }
+
+    #[test]
+    fn random_actions_are_drawn_among_the_safe_ones_and_blends_are_kept() {
+        let mut learner = Learner::new(LearnerParams::default(), 4);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let only_turns = [false, false, true, true];
+        // A new state acts at random: never forward or backward here.
+        for _ in 0..50 {
+            let mut fresh = Learner::new(LearnerParams::default(), 4);
+            let matched = fresh.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+            let choice = fresh.choose_among(&matched, true, || only_turns, &mut rng);
+            assert_eq!(choice.reason, ChoiceReason::NewState);
+            assert!(matches!(choice.first.0, Action::Left | Action::Right));
+        }
+        // Two opposite best actions, one of them unsafe: the safe one.
+        let matched = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        let matched = StateMatch {
+            is_new: false,
+            ..matched
+        };
+        learner.q.set(0, Action::Forward, 10.0);
+        learner.q.set(0, Action::Backward, 9.0);
+        let mut no_exploring = learner.clone();
+        no_exploring.params.exploration_rate = 0.0;
+        for _ in 0..20 {
+            let choice =
+                no_exploring.choose_among(&matched, true, || [false, true, true, true], &mut rng);
+            assert_eq!(choice.reason, ChoiceReason::OppositePickOne);
+            assert_eq!(choice.first.0, Action::Backward);
+        }
+        // A blend is the policy's own choice: the shield does not touch it.
+        no_exploring.q.set(0, Action::Backward, -5.0);
+        no_exploring.q.set(0, Action::Left, 8.0);
+        let choice = no_exploring.choose_among(&matched, true, || only_turns, &mut rng);
+        assert_eq!(choice.reason, ChoiceReason::Blend);
+        assert_eq!(choice.first.0, Action::Forward);
+        // Nothing safe: any action may be drawn, as without a shield.
+        let mut drawn = std::collections::BTreeSet::new();
+        for _ in 0..200 {
+            let mut fresh = Learner::new(LearnerParams::default(), 4);
+            let matched = fresh.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+            drawn.insert(
+                fresh
+                    .choose_among(&matched, true, || [false; N_ACTIONS], &mut rng)
+                    .first
+                    .0
+                    .index(),
+            );
+        }
+        assert_eq!(drawn.len(), N_ACTIONS);
     }
 
     #[test]

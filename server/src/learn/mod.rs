@@ -8,7 +8,8 @@
 //! [`blend`] (Eq. 5), [`sarsa`] (Eqs. 6-9), [`reward`] (Eq. 10), [`teaching`],
 //! [`learner`] (choosing and updating, step by step), [`replay`] (experience
 //! replay after each episode, not in the paper), [`coarse`] (a second, coarser
-//! level of states, not in the paper).
+//! level of states, not in the paper), [`shield`] (random actions limited
+//! to safe ones, not in the paper).
 
 pub mod action;
 pub mod blend;
@@ -17,6 +18,7 @@ pub mod learner;
 pub mod replay;
 pub mod reward;
 pub mod sarsa;
+pub mod shield;
 pub mod similarity;
 pub mod states;
 pub mod teaching;

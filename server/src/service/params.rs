@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 21] = [
+const SESSION_OVERRIDE_KEYS: [&str; 22] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -41,6 +41,7 @@ const SESSION_OVERRIDE_KEYS: [&str; 21] = [
     "similar_q_tolerance",
     "inherit_q_from_nearest",
     "initial_q",
+    "shield",
     "scan_transform",
     "near_wall_m",
     "commanded_reward",
@@ -176,6 +177,8 @@ mod tests {
         assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
         let set = params(json!({"discount_by_duration": true})).expect("a session key");
         assert!(set.learner.sarsa.discount_by_duration);
+        let set = params(json!({"shield": false})).expect("a session key");
+        assert_eq!(set.learner.shield, None);
         let set = params(json!({"initial_q": -2.5})).expect("a session key");
         assert_eq!(set.learner.initial_q, -2.5);
         let error = params(json!({"initial_q": "high"})).expect_err("not a number");
