@@ -672,8 +672,9 @@ mod tests {
         );
     }
 
-    #[test]
-    fn user_reward_joins_the_pending_step_before_its_update() {
+    /// A learner whose updates are easy to follow by hand: alpha 1, gamma
+    /// 0.5 per control step, no trace decay carried over.
+    fn one_step_learner() -> Learner {
         let params = LearnerParams {
             sarsa: SarsaParams {
                 alpha: 1.0,
@@ -686,7 +687,12 @@ mod tests {
             },
             ..LearnerParams::default()
         };
-        let mut learner = Learner::new(params, 4);
+        Learner::new(params, 4)
+    }
+
+    #[test]
+    fn user_reward_joins_the_pending_step_before_its_update() {
+        let mut learner = one_step_learner();
         let s0 = learner
             .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
             .state
@@ -705,19 +711,7 @@ mod tests {
 
     #[test]
     fn a_held_decision_earns_its_steps_discounted_and_bootstraps_by_gamma_to_the_k() {
-        let params = LearnerParams {
-            sarsa: SarsaParams {
-                alpha: 1.0,
-                gamma: 0.5,
-                lambda: 0.0,
-                min_trace: 1e-9,
-                replacing_traces: false,
-                cut_traces_after_random_actions: false,
-                discount_by_duration: true,
-            },
-            ..LearnerParams::default()
-        };
-        let mut learner = Learner::new(params, 4);
+        let mut learner = one_step_learner();
         let s0 = learner
             .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
             .state

@@ -103,16 +103,21 @@ mod tests {
         SensorReadings::for_params(sim)
     }
 
+    /// `safe_actions` with the default shield and velocities.
+    fn safe_by_default(sim: &SimParams, readings: &SensorReadings) -> [bool; N_ACTIONS] {
+        safe_actions(
+            &ShieldParams::default(),
+            sim,
+            &ActionVelocities::default(),
+            readings,
+        )
+    }
+
     #[test]
     fn in_the_open_every_action_is_safe() {
         let sim = SimParams::default();
         let readings = open_readings(&sim);
-        let safe = safe_actions(
-            &ShieldParams::default(),
-            &sim,
-            &ActionVelocities::default(),
-            &readings,
-        );
+        let safe = safe_by_default(&sim, &readings);
         assert_eq!(safe, [true; N_ACTIONS]);
     }
 
@@ -127,12 +132,7 @@ mod tests {
         for beam in centre - 2..centre + 2 {
             readings.laser_m[beam] = 0.35;
         }
-        let safe = safe_actions(
-            &ShieldParams::default(),
-            &sim,
-            &ActionVelocities::default(),
-            &readings,
-        );
+        let safe = safe_by_default(&sim, &readings);
         assert!(!safe[Action::Forward.index()]);
         assert!(safe[Action::Backward.index()]);
         // 0.5 m is beyond the corners' 0.29 + 0.05 m circle.
@@ -146,12 +146,7 @@ mod tests {
         let sim = SimParams::default();
         let mut readings = open_readings(&sim);
         readings.sonar_m[3] = 0.3;
-        let safe = safe_actions(
-            &ShieldParams::default(),
-            &sim,
-            &ActionVelocities::default(),
-            &readings,
-        );
+        let safe = safe_by_default(&sim, &readings);
         assert_eq!(safe, [true, false, false, false]);
     }
 
@@ -166,12 +161,7 @@ mod tests {
         assert!((angle - 89.5f32.to_radians()).abs() < 1e-5);
         let mut readings = open_readings(&sim);
         readings.laser_m[last] = 0.3;
-        let safe = safe_actions(
-            &ShieldParams::default(),
-            &sim,
-            &ActionVelocities::default(),
-            &readings,
-        );
+        let safe = safe_by_default(&sim, &readings);
         // 0.3 m to the left: inside the corners' circle, outside the strip.
         assert_eq!(safe, [true, true, false, false]);
     }
@@ -184,12 +174,7 @@ mod tests {
         let mut readings = open_readings(&sim);
         let last = sim.laser.n_beams - 1;
         readings.laser_m[last] = 0.4;
-        let safe = safe_actions(
-            &ShieldParams::default(),
-            &sim,
-            &ActionVelocities::default(),
-            &readings,
-        );
+        let safe = safe_by_default(&sim, &readings);
         assert!(safe[Action::Forward.index()]);
     }
 }
