@@ -543,6 +543,14 @@ mod tests {
         values.to_vec()
     }
 
+    /// The state a scan of `values` is perceived as, growing the store.
+    fn state_of(learner: &mut Learner, values: &[f32]) -> StateId {
+        learner
+            .perceive(&scan(values), true)
+            .state
+            .expect("a growing store always names a state")
+    }
+
     #[test]
     fn new_state_gets_a_random_single_action() {
         let mut learner = Learner::new(LearnerParams::default(), 4);
@@ -693,10 +701,7 @@ mod tests {
     #[test]
     fn user_reward_joins_the_pending_step_before_its_update() {
         let mut learner = one_step_learner();
-        let s0 = learner
-            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
-            .state
-            .expect("state");
+        let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
         let forward = learner.commanded(Action::Forward);
         let mut memory = EpisodeMemory::new();
         memory.record_step(s0, forward, -1.0);
@@ -712,14 +717,8 @@ mod tests {
     #[test]
     fn a_held_decision_earns_its_steps_discounted_and_bootstraps_by_gamma_to_the_k() {
         let mut learner = one_step_learner();
-        let s0 = learner
-            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
-            .state
-            .expect("state");
-        let s1 = learner
-            .perceive(&scan(&[4.0, 1.0, 3.0, 2.0]), true)
-            .state
-            .expect("another state");
+        let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
+        let s1 = state_of(&mut learner, &[4.0, 1.0, 3.0, 2.0]);
         learner.q.set(s1, Action::Forward, 8.0);
         let forward = learner.commanded(Action::Forward);
         let mut memory = EpisodeMemory::new();
@@ -763,14 +762,8 @@ mod tests {
         };
         let mut learner = Learner::new(params, 4);
         // Two fine states (r = 0.8 < 0.99) in one coarse state (0.8 >= 0.5).
-        let s0 = learner
-            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
-            .state
-            .expect("state");
-        let s1 = learner
-            .perceive(&scan(&[1.0, 3.0, 2.0, 4.0]), true)
-            .state
-            .expect("state");
+        let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
+        let s1 = state_of(&mut learner, &[1.0, 3.0, 2.0, 4.0]);
         assert_ne!(s0, s1);
         let coarse = learner.coarse.as_ref().expect("coarse level");
         assert_eq!(coarse.len(), 1);
@@ -797,14 +790,8 @@ mod tests {
             ..LearnerParams::default()
         };
         let mut learner = Learner::new(params, 4);
-        let s0 = learner
-            .perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true)
-            .state
-            .expect("state");
-        let s1 = learner
-            .perceive(&scan(&[4.0, 1.0, 3.0, 2.0]), true)
-            .state
-            .expect("another state");
+        let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
+        let s1 = state_of(&mut learner, &[4.0, 1.0, 3.0, 2.0]);
         assert_ne!(s0, s1);
         let forward = learner.commanded(Action::Forward);
         let mut memory = EpisodeMemory::new();
