@@ -7,11 +7,13 @@
 
 use rand::Rng;
 
+use crate::learn::novelty::prefer_exploring_action;
 use crate::learn::reward::task_reward;
 use crate::learn::shield::safe_actions;
 use crate::learn::states::StateId;
 use crate::learn::{
-    Action, ActionChoice, ChoiceReason, EpisodeMemory, Learner, TeachingEvent, N_ACTIONS,
+    Action, ActionChoice, ChoiceReason, EpisodeMemory, Learner, LearnerParams, TeachingEvent,
+    N_ACTIONS,
 };
 use crate::sim::step::SensorReadings;
 use crate::sim::{sense, step_robot, Pose, RobotState, SimParams, StepReport, Velocity, World};
@@ -252,6 +254,18 @@ pub fn apply_teaching(episode: &mut Episode, event: &TeachingEvent) -> TeachingO
     outcome
 }
 
+/// The actions the learner's shield shows to be safe for these readings
+/// (all of them without a shield).
+fn shielded_actions(
+    params: &LearnerParams,
+    sim: &SimParams,
+    readings: &SensorReadings,
+) -> [bool; N_ACTIONS] {
+    params.shield.map_or([true; N_ACTIONS], |shield| {
+        safe_actions(&shield, sim, &params.velocities, readings)
+    })
+}
+
 /// Takes one control step: scan, match the state, complete the previous step's
 /// update, choose and carry out the action. Returns `None` once the episode has ended.
 pub fn step_episode<R: Rng>(
@@ -305,7 +319,20 @@ pub fn step_episode<R: Rng>(
                 }
                 None => choice.reason != ChoiceReason::Commanded,
             };
-            matched.state == Some(state) && steps < max_hold_steps && same_command
+            // A chosen action the shield covers is not held into a wall.
+            let shield_ends_it = || {
+                learner
+                    .params
+                    .shield
+                    .is_some_and(|shield| shield.chosen_actions)
+                    && choice.reason != ChoiceReason::Commanded
+                    && !shielded_actions(&learner.params, sim, &episode.readings)
+                        [choice.first.0.index()]
+            };
+            matched.state == Some(state)
+                && steps < max_hold_steps
+                && same_command
+                && !shield_ends_it()
         });
         let choice = match held {
             Some((state, choice, steps)) => {
@@ -316,18 +343,30 @@ pub fn step_episode<R: Rng>(
                 let choice = match commanded {
                     Some(action) => learner.commanded(action),
                     None => {
-                        // Asked only if the learner draws an action at random.
-                        let safe = || {
-                            learner.params.shield.map_or([true; N_ACTIONS], |shield| {
-                                safe_actions(
-                                    &shield,
-                                    sim,
-                                    &learner.params.velocities,
-                                    &episode.readings,
-                                )
-                            })
+                        if episode.step_idx == 0 {
+                            // A new episode: the direction explored last time
+                            // was chosen somewhere else.
+                            learner.visits.forget_target();
+                        }
+                        let exploring = match (mode, learner.params.novelty) {
+                            (EpisodeMode::Learn, Some(novelty)) => learner.visits.exploring_action(
+                                &novelty,
+                                sim,
+                                &pose_before,
+                                &episode.readings,
+                            ),
+                            _ => None,
                         };
-                        learner.choose_among(&matched, mode == EpisodeMode::Learn, safe, rng)
+                        // Asked only if the learner draws an action at random.
+                        let safe = || shielded_actions(&learner.params, sim, &episode.readings);
+                        let allowed = || prefer_exploring_action(exploring, safe());
+                        let choice = learner.choose_among(
+                            &matched,
+                            mode == EpisodeMode::Learn,
+                            allowed,
+                            rng,
+                        );
+                        learner.shield_chosen(choice, safe, allowed, rng)
                     }
                 };
                 if let (true, Some(state)) = (mode.learns(), matched.state) {
@@ -365,6 +404,9 @@ pub fn step_episode<R: Rng>(
     }
     episode.totals.path_length_m += report.travelled_m;
     episode.step_idx += 1;
+    if let (true, Some(novelty)) = (mode.learns(), learner.params.novelty) {
+        learner.visits.visit(&novelty, &episode.robot.pose);
+    }
 
     let ended = if report.collided {
         Some(EpisodeEnd::Collided)

@@ -5,6 +5,7 @@ use super::spec::ExperimentSpec;
 use crate::learn::blend::BlendRule;
 use crate::learn::coarse::CoarseParams;
 use crate::learn::learner::ScanTransform;
+use crate::learn::novelty::NoveltyParams;
 use crate::learn::shield::ShieldParams;
 use crate::learn::states::StateRepresentation;
 
@@ -38,7 +39,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 29] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 31] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -120,6 +121,14 @@ pub const OVERRIDE_KEYS: [(&str, &str); 29] = [
     (
         "shield",
         "true (the default) or false (the paper): draw random actions only among those the sensors show to be safe",
+    ),
+    (
+        "shield_chosen",
+        "true or false (the default): the shield also replaces a chosen action that is unsafe",
+    ),
+    (
+        "novelty",
+        "true or false (the default): random actions head for the place the robot's odometry has visited least",
     ),
     (
         "coarse_threshold",
@@ -311,6 +320,16 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
         }
         "shield" => {
             learner.shield = parse_bool(key, value)?.then(ShieldParams::default);
+        }
+        "shield_chosen" => {
+            let chosen_actions = parse_bool(key, value)?;
+            learner.shield = Some(ShieldParams {
+                chosen_actions,
+                ..learner.shield.unwrap_or_default()
+            });
+        }
+        "novelty" => {
+            learner.novelty = parse_bool(key, value)?.then(NoveltyParams::default);
         }
         "coarse_threshold" => {
             let threshold = unit("expected a number in [0, 1]")?;

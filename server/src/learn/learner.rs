@@ -7,6 +7,7 @@ use rand::Rng;
 use super::action::{Action, ActionVelocities, N_ACTIONS};
 use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
 use super::coarse::{CoarseLevel, CoarseParams};
+use super::novelty::{NoveltyParams, VisitMap};
 use super::replay::{ReplayMemory, ReplayParams, Transition};
 use super::reward::RewardParams;
 use super::sarsa::{sarsa_lambda_update, DecisionOutcome, EligibilityTraces, QTable, SarsaParams};
@@ -85,6 +86,9 @@ pub struct LearnerParams {
     /// Random actions drawn only among those the sensors show to be safe
     /// (the default; `None` is the paper's uniform draw). See [`super::shield`].
     pub shield: Option<ShieldParams>,
+    /// Random actions prefer the direction the robot's odometry has visited
+    /// least (`None`, the default: no preference). See [`super::novelty`].
+    pub novelty: Option<NoveltyParams>,
 }
 
 impl Default for LearnerParams {
@@ -103,6 +107,7 @@ impl Default for LearnerParams {
             replay: ReplayParams::default(),
             coarse_states: None,
             shield: Some(ShieldParams::default()),
+            novelty: None,
         }
     }
 }
@@ -126,6 +131,8 @@ pub enum ChoiceReason {
     Greedy,
     /// The teacher commanded it.
     Commanded,
+    /// The shield replaced an unsafe chosen action by a safe random one.
+    Shielded,
 }
 
 impl ChoiceReason {
@@ -138,6 +145,7 @@ impl ChoiceReason {
                 | ChoiceReason::UnknownState
                 | ChoiceReason::Explore
                 | ChoiceReason::AllSimilar
+                | ChoiceReason::Shielded
         )
     }
 }
@@ -303,6 +311,9 @@ pub struct Learner {
     /// The coarse level, when `params.coarse_states` asks for one. Not stored
     /// with a session: sessions do not take the option yet.
     pub coarse: Option<CoarseLevel>,
+    /// Where the robot has been, for novelty-directed random actions. Not
+    /// stored with a session: a restarted session counts afresh.
+    pub visits: VisitMap,
     transformed: Vec<f32>,
 }
 
@@ -317,6 +328,7 @@ impl Learner {
             coarse: params
                 .coarse_states
                 .map(|coarse| CoarseLevel::new(coarse, n_beams)),
+            visits: VisitMap::default(),
             transformed: Vec::with_capacity(n_beams),
         }
     }
@@ -460,6 +472,45 @@ impl Learner {
                     greedy_value(&params, row)
                 });
         }
+    }
+
+    /// `choice`, or a random one among `allowed` when the shield covers
+    /// chosen actions (`ShieldParams::chosen_actions`) and the choice's main
+    /// component is not safe (`safe` gives the safe actions, and `allowed`
+    /// narrows them, for instance to the exploring action). A random choice
+    /// was already drawn among the allowed ones, and a commanded one is the
+    /// teacher's to make.
+    pub fn shield_chosen<R: Rng>(
+        &self,
+        choice: ActionChoice,
+        safe: impl Fn() -> [bool; N_ACTIONS],
+        allowed: impl FnOnce() -> [bool; N_ACTIONS],
+        rng: &mut R,
+    ) -> ActionChoice {
+        let covers_chosen = self
+            .params
+            .shield
+            .is_some_and(|shield| shield.chosen_actions);
+        if !covers_chosen || choice.reason.is_random() || choice.reason == ChoiceReason::Commanded {
+            return choice;
+        }
+        let safe = safe();
+        if safe[choice.first.0.index()] || !safe.contains(&true) {
+            return choice;
+        }
+        let allowed = allowed();
+        let allowed = if allowed.contains(&true) {
+            allowed
+        } else {
+            safe
+        };
+        let n_allowed = allowed.iter().filter(|&&ok| ok).count();
+        let action = Action::ALL
+            .into_iter()
+            .filter(|action| allowed[action.index()])
+            .nth(rng.random_range(0..n_allowed))
+            .unwrap_or(Action::Forward);
+        ActionChoice::single(&self.params.velocities, action, ChoiceReason::Shielded)
     }
 
     /// The choice for a commanded action: the teacher's word overrides the policy.
@@ -643,6 +694,55 @@ mod tests {
             );
         }
         assert_eq!(drawn.len(), N_ACTIONS);
+    }
+
+    #[test]
+    fn a_shield_over_chosen_actions_replaces_an_unsafe_blend_and_nothing_else() {
+        let mut learner = Learner::new(LearnerParams::default(), 4);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let matched = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        let matched = StateMatch {
+            is_new: false,
+            ..matched
+        };
+        learner.params.exploration_rate = 0.0;
+        learner.q.set(0, Action::Forward, 10.0);
+        learner.q.set(0, Action::Left, 8.0);
+        let only_turns = || [false, false, true, true];
+        let blend = learner.choose_among(&matched, true, only_turns, &mut rng);
+        assert_eq!(blend.reason, ChoiceReason::Blend);
+        // The default shield leaves a chosen blend alone.
+        let kept = learner.shield_chosen(blend, only_turns, only_turns, &mut rng);
+        assert_eq!(kept, blend);
+        // Covering chosen actions, it replaces the blend: forward is unsafe,
+        // and the draw keeps to what is allowed (only left here).
+        learner.params.shield = Some(ShieldParams {
+            chosen_actions: true,
+            ..ShieldParams::default()
+        });
+        for _ in 0..20 {
+            let replaced =
+                learner.shield_chosen(blend, only_turns, || [false, false, true, false], &mut rng);
+            assert_eq!(replaced.reason, ChoiceReason::Shielded);
+            assert_eq!(replaced.first.0, Action::Left);
+            assert!(replaced.second.is_none());
+        }
+        // A safe main component, a command, or nothing safe at all: unchanged.
+        let safe_forward = || [true, false, false, false];
+        assert_eq!(
+            learner.shield_chosen(blend, safe_forward, safe_forward, &mut rng),
+            blend
+        );
+        let commanded = learner.commanded(Action::Forward);
+        assert_eq!(
+            learner.shield_chosen(commanded, only_turns, only_turns, &mut rng),
+            commanded
+        );
+        let nothing = || [false; N_ACTIONS];
+        assert_eq!(
+            learner.shield_chosen(blend, nothing, nothing, &mut rng),
+            blend
+        );
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod action;
 pub mod blend;
 pub mod coarse;
 pub mod learner;
+pub mod novelty;
 pub mod replay;
 pub mod reward;
 pub mod sarsa;

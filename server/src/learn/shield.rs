@@ -24,6 +24,9 @@ pub struct ShieldParams {
     pub horizon_s: f32,
     /// Clearance kept on top of the footprint, metres.
     pub margin_m: f32,
+    /// Also replace a chosen (blended or greedy) action whose main component
+    /// is unsafe by a safe random one.
+    pub chosen_actions: bool,
 }
 
 impl Default for ShieldParams {
@@ -31,6 +34,7 @@ impl Default for ShieldParams {
         ShieldParams {
             horizon_s: 1.0,
             margin_m: 0.05,
+            chosen_actions: false,
         }
     }
 }

@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 22] = [
+const SESSION_OVERRIDE_KEYS: [&str; 24] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -42,6 +42,8 @@ const SESSION_OVERRIDE_KEYS: [&str; 22] = [
     "inherit_q_from_nearest",
     "initial_q",
     "shield",
+    "shield_chosen",
+    "novelty",
     "scan_transform",
     "near_wall_m",
     "commanded_reward",
