@@ -267,6 +267,11 @@ fn main() -> anyhow::Result<()> {
             let show_progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let output = run_experiment(&spec, &out, show_progress, teacher_voice.as_ref())?;
             print!("{}", output.table);
+            if spec.modes.contains(&TeachingMode::Rl) && spec.alone.is_some() {
+                println!(
+                    "RL learns with the learning-alone profile (coarse states, directed exploration, full shield); --set alone_profile=false gives it the teaching modes' learner"
+                );
+            }
             for row in &output.summary.summary {
                 if let Some(path) = row.path_length_m_mean {
                     println!(

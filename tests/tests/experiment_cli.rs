@@ -147,6 +147,32 @@ fn a_mode_that_did_not_learn_says_how_its_learning_episodes_ended() -> anyhow::R
         (share - collisions as f64 / 2.0).abs() < 1e-9,
         "{summary:#}"
     );
+    // Learning alone says it used its own learner, whose coarse states are
+    // far fewer than the teaching learner's it gets with the profile off.
+    assert!(
+        run.stdout
+            .contains("RL learns with the learning-alone profile"),
+        "{}",
+        run.transcript()
+    );
+    let coarse_states = row["states"].as_u64().context("states")?;
+    let fine_out = tempfile::tempdir()?;
+    let fine_args = [&args[..], &["--set", "alone_profile=false"]].concat();
+    let fine = run_experiment(&fine_args, fine_out.path())?;
+    assert!(fine.succeeded, "{}", fine.transcript());
+    assert!(
+        !fine.stdout.contains("learning-alone profile"),
+        "{}",
+        fine.transcript()
+    );
+    let fine_summary = read_summary(fine_out.path())?;
+    let fine_states = runs(&fine_summary)?[0]["states"]
+        .as_u64()
+        .context("states")?;
+    assert!(
+        coarse_states * 3 < fine_states,
+        "profile {coarse_states} states, teaching learner {fine_states}"
+    );
     Ok(())
 }
 

@@ -1,7 +1,7 @@
 //! `--set key=value` overrides of the learner, teacher and schedule tunables,
 //! so an experiment can vary one parameter without a rebuild.
 
-use super::spec::ExperimentSpec;
+use super::spec::{AloneProfile, ExperimentSpec};
 use crate::learn::blend::BlendRule;
 use crate::learn::coarse::CoarseParams;
 use crate::learn::learner::ScanTransform;
@@ -39,7 +39,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 31] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 32] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -127,6 +127,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 31] = [
         "true or false (the default): the shield also replaces a chosen action that is unsafe",
     ),
     (
+        "alone_profile",
+        "true (the default) or false: learning alone (rl) uses its own learner (coarse states, directed exploration, full shield); false gives it the teaching modes' learner",
+    ),
+    (
         "novelty",
         "true or false (the default): random actions head for the place the robot's odometry has visited least",
     ),
@@ -180,8 +184,32 @@ fn parse_bool(key: &str, value: &str) -> Result<bool, OverrideError> {
     )
 }
 
-/// Applies one `key=value` override to `spec`.
+/// Applies one `key=value` override to `spec`: to the teaching modes'
+/// learner and, the same way, to learning alone's (`spec.alone`), so that
+/// `threshold=0.5` means that threshold in every mode.
 pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(), OverrideError> {
+    let key = assignment.split_once('=').map(|(key, _)| key.trim());
+    apply_override_to_teaching(spec, assignment)?;
+    if key == Some("alone_profile") {
+        return Ok(());
+    }
+    if let Some(mut alone) = spec.alone.take() {
+        std::mem::swap(&mut spec.learner, &mut alone.learner);
+        std::mem::swap(&mut spec.schedule.max_hold_steps, &mut alone.max_hold_steps);
+        let applied = apply_override_to_teaching(spec, assignment);
+        std::mem::swap(&mut spec.learner, &mut alone.learner);
+        std::mem::swap(&mut spec.schedule.max_hold_steps, &mut alone.max_hold_steps);
+        spec.alone = Some(alone);
+        applied?;
+    }
+    Ok(())
+}
+
+/// Applies one override to `spec.learner` and the rest of `spec`.
+fn apply_override_to_teaching(
+    spec: &mut ExperimentSpec,
+    assignment: &str,
+) -> Result<(), OverrideError> {
     let (key, value) = assignment
         .split_once('=')
         .map(|(k, v)| (k.trim(), v.trim()))
@@ -328,6 +356,9 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
                 ..learner.shield.unwrap_or_default()
             });
         }
+        "alone_profile" => {
+            spec.alone = parse_bool(key, value)?.then(AloneProfile::default);
+        }
         "novelty" => {
             learner.novelty = parse_bool(key, value)?.then(NoveltyParams::default);
         }
@@ -354,7 +385,12 @@ pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(),
 
 /// Checks the tunables together, once every override is applied.
 pub fn check_overrides_together(spec: &ExperimentSpec) -> Result<(), OverrideError> {
-    if spec.learner.coarse_states.is_some() && spec.learner.replay.sweeps > 0 {
+    let learners =
+        std::iter::once(&spec.learner).chain(spec.alone.as_ref().map(|alone| &alone.learner));
+    if learners
+        .into_iter()
+        .any(|learner| learner.coarse_states.is_some() && learner.replay.sweeps > 0)
+    {
         // Replay updates the fine Q-table alone; with a coarse level it would
         // learn from values the policy does not act on.
         return Err(OverrideError::Conflict(
@@ -425,6 +461,37 @@ mod tests {
             spec.learner.representation,
             StateRepresentation::Gaussian { threshold, .. } if threshold == 0.9
         ));
+    }
+
+    #[test]
+    fn learning_alone_has_its_own_learner_and_overrides_reach_both() {
+        use crate::experiment::TeachingMode;
+        let mut spec = spec();
+        let alone = *spec.learner_for(TeachingMode::Rl);
+        assert_ne!(alone, spec.learner);
+        assert_eq!(*spec.learner_for(TeachingMode::RlF), spec.learner);
+        assert!(alone.novelty.is_some() && alone.shield.is_some_and(|s| s.chosen_actions));
+        assert_eq!(spec.schedule_for(TeachingMode::Rl).max_hold_steps, 12);
+        assert_eq!(spec.schedule_for(TeachingMode::RlTF).max_hold_steps, 8);
+        // An override means the same in every mode.
+        apply_override(&mut spec, "alpha=0.4").unwrap();
+        apply_override(&mut spec, "max_hold_steps=4").unwrap();
+        for mode in TeachingMode::ALL {
+            assert_eq!(spec.learner_for(mode).sarsa.alpha, 0.4, "{mode:?}");
+            assert_eq!(spec.schedule_for(mode).max_hold_steps, 4, "{mode:?}");
+        }
+        // What the override does not touch keeps each mode's own value.
+        assert_eq!(spec.learner_for(TeachingMode::Rl).exploration_rate, 0.3);
+        assert_eq!(spec.learner_for(TeachingMode::RlF).exploration_rate, 0.05);
+        // A refused value changes neither learner.
+        let before = spec.clone();
+        assert!(apply_override(&mut spec, "epsilon=2").is_err());
+        assert_eq!(spec.alone, before.alone);
+        assert_eq!(spec.learner, before.learner);
+        // Off, learning alone uses the teaching modes' learner.
+        apply_override(&mut spec, "alone_profile=false").unwrap();
+        assert_eq!(*spec.learner_for(TeachingMode::Rl), spec.learner);
+        assert_eq!(spec.schedule_for(TeachingMode::Rl), spec.schedule);
     }
 
     #[test]

@@ -322,6 +322,16 @@ mod tests {
             1,
         );
         spec.schedule.max_episodes = max_episodes;
+        outcome_of(&spec, world, mode, seed)
+    }
+
+    /// A run of `mode` on `world` with `spec`'s tunables and a perfect channel.
+    fn outcome_of(
+        spec: &ExperimentSpec,
+        world: &World,
+        mode: TeachingMode,
+        seed: u64,
+    ) -> RunOutcome {
         let route = plan_route(world, &spec.sim.robot, &spec.teacher).expect("route");
         run_one(
             &RunSpec {
@@ -331,9 +341,9 @@ mod tests {
                 action_mode: ActionMode::Continuous,
                 seed,
                 sim: &spec.sim,
-                learner: &spec.learner,
+                learner: spec.learner_for(mode),
                 teacher: &spec.teacher,
-                schedule: &spec.schedule,
+                schedule: &spec.schedule_for(mode),
             },
             &mut PerfectChannel,
         )
@@ -367,6 +377,23 @@ mod tests {
             taught_episodes < alone_episodes,
             "rl-t-f {taught_episodes} episodes vs rl {alone_episodes}"
         );
+    }
+
+    #[test]
+    fn learning_alone_learns_t1_with_its_own_learner_and_not_with_the_teaching_one() {
+        // Seeds 2 and 7 learn t1 alone in 2 and 1 episodes (README, "Learning
+        // alone"); with the teaching modes' fine states, neither does in 10.
+        let world = builtin_world("t1").expect("t1");
+        for seed in [2, 7] {
+            let alone = outcome(&world, TeachingMode::Rl, seed, 10);
+            assert!(alone.learned, "seed {seed}: {:?}", alone.episode_figures);
+            assert!(alone.path_length_m.is_some_and(|m| m > 5.0));
+            let mut spec = ExperimentSpec::new(vec![world.clone()], vec![], vec![], 1);
+            spec.alone = None;
+            spec.schedule.max_episodes = 10;
+            let fine = outcome_of(&spec, &world, TeachingMode::Rl, seed);
+            assert!(!fine.learned, "seed {seed} learned with fine states");
+        }
     }
 
     #[test]

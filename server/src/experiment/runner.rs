@@ -216,6 +216,7 @@ pub fn run_experiment(
                     Some(channel) => channel,
                     None => &mut PerfectChannel,
                 };
+                let schedule = spec.schedule_for(job.mode);
                 let outcome = run_one(
                     &RunSpec {
                         world: &spec.worlds[job.world_idx],
@@ -224,9 +225,9 @@ pub fn run_experiment(
                         action_mode: job.action_mode,
                         seed: job.seed,
                         sim: &spec.sim,
-                        learner: &spec.learner,
+                        learner: spec.learner_for(job.mode),
                         teacher: &spec.teacher,
-                        schedule: &spec.schedule,
+                        schedule: &schedule,
                     },
                     channel,
                 );

@@ -1,6 +1,10 @@
 //! What an experiment runs: worlds, teaching modes, action modes and seeds,
 //! with every tunable of the robot, learner and teacher.
 
+use crate::learn::novelty::NoveltyParams;
+use crate::learn::sarsa::SarsaParams;
+use crate::learn::shield::ShieldParams;
+use crate::learn::states::StateRepresentation;
 use crate::learn::{ActionMode, LearnerParams};
 use crate::sim::{SimParams, World};
 use crate::teacher::TeacherParams;
@@ -110,6 +114,58 @@ impl Default for TrainingSchedule {
     }
 }
 
+/// The learner a robot learning alone (`rl`) uses instead of the one the
+/// teaching modes use. With a teacher, fine states pay: the teacher's words
+/// tell apart places that look alike, and the default learner learns every
+/// world in every teaching mode. Alone, the same fine states (150-600 per
+/// world) are its undoing: its own exploration rarely reaches the goal, and
+/// when it does, the greedy policy chatters between fine states at one spot
+/// whose best actions disagree. So learning alone uses coarse states and
+/// explores by design (README, "Learning alone"):
+/// - coarse states: Pearson 0.3 without the nearest-reading gate (about 15
+///   states per world), decisions held up to 12 control steps while the
+///   state lasts, discounted by their duration (gamma 0.98 per step);
+/// - directed exploration: epsilon 0.3, random draws heading for the least
+///   visited place by odometry (`learn/novelty.rs`), traces not cut after
+///   them (with frequent draws, cutting keeps the goal's reward from ever
+///   reaching the start);
+/// - the full shield: an unsafe chosen blend is replaced as well.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AloneProfile {
+    /// The learner.
+    pub learner: LearnerParams,
+    /// Control steps a decision may last while the state stays the same.
+    pub max_hold_steps: u32,
+}
+
+impl Default for AloneProfile {
+    fn default() -> Self {
+        let teaching = LearnerParams::default();
+        AloneProfile {
+            learner: LearnerParams {
+                representation: StateRepresentation::Pearson {
+                    threshold: 0.3,
+                    nearest_reading_tolerance: None,
+                },
+                sarsa: SarsaParams {
+                    gamma: 0.98,
+                    discount_by_duration: true,
+                    cut_traces_after_random_actions: false,
+                    ..teaching.sarsa
+                },
+                exploration_rate: 0.3,
+                novelty: Some(NoveltyParams::default()),
+                shield: Some(ShieldParams {
+                    chosen_actions: true,
+                    ..ShieldParams::default()
+                }),
+                ..teaching
+            },
+            max_hold_steps: 12,
+        }
+    }
+}
+
 /// One experiment: the cross product of worlds, teaching modes, action modes and seeds.
 #[derive(Clone, Debug)]
 pub struct ExperimentSpec {
@@ -123,8 +179,10 @@ pub struct ExperimentSpec {
     pub n_seeds: u32,
     /// The robot and its sensors.
     pub sim: SimParams,
-    /// The learner (its action mode is set per run).
+    /// The learner of the teaching modes (its action mode is set per run).
     pub learner: LearnerParams,
+    /// The learner of learning alone; `None`: the teaching modes' learner.
+    pub alone: Option<AloneProfile>,
     /// The simulated teacher.
     pub teacher: TeacherParams,
     /// Episode limits and the definition of "learned".
@@ -151,9 +209,29 @@ impl ExperimentSpec {
             n_seeds,
             sim,
             learner: LearnerParams::default(),
+            alone: Some(AloneProfile::default()),
             teacher: TeacherParams::default(),
             schedule: TrainingSchedule::default(),
             jobs: 0,
+        }
+    }
+
+    /// The learner a run of `mode` uses.
+    pub fn learner_for(&self, mode: TeachingMode) -> &LearnerParams {
+        match (mode, &self.alone) {
+            (TeachingMode::Rl, Some(alone)) => &alone.learner,
+            _ => &self.learner,
+        }
+    }
+
+    /// The schedule a run of `mode` follows.
+    pub fn schedule_for(&self, mode: TeachingMode) -> TrainingSchedule {
+        match (mode, &self.alone) {
+            (TeachingMode::Rl, Some(alone)) => TrainingSchedule {
+                max_hold_steps: alone.max_hold_steps,
+                ..self.schedule
+            },
+            _ => self.schedule,
         }
     }
 }
