@@ -658,4 +658,37 @@ mod tests {
             episode.totals.total_reward
         );
     }
+
+    #[test]
+    fn novelty_counts_where_the_learning_robot_has_been_and_only_when_asked() {
+        let novelty = LearnerParams {
+            novelty: Some(crate::learn::novelty::NoveltyParams::default()),
+            ..LearnerParams::default()
+        };
+        for (params, counts) in [(novelty, true), (LearnerParams::default(), false)] {
+            let (sim, world, mut learner, mut rng, mut episode) =
+                corridor_episode(EpisodeMode::Learn, params, 5);
+            let mut steps = 0;
+            while steps < 40
+                && step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).is_some()
+            {
+                steps += 1;
+            }
+            let start = world.start;
+            let start_visits = learner.visits.count_at(
+                &crate::learn::novelty::NoveltyParams::default(),
+                start.x_m,
+                start.y_m,
+            );
+            if counts {
+                assert!(learner.visits.visited_cells() >= 1);
+                assert!(
+                    start_visits >= 1,
+                    "{steps} steps, none counted at the start"
+                );
+            } else {
+                assert_eq!(learner.visits.visited_cells(), 0);
+            }
+        }
+    }
 }

@@ -181,6 +181,16 @@ mod tests {
         assert!(set.learner.sarsa.discount_by_duration);
         let set = params(json!({"shield": false})).expect("a session key");
         assert_eq!(set.learner.shield, None);
+        let set = params(json!({"novelty": true, "shield_chosen": true})).expect("session keys");
+        assert!(set.learner.novelty.is_some());
+        assert!(set
+            .learner
+            .shield
+            .is_some_and(|shield| shield.chosen_actions));
+        // A session is taught by a person: the runner's learning-alone
+        // profile means nothing there.
+        let error = params(json!({"alone_profile": false})).expect_err("a runner key");
+        assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
         let set = params(json!({"initial_q": -2.5})).expect("a session key");
         assert_eq!(set.learner.initial_q, -2.5);
         let error = params(json!({"initial_q": "high"})).expect_err("not a number");
