@@ -317,6 +317,21 @@ pub struct Learner {
     transformed: Vec<f32>,
 }
 
+/// An action drawn uniformly among the `allowed` ones, or among all four if
+/// none is allowed.
+fn random_action_among<R: Rng>(allowed: [bool; N_ACTIONS], rng: &mut R) -> Action {
+    let n_allowed = allowed.iter().filter(|&&ok| ok).count();
+    if n_allowed == 0 {
+        return Action::ALL[rng.random_range(0..N_ACTIONS)];
+    }
+    let pick = rng.random_range(0..n_allowed);
+    Action::ALL
+        .into_iter()
+        .filter(|action| allowed[action.index()])
+        .nth(pick)
+        .unwrap_or(Action::Forward)
+}
+
 impl Learner {
     /// A learner with no states, for scans of `n_beams` readings.
     pub fn new(params: LearnerParams, n_beams: usize) -> Learner {
@@ -391,23 +406,10 @@ impl Learner {
         rng: &mut R,
     ) -> ActionChoice {
         let velocities = &self.params.velocities;
-        let random_action = |safe: [bool; N_ACTIONS], rng: &mut R| {
-            let n_safe = safe.iter().filter(|&&allowed| allowed).count();
-            if n_safe == 0 || n_safe == N_ACTIONS {
-                Action::ALL[rng.random_range(0..N_ACTIONS)]
-            } else {
-                let pick = rng.random_range(0..n_safe);
-                Action::ALL
-                    .into_iter()
-                    .filter(|action| safe[action.index()])
-                    .nth(pick)
-                    .unwrap_or(Action::Forward)
-            }
-        };
         let Some(state) = matched.state else {
             return ActionChoice::single(
                 velocities,
-                random_action(safe(), rng),
+                random_action_among(safe(), rng),
                 ChoiceReason::UnknownState,
             );
         };
@@ -417,14 +419,14 @@ impl Learner {
         if matched.is_new && !has_inherited {
             return ActionChoice::single(
                 velocities,
-                random_action(safe(), rng),
+                random_action_among(safe(), rng),
                 ChoiceReason::NewState,
             );
         }
         if explore && rng.random::<f64>() < self.params.exploration_rate {
             return ActionChoice::single(
                 velocities,
-                random_action(safe(), rng),
+                random_action_among(safe(), rng),
                 ChoiceReason::Explore,
             );
         }
@@ -432,7 +434,7 @@ impl Learner {
         match decide_blend(&self.params.blend, &row) {
             BlendDecision::AllSimilarPickAny => ActionChoice::single(
                 velocities,
-                random_action(safe(), rng),
+                random_action_among(safe(), rng),
                 ChoiceReason::AllSimilar,
             ),
             BlendDecision::OppositePickOne(a, b) => {
@@ -504,12 +506,7 @@ impl Learner {
         } else {
             safe
         };
-        let n_allowed = allowed.iter().filter(|&&ok| ok).count();
-        let action = Action::ALL
-            .into_iter()
-            .filter(|action| allowed[action.index()])
-            .nth(rng.random_range(0..n_allowed))
-            .unwrap_or(Action::Forward);
+        let action = random_action_among(allowed, rng);
         ActionChoice::single(&self.params.velocities, action, ChoiceReason::Shielded)
     }
 
