@@ -21,6 +21,7 @@ use std::collections::HashMap;
 
 use super::action::{Action, N_ACTIONS};
 use crate::sim::step::SensorReadings;
+use crate::sim::robot::wrap_angle_rad;
 use crate::sim::{Pose, SimParams};
 
 /// The grid and how far ahead an action is judged.
@@ -198,16 +199,6 @@ pub fn prefer_exploring_action(
             preferred
         }
         _ => allowed,
-    }
-}
-
-/// An angle in (-pi, pi].
-fn wrap_angle_rad(angle_rad: f32) -> f32 {
-    let wrapped = angle_rad.rem_euclid(std::f32::consts::TAU);
-    if wrapped > std::f32::consts::PI {
-        wrapped - std::f32::consts::TAU
-    } else {
-        wrapped
     }
 }
 
