@@ -20,8 +20,8 @@
 use std::collections::HashMap;
 
 use super::action::{Action, N_ACTIONS};
-use crate::sim::step::SensorReadings;
 use crate::sim::robot::wrap_angle_rad;
+use crate::sim::step::SensorReadings;
 use crate::sim::{Pose, SimParams};
 
 /// The grid and how far ahead an action is judged.
