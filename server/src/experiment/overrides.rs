@@ -39,7 +39,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 32] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 33] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -63,6 +63,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 32] = [
     (
         "discount_by_duration",
         "true or false: discount a decision of k control steps by gamma^k",
+    ),
+    (
+        "weighted_traces",
+        "true (the default) or false (the paper): Eq. 8 raises a blend's traces by its weights, not by 1 each",
     ),
     ("epsilon", "exploration rate, in [0, 1]"),
     ("blend", "proportional or as-printed: the reading of Eq. 5"),
@@ -268,6 +272,7 @@ fn apply_override_to_teaching(
             learner.sarsa.cut_traces_after_random_actions = parse_bool(key, value)?
         }
         "discount_by_duration" => learner.sarsa.discount_by_duration = parse_bool(key, value)?,
+        "weighted_traces" => learner.sarsa.weighted_traces = parse_bool(key, value)?,
         "epsilon" => learner.exploration_rate = unit("expected a number in [0, 1]")?,
         "blend" => {
             learner.blend.rule = parse_choice(

@@ -129,7 +129,10 @@ impl Default for TrainingSchedule {
 ///   visited place by odometry (`learn/novelty.rs`), traces not cut after
 ///   them (with frequent draws, cutting keeps the goal's reward from ever
 ///   reaching the start);
-/// - the full shield: an unsafe chosen blend is replaced as well.
+/// - the full shield: an unsafe chosen blend is replaced as well;
+/// - the paper's Eq. 8 (+1 for both actions of a blend): crediting a blend by
+///   its weights, which halves RL+F's episodes, leaves RL alone learning t3
+///   and t4 for 1 seed of 5 instead of 3.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AloneProfile {
     /// The learner.
@@ -151,6 +154,7 @@ impl Default for AloneProfile {
                     gamma: 0.98,
                     discount_by_duration: true,
                     cut_traces_after_random_actions: false,
+                    weighted_traces: false,
                     ..teaching.sarsa
                 },
                 exploration_rate: 0.3,

@@ -170,11 +170,12 @@ mod tests {
             replacing_traces: false,
             cut_traces_after_random_actions: false,
             discount_by_duration: false,
+            weighted_traces: false,
         };
         let mut traces = EligibilityTraces::new();
         let decision = DecisionOutcome {
             state: 0,
-            components: &[Action::Backward],
+            components: &[(Action::Backward, 1.0)],
             control_steps: 1,
             reward: -10.0,
         };

@@ -180,7 +180,12 @@ impl ActionChoice {
 
     /// The component actions (one or two).
     pub fn components(&self) -> impl Iterator<Item = Action> + '_ {
-        std::iter::once(self.first.0).chain(self.second.map(|(a, _)| a))
+        self.weighted_components().map(|(action, _)| action)
+    }
+
+    /// The component actions with their weights in the blend.
+    pub fn weighted_components(&self) -> impl Iterator<Item = (Action, f64)> + '_ {
+        std::iter::once(self.first).chain(self.second)
     }
 
     /// Q(s, a) of this action in a row: the weighted sum of its components'
@@ -467,10 +472,9 @@ impl Learner {
     pub fn replay(&mut self) {
         let sweeps = self.params.replay.sweeps;
         if sweeps > 0 {
-            let (alpha, gamma) = (self.params.sarsa.alpha, self.params.sarsa.gamma);
             let params = self.params;
             self.replay_memory
-                .replay(&mut self.q, alpha, gamma, sweeps, |row| {
+                .replay(&mut self.q, &params.sarsa, sweeps, |row| {
                     greedy_value(&params, row)
                 });
         }
@@ -544,10 +548,10 @@ impl Learner {
             memory.traces.clear();
             memory.coarse_traces.clear();
         }
-        let mut components = [Action::Forward; 2];
+        let mut components = [(Action::Forward, 0.0); 2];
         let mut n_components = 0;
-        for action in pending.choice.components() {
-            components[n_components] = action;
+        for component in pending.choice.weighted_components() {
+            components[n_components] = component;
             n_components += 1;
         }
         let decision = DecisionOutcome {
@@ -789,6 +793,7 @@ mod tests {
                 replacing_traces: false,
                 cut_traces_after_random_actions: false,
                 discount_by_duration: true,
+                weighted_traces: false,
             },
             ..LearnerParams::default()
         };
@@ -809,6 +814,35 @@ mod tests {
         assert!((learner.q.get(s0, Action::Forward) - 9.0).abs() < 1e-12);
         assert!(!memory.has_pending_step());
         assert!(!memory.add_user_reward(5.0));
+    }
+
+    #[test]
+    fn a_blend_is_credited_by_its_weights_with_weighted_traces_and_by_one_without() {
+        // A terminal blend of forward 0.75 and left 0.25 from Q = 0 earning
+        // +8: delta = 8; alpha 1. Weighted: Q(forward) = 6, Q(left) = 2. The
+        // paper's Eq. 8: both 8.
+        for (weighted, expected) in [(true, (6.0, 2.0)), (false, (8.0, 8.0))] {
+            let mut learner = one_step_learner();
+            learner.params.sarsa.weighted_traces = weighted;
+            let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
+            let velocities = learner.params.velocities;
+            let blend = ActionChoice {
+                first: (Action::Forward, 0.75),
+                second: Some((Action::Left, 0.25)),
+                velocity: blend_velocity(
+                    &velocities,
+                    (Action::Forward, 0.75),
+                    (Action::Left, 0.25),
+                ),
+                reason: ChoiceReason::Blend,
+            };
+            let mut memory = EpisodeMemory::new();
+            memory.record_step(s0, blend, 8.0);
+            let delta = learner.learn(&mut memory, None).expect("pending step");
+            assert!((delta - 8.0).abs() < 1e-12);
+            assert!((learner.q.get(s0, Action::Forward) - expected.0).abs() < 1e-12);
+            assert!((learner.q.get(s0, Action::Left) - expected.1).abs() < 1e-12);
+        }
     }
 
     #[test]
@@ -846,6 +880,7 @@ mod tests {
                 replacing_traces: false,
                 cut_traces_after_random_actions: false,
                 discount_by_duration: false,
+                weighted_traces: false,
             },
             representation: StateRepresentation::Pearson {
                 threshold: 0.99,

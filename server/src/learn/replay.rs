@@ -10,7 +10,7 @@
 use std::collections::VecDeque;
 
 use super::action::{Action, N_ACTIONS};
-use super::sarsa::{decision_discount, td_error_eq7, QTable};
+use super::sarsa::{decision_discount, td_error_eq7, trace_increment, QTable, SarsaParams};
 use super::states::StateId;
 
 /// How much is remembered and replayed.
@@ -109,17 +109,17 @@ impl ReplayMemory {
     }
 
     /// Replays every remembered decision from the newest to the oldest,
-    /// `sweeps` times. The next state is valued by `greedy_value`, the value
-    /// of what the greedy policy would do there (a blend is worth its
-    /// weighted mix), not by its best single action: both components of a
-    /// blend move by the same alpha delta, as Eq. 8 raises both their traces
-    /// by one, so a max target would raise the pair forever while the gap
-    /// between them stays (a replay that diverged that way was seen).
+    /// `sweeps` times, with `sarsa`'s alpha and gamma. The next state is
+    /// valued by `greedy_value`, the value of what the greedy policy would do
+    /// there (a blend is worth its weighted mix), not by its best single
+    /// action: both components of a blend move by alpha delta times what
+    /// Eq. 8 adds to their traces (1 each, or their weights with
+    /// `weighted_traces`), so a max target would raise the pair forever while
+    /// the gap between them stays (a replay that diverged that way was seen).
     pub fn replay(
         &self,
         q: &mut QTable,
-        alpha: f64,
-        gamma: f64,
+        sarsa: &SarsaParams,
         sweeps: u32,
         greedy_value: impl Fn(&[f64; N_ACTIONS]) -> f64,
     ) {
@@ -140,11 +140,16 @@ impl ReplayMemory {
                 } else {
                     weight * row[first] + (1.0 - weight) * row[second]
                 };
-                let discount = decision_discount(gamma, u32::from(transition.control_steps));
+                let discount = decision_discount(sarsa.gamma, u32::from(transition.control_steps));
                 let delta = td_error_eq7(f64::from(transition.reward), discount, q_next, q_current);
-                q.set(state, Action::ALL[first], row[first] + alpha * delta);
-                if second != first {
-                    q.set(state, Action::ALL[second], row[second] + alpha * delta);
+                let step = sarsa.alpha * delta;
+                if second == first {
+                    q.set(state, Action::ALL[first], row[first] + step);
+                } else {
+                    let first_step = step * trace_increment(sarsa, weight);
+                    let second_step = step * trace_increment(sarsa, 1.0 - weight);
+                    q.set(state, Action::ALL[first], row[first] + first_step);
+                    q.set(state, Action::ALL[second], row[second] + second_step);
                 }
             }
         }
@@ -179,7 +184,12 @@ mod tests {
             Transition::new(2, (Action::Forward, 1.0), None, 100.0, 1, None),
             10,
         );
-        memory.replay(&mut q, 1.0, 0.5, 1, best_value);
+        let sarsa = SarsaParams {
+            alpha: 1.0,
+            gamma: 0.5,
+            ..SarsaParams::default()
+        };
+        memory.replay(&mut q, &sarsa, 1, best_value);
         // Backward, alpha 1: Q(2) = 100; state 1's decision lasted 2 steps, so
         // Q(1) = -1 + 0.5^2 * 100 = 24; Q(0) = -1 + 0.5 * 24 = 11. A forward
         // sweep would leave Q(0) = -1.
@@ -191,7 +201,7 @@ mod tests {
     }
 
     #[test]
-    fn a_blend_moves_both_components_by_the_same_step() {
+    fn a_blend_moves_its_components_as_eq8_credits_them() {
         let mut q = QTable::new();
         q.set(0, Action::Forward, 4.0);
         q.set(0, Action::Left, 2.0);
@@ -207,10 +217,26 @@ mod tests {
             ),
             10,
         );
-        // delta = 7 - (0.75 * 4 + 0.25 * 2) = 3.5; alpha 0.5 moves each by 1.75.
-        memory.replay(&mut q, 0.5, 0.9, 1, best_value);
+        // delta = 7 - (0.75 * 4 + 0.25 * 2) = 3.5; alpha 0.5 moves each by
+        // 1.75 with the paper's Eq. 8, or by 1.75 * 0.75 and 1.75 * 0.25 with
+        // weighted traces.
+        let paper = SarsaParams {
+            alpha: 0.5,
+            gamma: 0.9,
+            weighted_traces: false,
+            ..SarsaParams::default()
+        };
+        let mut weighted_q = q.clone();
+        memory.replay(&mut q, &paper, 1, best_value);
         assert_eq!(q.get(0, Action::Forward), 5.75);
         assert_eq!(q.get(0, Action::Left), 3.75);
+        let weighted = SarsaParams {
+            weighted_traces: true,
+            ..paper
+        };
+        memory.replay(&mut weighted_q, &weighted, 1, best_value);
+        assert_eq!(weighted_q.get(0, Action::Forward), 4.0 + 1.3125);
+        assert_eq!(weighted_q.get(0, Action::Left), 2.0 + 0.4375);
     }
 
     #[test]

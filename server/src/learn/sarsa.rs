@@ -34,6 +34,15 @@ pub struct SarsaParams {
     /// longer give shorter paths than discrete ones (README, "Discounting by
     /// duration").
     pub discount_by_duration: bool,
+    /// Eq. 8 raises the trace of each of a blend's two actions by its weight
+    /// in the blend ([`trace_increment`]) instead of by 1. With the paper's 1,
+    /// an action that made up a third of what the robot did earns as much
+    /// credit as the main one, and a turn or a step back that rode along in
+    /// good blends ends up nearly as valued as the move that did the work.
+    /// Single actions (commands, random and discrete actions) weigh 1
+    /// either way. On by default: RL+F learns in half the episodes or less
+    /// (README, "Crediting a blend by its weights").
+    pub weighted_traces: bool,
 }
 
 impl Default for SarsaParams {
@@ -46,6 +55,7 @@ impl Default for SarsaParams {
             replacing_traces: false,
             cut_traces_after_random_actions: true,
             discount_by_duration: false,
+            weighted_traces: true,
         }
     }
 }
@@ -179,30 +189,44 @@ pub fn td_error_eq7(reward: f64, gamma: f64, q_next: f64, q_current: f64) -> f64
     reward + gamma * q_next - q_current
 }
 
+/// What Eq. 8 adds to the trace of a component action of weight `weight` in
+/// its blend: 1, as the paper says, or the weight with
+/// [`SarsaParams::weighted_traces`].
+pub fn trace_increment(params: &SarsaParams, weight: f64) -> f64 {
+    if params.weighted_traces {
+        weight
+    } else {
+        1.0
+    }
+}
+
 /// Eqs. 8 and 9 of the paper: every trace decays by gamma lambda (Eq. 9), and
 /// the pairs of the current state with either component action of the blend,
-/// a_1t and a_2t, also gain 1 (Eq. 8). The decay is (gamma lambda)^k after a
-/// decision of k control steps ([`decision_discount`]).
+/// a_1t and a_2t, also gain 1, or their weight in the blend (Eq. 8, see
+/// [`trace_increment`]). `components` pairs each action with its weight. The
+/// decay is (gamma lambda)^k after a decision of k control steps
+/// ([`decision_discount`]).
 pub fn update_traces_eq8_eq9(
     params: &SarsaParams,
     traces: &mut EligibilityTraces,
     state: StateId,
-    components: &[Action],
+    components: &[(Action, f64)],
     control_steps: u32,
 ) {
     let decay = decision_discount(params.gamma * params.lambda, control_steps);
     for entry in traces.entries.iter_mut() {
         entry.2 *= decay;
     }
-    for &action in components {
+    for &(action, weight) in components {
+        let increment = trace_increment(params, weight);
         match traces
             .entries
             .iter_mut()
             .find(|(s, a, _)| *s == state && *a == action)
         {
-            Some(entry) if params.replacing_traces => entry.2 = 1.0,
-            Some(entry) => entry.2 += 1.0,
-            None => traces.entries.push((state, action, 1.0)),
+            Some(entry) if params.replacing_traces => entry.2 = increment,
+            Some(entry) => entry.2 += increment,
+            None => traces.entries.push((state, action, increment)),
         }
     }
     traces.entries.retain(|&(_, _, e)| e >= params.min_trace);
@@ -228,8 +252,8 @@ pub fn apply_update_eq6(
 pub struct DecisionOutcome<'a> {
     /// s_t.
     pub state: StateId,
-    /// a_1t and, for a blend, a_2t.
-    pub components: &'a [Action],
+    /// a_1t and, for a blend, a_2t, each with its weight in the blend.
+    pub components: &'a [(Action, f64)],
     /// Control steps the decision lasted (k >= 1).
     pub control_steps: u32,
     /// Its reward: the task's rewards of its steps, each discounted from the
@@ -281,6 +305,7 @@ mod tests {
             replacing_traces: false,
             cut_traces_after_random_actions: false,
             discount_by_duration: true,
+            weighted_traces: false,
         };
         let mut q = QTable::new();
         q.set(0, Action::Forward, 2.0);
@@ -295,13 +320,13 @@ mod tests {
             },
             &mut traces,
             1,
-            &[Action::Right],
+            &[(Action::Right, 1.0)],
             1,
         );
         let q_current = 0.6 * 2.0 + 0.4 * 1.0;
         let decision = DecisionOutcome {
             state: 0,
-            components: &[Action::Forward, Action::Left],
+            components: &[(Action::Forward, 0.6), (Action::Left, 0.4)],
             control_steps: 1,
             reward: -1.0,
         };
@@ -331,6 +356,7 @@ mod tests {
             replacing_traces: false,
             cut_traces_after_random_actions: false,
             discount_by_duration: true,
+            weighted_traces: false,
         };
         assert!((decision_discount(0.9, 3) - 0.729).abs() < 1e-12);
         assert_eq!(
@@ -342,10 +368,10 @@ mod tests {
         q.set(0, Action::Forward, 2.0);
         q.ensure_state(1);
         let mut traces = EligibilityTraces::new();
-        update_traces_eq8_eq9(&params, &mut traces, 1, &[Action::Right], 1);
+        update_traces_eq8_eq9(&params, &mut traces, 1, &[(Action::Right, 1.0)], 1);
         let decision = DecisionOutcome {
             state: 0,
-            components: &[Action::Forward],
+            components: &[(Action::Forward, 1.0)],
             control_steps: 3,
             reward: -1.0 - 0.9 - 0.81,
         };
@@ -357,6 +383,60 @@ mod tests {
     }
 
     #[test]
+    fn weighted_traces_credit_a_blend_by_its_weights() {
+        // alpha 0.5, gamma 0.9, lambda 0.8, weighted traces. Q(0, forward) = 2,
+        // Q(0, left) = 1; the blend is forward 0.75, left 0.25:
+        // Q(s,a) = 0.75*2 + 0.25*1 = 1.75. r = -1, Q(s', a') = 3:
+        // delta = -1 + 0.9*3 - 1.75 = -0.05.
+        // Traces: e(0, forward) = 0.75, e(0, left) = 0.25 (the paper: 1 and 1).
+        // Q(0, forward) = 2 + 0.5*-0.05*0.75 = 1.98125; Q(0, left) = 1 + 0.5*-0.05*0.25 = 0.99375.
+        let params = SarsaParams {
+            alpha: 0.5,
+            gamma: 0.9,
+            lambda: 0.8,
+            min_trace: 1e-6,
+            replacing_traces: false,
+            cut_traces_after_random_actions: false,
+            discount_by_duration: false,
+            weighted_traces: true,
+        };
+        assert_eq!(trace_increment(&params, 0.25), 0.25);
+        assert_eq!(
+            trace_increment(
+                &SarsaParams {
+                    weighted_traces: false,
+                    ..params
+                },
+                0.25
+            ),
+            1.0
+        );
+        let mut q = QTable::new();
+        q.set(0, Action::Forward, 2.0);
+        q.set(0, Action::Left, 1.0);
+        let mut traces = EligibilityTraces::new();
+        let decision = DecisionOutcome {
+            state: 0,
+            components: &[(Action::Forward, 0.75), (Action::Left, 0.25)],
+            control_steps: 1,
+            reward: -1.0,
+        };
+        let delta = sarsa_lambda_update(&params, &mut q, &mut traces, decision, 1.75, 3.0);
+        assert!((delta + 0.05).abs() < 1e-12, "{delta}");
+        assert!((traces.get(0, Action::Forward) - 0.75).abs() < 1e-12);
+        assert!((traces.get(0, Action::Left) - 0.25).abs() < 1e-12);
+        assert!((q.get(0, Action::Forward) - 1.98125).abs() < 1e-12);
+        assert!((q.get(0, Action::Left) - 0.99375).abs() < 1e-12);
+        // A replacing trace is reset to the weight, not to 1.
+        let replacing = SarsaParams {
+            replacing_traces: true,
+            ..params
+        };
+        update_traces_eq8_eq9(&replacing, &mut traces, 0, &[(Action::Left, 0.4)], 1);
+        assert!((traces.get(0, Action::Left) - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
     fn revisiting_a_pair_accumulates_its_trace() {
         let params = SarsaParams {
             gamma: 0.5,
@@ -364,8 +444,8 @@ mod tests {
             ..SarsaParams::default()
         };
         let mut traces = EligibilityTraces::new();
-        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left], 1);
-        update_traces_eq8_eq9(&params, &mut traces, 3, &[Action::Left], 1);
+        update_traces_eq8_eq9(&params, &mut traces, 3, &[(Action::Left, 1.0)], 1);
+        update_traces_eq8_eq9(&params, &mut traces, 3, &[(Action::Left, 1.0)], 1);
         // 1 * 0.25 + 1.
         assert!((traces.get(3, Action::Left) - 1.25).abs() < 1e-12);
     }
@@ -379,8 +459,8 @@ mod tests {
             ..SarsaParams::default()
         };
         let mut traces = EligibilityTraces::new();
-        update_traces_eq8_eq9(&params, &mut traces, 0, &[Action::Forward], 1);
-        update_traces_eq8_eq9(&params, &mut traces, 1, &[Action::Forward], 1);
+        update_traces_eq8_eq9(&params, &mut traces, 0, &[(Action::Forward, 1.0)], 1);
+        update_traces_eq8_eq9(&params, &mut traces, 1, &[(Action::Forward, 1.0)], 1);
         // 1 * 0.01 < 0.05: state 0's trace is gone.
         assert_eq!(traces.len(), 1);
         assert_eq!(traces.get(0, Action::Forward), 0.0);

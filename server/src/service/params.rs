@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 24] = [
+const SESSION_OVERRIDE_KEYS: [&str; 25] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -36,6 +36,7 @@ const SESSION_OVERRIDE_KEYS: [&str; 24] = [
     "replacing_traces",
     "cut_traces_after_random_actions",
     "discount_by_duration",
+    "weighted_traces",
     "epsilon",
     "blend",
     "similar_q_tolerance",
@@ -179,6 +180,8 @@ mod tests {
         assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
         let set = params(json!({"discount_by_duration": true})).expect("a session key");
         assert!(set.learner.sarsa.discount_by_duration);
+        let set = params(json!({"weighted_traces": false})).expect("a session key");
+        assert!(!set.learner.sarsa.weighted_traces);
         let set = params(json!({"shield": false})).expect("a session key");
         assert_eq!(set.learner.shield, None);
         let set = params(json!({"novelty": true, "shield_chosen": true})).expect("session keys");
