@@ -40,8 +40,8 @@ pub struct SarsaParams {
     /// credit as the main one, and a turn or a step back that rode along in
     /// good blends ends up nearly as valued as the move that did the work.
     /// Single actions (commands, random and discrete actions) weigh 1
-    /// either way. On by default: RL+F learns in half the episodes or less
-    /// (README, "Crediting a blend by its weights").
+    /// either way. On by default: RL+F learns in 1.6 to 2.8 times less
+    /// simulated time (README, "Crediting a blend by its weights").
     pub weighted_traces: bool,
 }
 
