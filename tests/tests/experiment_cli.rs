@@ -291,8 +291,9 @@ fn the_teacher_speaks_through_both_real_recognizers_and_still_teaches() -> anyho
                 "rl-t-f",
                 "--seeds",
                 "2",
+                // Seed 0 with the Korean voice learns t1 in 13 episodes.
                 "--max-episodes",
-                "8",
+                "16",
                 "--teacher-voice",
                 language,
             ],

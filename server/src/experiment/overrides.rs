@@ -2,7 +2,7 @@
 //! so an experiment can vary one parameter without a rebuild.
 
 use super::spec::{AloneProfile, ExperimentSpec};
-use crate::learn::blend::BlendRule;
+use crate::learn::blend::{BlendRule, OppositeRule};
 use crate::learn::coarse::CoarseParams;
 use crate::learn::learner::ScanTransform;
 use crate::learn::novelty::NoveltyParams;
@@ -39,7 +39,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 33] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 34] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -70,6 +70,10 @@ pub const OVERRIDE_KEYS: [(&str, &str); 33] = [
     ),
     ("epsilon", "exploration rate, in [0, 1]"),
     ("blend", "proportional or as-printed: the reading of Eq. 5"),
+    (
+        "opposite_rule",
+        "next-compatible (the default) or coin (the paper): what a blend does when the two best actions are opposite",
+    ),
     (
         "similar_q_tolerance",
         "Q spread under which an action is drawn at random, >= 0",
@@ -285,6 +289,17 @@ fn apply_override_to_teaching(
                 "expected proportional or as-printed",
             )?
         }
+        "opposite_rule" => {
+            learner.blend.opposite = parse_choice(
+                key,
+                value,
+                &[
+                    ("next-compatible", OppositeRule::NextCompatible),
+                    ("coin", OppositeRule::Coin),
+                ],
+                "expected next-compatible or coin",
+            )?
+        }
         "similar_q_tolerance" => {
             learner.blend.similar_q_tolerance =
                 parse_number(key, value, 0.0, 1e6, "expected a number >= 0")?
@@ -448,6 +463,9 @@ mod tests {
         apply_override(&mut spec, "threshold = 0.9").unwrap();
         apply_override(&mut spec, "traces=4").unwrap();
         apply_override(&mut spec, "blend=as-printed").unwrap();
+        apply_override(&mut spec, "opposite_rule=coin").unwrap();
+        assert_eq!(spec.learner.blend.opposite, OppositeRule::Coin);
+        assert!(apply_override(&mut spec, "opposite_rule=maybe").is_err());
         apply_override(&mut spec, "nearest_reading_tolerance=0").unwrap();
         apply_override(&mut spec, "scan_transform=log").unwrap();
         assert_eq!(spec.learner.scan_transform, ScanTransform::Log);

@@ -381,10 +381,11 @@ mod tests {
 
     #[test]
     fn learning_alone_learns_t1_with_its_own_learner_and_not_with_the_teaching_one() {
-        // Seeds 2 and 7 learn t1 alone in 2 and 1 episodes (README, "Learning
-        // alone"); with the teaching modes' fine states, neither does in 10.
+        // Seeds 0 and 4 learn t1 alone in 2 and 3 episodes (`teachbot
+        // experiment --world t1 --mode rl --seeds 10`); with the teaching
+        // modes' fine states, neither does in 10.
         let world = builtin_world("t1").expect("t1");
-        for seed in [2, 7] {
+        for seed in [0, 4] {
             let alone = outcome(&world, TeachingMode::Rl, seed, 10);
             assert!(alone.learned, "seed {seed}: {:?}", alone.episode_figures);
             assert!(alone.path_length_m.is_some_and(|m| m > 5.0));

@@ -17,11 +17,33 @@ pub enum BlendRule {
     AsPrinted,
 }
 
+/// What a blend does when the two actions with the largest Q-values are
+/// opposite (forward and backward, left and right), so that mixing them
+/// would cancel out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OppositeRule {
+    /// The paper: one of the two at random, however much better one is.
+    Coin,
+    /// Blend the best with the best action that is not its opposite (Eq. 5
+    /// on the two best actions that can be mixed). The coin made a greedy
+    /// robot step back and forth: one t2 evaluation spent 340 of its 538
+    /// steps alternating forward and backward in a state where forward was
+    /// worth 24 and backward 33. When that action sits at the row's minimum
+    /// its weight is 0 and the blend would be the best action alone; then
+    /// the coin stays, because a greedy robot that always turned the same
+    /// way there was caught turning back and forth between two alike states
+    /// until the step limit. Discrete actions, which never blend, keep the
+    /// coin (README, "Opposite best actions").
+    NextCompatible,
+}
+
 /// Tunables of the action choice.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BlendParams {
     /// Reading of Eq. 5.
     pub rule: BlendRule,
+    /// What happens when the two best actions are opposite.
+    pub opposite: OppositeRule,
     /// Q-values whose spread (largest minus smallest) is under this are "all
     /// similar": the paper picks an action at random then.
     pub similar_q_tolerance: f64,
@@ -31,6 +53,7 @@ impl Default for BlendParams {
     fn default() -> Self {
         BlendParams {
             rule: BlendRule::Proportional,
+            opposite: OppositeRule::NextCompatible,
             similar_q_tolerance: 0.5,
         }
     }
@@ -106,6 +129,22 @@ pub fn two_best_actions(q_row: &[f64; N_ACTIONS]) -> (Action, Action) {
     (best, second)
 }
 
+/// The action with the largest Q-value among the two that are neither
+/// `best` nor its opposite (the first in column order on a tie).
+pub fn best_compatible_action(q_row: &[f64; N_ACTIONS], best: Action) -> Action {
+    let mut compatible = Action::ALL
+        .into_iter()
+        .filter(|action| *action != best && *action != best.opposite());
+    let first = compatible.next().unwrap_or(best);
+    compatible.fold(first, |kept, action| {
+        if q_row[action.index()] > q_row[kept.index()] {
+            action
+        } else {
+            kept
+        }
+    })
+}
+
 /// What the blend rules decide for one Q-table row before any randomness.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BlendDecision {
@@ -118,6 +157,17 @@ pub enum BlendDecision {
     },
     /// The two best are opposite: pick one of them at random.
     OppositePickOne(Action, Action),
+    /// The two best are opposite, under [`OppositeRule::NextCompatible`]:
+    /// blends mix the best with the best action that is not its opposite;
+    /// discrete actions pick one of `pair` at random.
+    OppositeBlendNext {
+        /// Best action and its weight.
+        best: (Action, f64),
+        /// The best action that is not the best's opposite, and its weight.
+        second: (Action, f64),
+        /// The two opposite best actions, best first.
+        pair: (Action, Action),
+    },
     /// All Q-values are alike: pick any action at random.
     AllSimilarPickAny,
 }
@@ -131,7 +181,26 @@ pub fn decide_blend(params: &BlendParams, q_row: &[f64; N_ACTIONS]) -> BlendDeci
     }
     let (best, second) = two_best_actions(q_row);
     if best.opposite() == second {
-        return BlendDecision::OppositePickOne(best, second);
+        return match params.opposite {
+            OppositeRule::Coin => BlendDecision::OppositePickOne(best, second),
+            OppositeRule::NextCompatible => {
+                let compatible = best_compatible_action(q_row, best);
+                let (w_best, w_compatible) =
+                    blend_weights_eq5(params.rule, q_row, best, compatible);
+                if w_compatible <= 0.0 {
+                    // Nothing to mix in: the blend would be the best action
+                    // alone, and a greedy robot turning in place that way
+                    // between two alike states never gets out. The coin does.
+                    BlendDecision::OppositePickOne(best, second)
+                } else {
+                    BlendDecision::OppositeBlendNext {
+                        best: (best, w_best),
+                        second: (compatible, w_compatible),
+                        pair: (best, second),
+                    }
+                }
+            }
+        };
     }
     let (w_best, w_second) = blend_weights_eq5(params.rule, q_row, best, second);
     BlendDecision::Blend {
@@ -180,14 +249,56 @@ mod tests {
 
     #[test]
     fn opposite_best_actions_are_not_blended() {
+        let coin = BlendParams {
+            opposite: OppositeRule::Coin,
+            ..BlendParams::default()
+        };
         let q = [5.0, 4.0, -3.0, -3.0];
         assert_eq!(
-            decide_blend(&BlendParams::default(), &q),
+            decide_blend(&coin, &q),
             BlendDecision::OppositePickOne(Action::Forward, Action::Backward)
         );
         let q = [-3.0, -3.0, 2.0, 1.0];
         assert_eq!(
-            decide_blend(&BlendParams::default(), &q),
+            decide_blend(&coin, &q),
+            BlendDecision::OppositePickOne(Action::Left, Action::Right)
+        );
+    }
+
+    #[test]
+    fn opposite_best_actions_blend_the_best_with_the_next_compatible_one() {
+        // Q = [5, 4, -3, -1]: forward best, backward (opposite) second; the
+        // best of left and right is right (-1). Floor -3: forward 8, right 2,
+        // so weights 0.8 and 0.2.
+        let q = [5.0, 4.0, -3.0, -1.0];
+        let BlendDecision::OppositeBlendNext { best, second, pair } =
+            decide_blend(&BlendParams::default(), &q)
+        else {
+            panic!("expected a blend past the opposite action");
+        };
+        assert_eq!(pair, (Action::Forward, Action::Backward));
+        assert_eq!(best.0, Action::Forward);
+        assert_eq!(second.0, Action::Right);
+        assert!((best.1 - 0.8).abs() < 1e-12 && (second.1 - 0.2).abs() < 1e-12);
+        // Left best, right second: forward (0) beats backward (-2). Floor -2:
+        // left 5, forward 2, so 5/7 and 2/7.
+        let q = [0.0, -2.0, 3.0, 2.5];
+        let BlendDecision::OppositeBlendNext { best, second, .. } =
+            decide_blend(&BlendParams::default(), &q)
+        else {
+            panic!("expected a blend past the opposite action");
+        };
+        assert_eq!((best.0, second.0), (Action::Left, Action::Forward));
+        assert!((best.1 - 5.0 / 7.0).abs() < 1e-12 && (second.1 - 2.0 / 7.0).abs() < 1e-12);
+        assert_eq!(
+            best_compatible_action(&[1.0, 1.0, 0.0, 0.0], Action::Forward),
+            Action::Left,
+            "a tie goes to the first in column order"
+        );
+        // Left and right best, forward and backward at the floor: a blend
+        // would be left alone, so the paper's coin.
+        assert_eq!(
+            decide_blend(&BlendParams::default(), &[0.0, 0.0, 15.3, 12.9]),
             BlendDecision::OppositePickOne(Action::Left, Action::Right)
         );
     }

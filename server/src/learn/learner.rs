@@ -5,6 +5,8 @@
 use rand::Rng;
 
 use super::action::{Action, ActionVelocities, N_ACTIONS};
+#[cfg(test)]
+use super::blend::OppositeRule;
 use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
 use super::coarse::{CoarseLevel, CoarseParams};
 use super::novelty::{NoveltyParams, VisitMap};
@@ -206,6 +208,16 @@ pub fn greedy_value(params: &LearnerParams, row: &[f64; N_ACTIONS]) -> f64 {
     match decide_blend(&params.blend, row) {
         BlendDecision::AllSimilarPickAny => row.iter().sum::<f64>() / N_ACTIONS as f64,
         BlendDecision::OppositePickOne(a, b) => 0.5 * (row[a.index()] + row[b.index()]),
+        BlendDecision::OppositeBlendNext {
+            best,
+            second,
+            pair: (a, b),
+        } => match params.action_mode {
+            ActionMode::Discrete => 0.5 * (row[a.index()] + row[b.index()]),
+            ActionMode::Continuous => {
+                best.1 * row[best.0.index()] + second.1 * row[second.0.index()]
+            }
+        },
         BlendDecision::Blend { best, second } => match params.action_mode {
             ActionMode::Discrete => row[best.0.index()],
             ActionMode::Continuous => {
@@ -320,6 +332,23 @@ pub struct Learner {
     /// stored with a session: a restarted session counts afresh.
     pub visits: VisitMap,
     transformed: Vec<f32>,
+}
+
+/// The paper's coin between two opposite best actions, `a` or `b`; a safe
+/// one is taken over an unsafe one (see [`super::shield`]).
+fn pick_one_of_opposites<R: Rng>(
+    a: Action,
+    b: Action,
+    safe: [bool; N_ACTIONS],
+    rng: &mut R,
+) -> Action {
+    let coin = rng.random::<bool>();
+    match (safe[a.index()], safe[b.index()]) {
+        (true, false) => a,
+        (false, true) => b,
+        _ if coin => a,
+        _ => b,
+    }
 }
 
 /// An action drawn uniformly among the `allowed` ones, or among all four if
@@ -443,16 +472,25 @@ impl Learner {
                 ChoiceReason::AllSimilar,
             ),
             BlendDecision::OppositePickOne(a, b) => {
-                let coin = rng.random::<bool>();
-                let safe = safe();
-                let pick = match (safe[a.index()], safe[b.index()]) {
-                    (true, false) => a,
-                    (false, true) => b,
-                    _ if coin => a,
-                    _ => b,
-                };
+                let pick = pick_one_of_opposites(a, b, safe(), rng);
                 ActionChoice::single(velocities, pick, ChoiceReason::OppositePickOne)
             }
+            BlendDecision::OppositeBlendNext {
+                best,
+                second,
+                pair: (a, b),
+            } => match self.params.action_mode {
+                ActionMode::Discrete => {
+                    let pick = pick_one_of_opposites(a, b, safe(), rng);
+                    ActionChoice::single(velocities, pick, ChoiceReason::OppositePickOne)
+                }
+                ActionMode::Continuous => ActionChoice {
+                    first: best,
+                    second: Some(second),
+                    velocity: blend_velocity(velocities, best, second),
+                    reason: ChoiceReason::Blend,
+                },
+            },
             BlendDecision::Blend { best, second } => match self.params.action_mode {
                 ActionMode::Discrete => {
                     ActionChoice::single(velocities, best.0, ChoiceReason::Greedy)
@@ -669,6 +707,8 @@ mod tests {
         learner.q.set(0, Action::Backward, 9.0);
         let mut no_exploring = learner.clone();
         no_exploring.params.exploration_rate = 0.0;
+        // The paper's coin (a blend would mix forward with a turn instead).
+        no_exploring.params.blend.opposite = OppositeRule::Coin;
         for _ in 0..20 {
             let choice =
                 no_exploring.choose_among(&matched, true, || [false, true, true, true], &mut rng);
@@ -779,6 +819,51 @@ mod tests {
             (choice.first.0, choice.reason),
             (Action::Right, ChoiceReason::Greedy)
         );
+    }
+
+    #[test]
+    fn opposite_best_actions_blend_past_the_opposite_and_discrete_actions_toss_a_coin() {
+        // Forward 10, backward 9, left 2, right 0: forward and backward are
+        // the two best. Floor 0: the blend is forward 10/12, left 2/12.
+        let params = LearnerParams {
+            exploration_rate: 0.0,
+            ..LearnerParams::default()
+        };
+        let mut learner = Learner::new(params, 4);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        for (action, value) in [
+            (Action::Forward, 10.0),
+            (Action::Backward, 9.0),
+            (Action::Left, 2.0),
+        ] {
+            learner.q.set(0, action, value);
+        }
+        let matched = learner.perceive(&scan(&[1.0, 2.0, 3.0, 4.0]), true);
+        let choice = learner.choose(&matched, true, &mut rng);
+        assert_eq!(choice.reason, ChoiceReason::Blend);
+        assert_eq!(choice.first.0, Action::Forward);
+        assert!((choice.first.1 - 10.0 / 12.0).abs() < 1e-12);
+        assert_eq!(choice.second.map(|(a, _)| a), Some(Action::Left));
+        assert!((greedy_value(&learner.params, &learner.q.row(0)) - 104.0 / 12.0).abs() < 1e-9);
+        let discrete = Learner {
+            params: LearnerParams {
+                action_mode: ActionMode::Discrete,
+                ..learner.params
+            },
+            ..learner.clone()
+        };
+        let mut picked = std::collections::BTreeSet::new();
+        for _ in 0..40 {
+            let choice = discrete.choose(&matched, true, &mut rng);
+            assert_eq!(choice.reason, ChoiceReason::OppositePickOne);
+            picked.insert(choice.first.0.index());
+        }
+        assert_eq!(
+            picked.into_iter().collect::<Vec<_>>(),
+            vec![Action::Forward.index(), Action::Backward.index()]
+        );
+        assert_eq!(greedy_value(&discrete.params, &discrete.q.row(0)), 9.5);
     }
 
     /// A learner whose updates are easy to follow by hand: alpha 1, gamma

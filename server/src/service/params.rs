@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 25] = [
+const SESSION_OVERRIDE_KEYS: [&str; 26] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -39,6 +39,7 @@ const SESSION_OVERRIDE_KEYS: [&str; 25] = [
     "weighted_traces",
     "epsilon",
     "blend",
+    "opposite_rule",
     "similar_q_tolerance",
     "inherit_q_from_nearest",
     "initial_q",
@@ -144,6 +145,7 @@ pub fn session_params_from_json(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::blend::OppositeRule;
     use crate::learn::ActionMode;
     use serde_json::json;
 
@@ -182,6 +184,8 @@ mod tests {
         assert!(set.learner.sarsa.discount_by_duration);
         let set = params(json!({"weighted_traces": false})).expect("a session key");
         assert!(!set.learner.sarsa.weighted_traces);
+        let set = params(json!({"opposite_rule": "coin"})).expect("a session key");
+        assert_eq!(set.learner.blend.opposite, OppositeRule::Coin);
         let set = params(json!({"shield": false})).expect("a session key");
         assert_eq!(set.learner.shield, None);
         let set = params(json!({"novelty": true, "shield_chosen": true})).expect("session keys");
