@@ -343,3 +343,130 @@ fn a_teacher_voice_without_a_vocabulary_is_a_clear_error() -> anyhow::Result<()>
     );
     Ok(())
 }
+
+/// The summary row of one world, mode and action mode.
+fn summary_row<'a>(
+    summary: &'a Value,
+    world: &str,
+    mode: &str,
+    actions: &str,
+) -> anyhow::Result<&'a Value> {
+    summary["summary"]
+        .as_array()
+        .context("summary.json has no summary array")?
+        .iter()
+        .find(|row| row["world"] == world && row["mode"] == mode && row["actions"] == actions)
+        .with_context(|| format!("no summary row for {world} {mode} {actions}"))
+}
+
+fn number(value: &Value, key: &str) -> anyhow::Result<f64> {
+    value[key]
+        .as_f64()
+        .with_context(|| format!("{key} is not a number in {value}"))
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        0.5 * (values[mid - 1] + values[mid])
+    }
+}
+
+#[test]
+fn the_readme_experiment_learns_every_world_in_every_mode_in_the_papers_order() -> anyhow::Result<()>
+{
+    // The command: every seed set learns most of the time, and
+    // traces plus feedback beat feedback alone, which beats learning alone,
+    // in episodes and in simulated minutes.
+    let out = tempfile::tempdir()?;
+    let run = run_experiment(
+        &[
+            "--world",
+            "t1,t2,t3,t4",
+            "--mode",
+            "rl,rl-f,rl-t-f",
+            "--seeds",
+            "5",
+        ],
+        out.path(),
+    )?;
+    assert!(run.succeeded, "{}", run.transcript());
+    let summary = read_summary(out.path())?;
+    for world in ["t1", "t2", "t3", "t4"] {
+        let rows =
+            ["rl", "rl-f", "rl-t-f"].map(|mode| summary_row(&summary, world, mode, "continuous"));
+        let [alone, feedback, taught] = rows;
+        let (alone, feedback, taught) = (alone?, feedback?, taught?);
+        for row in [alone, feedback, taught] {
+            assert!(number(row, "learned_fraction")? > 0.5, "{world}: {row}");
+        }
+        for key in ["episodes_mean", "sim_minutes_mean"] {
+            let (a, f, t) = (
+                number(alone, key)?,
+                number(feedback, key)?,
+                number(taught, key)?,
+            );
+            assert!(
+                t < f && f < a,
+                "{world} {key}: rl {a}, rl-f {f}, rl-t-f {t}"
+            );
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn continuous_actions_give_shorter_paths_than_discrete_ones_in_every_world() -> anyhow::Result<()> {
+    // Figure 2's command: the median learned path over the seeds where both
+    // action modes learned.
+    let out = tempfile::tempdir()?;
+    let run = run_experiment(
+        &[
+            "--world",
+            "t1,t2,t3,t4",
+            "--mode",
+            "rl-t-f",
+            "--actions",
+            "continuous,discrete",
+            "--seeds",
+            "5",
+        ],
+        out.path(),
+    )?;
+    assert!(run.succeeded, "{}", run.transcript());
+    let summary = read_summary(out.path())?;
+    let rows = runs(&summary)?;
+    for world in ["t1", "t2", "t3", "t4"] {
+        let path_of = |actions: &str, seed: &Value| {
+            rows.iter()
+                .find(|r| r["world"] == world && r["actions"] == actions && r["seed"] == *seed)
+                .and_then(|r| r["path_length_m"].as_f64())
+        };
+        let (mut continuous, mut discrete) = (Vec::new(), Vec::new());
+        for row in rows
+            .iter()
+            .filter(|r| r["world"] == world && r["actions"] == "continuous")
+        {
+            if let (Some(c), Some(d)) = (
+                path_of("continuous", &row["seed"]),
+                path_of("discrete", &row["seed"]),
+            ) {
+                continuous.push(c);
+                discrete.push(d);
+            }
+        }
+        assert!(continuous.len() >= 3, "{world}: {} pairs", continuous.len());
+        let (c, d) = (median(continuous), median(discrete));
+        assert!(c < d, "{world}: continuous {c} m, discrete {d} m");
+        assert!(
+            run.stdout
+                .contains(&format!("{world} rl-t-f: median learned path")),
+            "{}",
+            run.transcript()
+        );
+    }
+    Ok(())
+}
