@@ -3,6 +3,7 @@
 
 use anyhow::Context;
 use serde_json::Value;
+use teachbot::experiment::runner::median;
 use teachbot_e2e::{is_png_file, read_summary, run_experiment};
 
 /// The fields of every row of `runs` in summary.json.
@@ -365,16 +366,6 @@ fn number(value: &Value, key: &str) -> anyhow::Result<f64> {
         .with_context(|| format!("{key} is not a number in {value}"))
 }
 
-fn median(mut values: Vec<f64>) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let mid = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[mid]
-    } else {
-        0.5 * (values[mid - 1] + values[mid])
-    }
-}
-
 #[test]
 fn the_readme_experiment_learns_every_world_in_every_mode_in_the_papers_order() -> anyhow::Result<()>
 {
@@ -459,7 +450,7 @@ fn continuous_actions_give_shorter_paths_than_discrete_ones_in_every_world() -> 
             }
         }
         assert!(continuous.len() >= 3, "{world}: {} pairs", continuous.len());
-        let (c, d) = (median(continuous), median(discrete));
+        let (c, d) = (median(&mut continuous), median(&mut discrete));
         assert!(c < d, "{world}: continuous {c} m, discrete {d} m");
         assert!(
             run.stdout
