@@ -205,25 +205,18 @@ impl ActionChoice {
 /// the weighted mix of a blend, the best action in discrete mode, and the
 /// mean of the actions it draws from when it picks at random.
 pub fn greedy_value(params: &LearnerParams, row: &[f64; N_ACTIONS]) -> f64 {
-    match decide_blend(&params.blend, row) {
-        BlendDecision::AllSimilarPickAny => row.iter().sum::<f64>() / N_ACTIONS as f64,
-        BlendDecision::OppositePickOne(a, b) => 0.5 * (row[a.index()] + row[b.index()]),
-        BlendDecision::OppositeBlendNext {
-            best,
-            second,
-            pair: (a, b),
-        } => match params.action_mode {
-            ActionMode::Discrete => 0.5 * (row[a.index()] + row[b.index()]),
-            ActionMode::Continuous => {
-                best.1 * row[best.0.index()] + second.1 * row[second.0.index()]
-            }
-        },
-        BlendDecision::Blend { best, second } => match params.action_mode {
-            ActionMode::Discrete => row[best.0.index()],
-            ActionMode::Continuous => {
-                best.1 * row[best.0.index()] + second.1 * row[second.0.index()]
-            }
-        },
+    match (decide_blend(&params.blend, row), params.action_mode) {
+        (BlendDecision::AllSimilarPickAny, _) => row.iter().sum::<f64>() / N_ACTIONS as f64,
+        (BlendDecision::OppositePickOne(a, b), _)
+        | (BlendDecision::OppositeBlendNext { pair: (a, b), .. }, ActionMode::Discrete) => {
+            0.5 * (row[a.index()] + row[b.index()])
+        }
+        (BlendDecision::Blend { best, .. }, ActionMode::Discrete) => row[best.0.index()],
+        (
+            BlendDecision::Blend { best, second }
+            | BlendDecision::OppositeBlendNext { best, second, .. },
+            ActionMode::Continuous,
+        ) => best.1 * row[best.0.index()] + second.1 * row[second.0.index()],
     }
 }
 
@@ -465,42 +458,32 @@ impl Learner {
             );
         }
         let row = self.q_row(state);
-        match decide_blend(&self.params.blend, &row) {
-            BlendDecision::AllSimilarPickAny => ActionChoice::single(
+        match (
+            decide_blend(&self.params.blend, &row),
+            self.params.action_mode,
+        ) {
+            (BlendDecision::AllSimilarPickAny, _) => ActionChoice::single(
                 velocities,
                 random_action_among(safe(), rng),
                 ChoiceReason::AllSimilar,
             ),
-            BlendDecision::OppositePickOne(a, b) => {
+            (BlendDecision::OppositePickOne(a, b), _)
+            | (BlendDecision::OppositeBlendNext { pair: (a, b), .. }, ActionMode::Discrete) => {
                 let pick = pick_one_of_opposites(a, b, safe(), rng);
                 ActionChoice::single(velocities, pick, ChoiceReason::OppositePickOne)
             }
-            BlendDecision::OppositeBlendNext {
-                best,
-                second,
-                pair: (a, b),
-            } => match self.params.action_mode {
-                ActionMode::Discrete => {
-                    let pick = pick_one_of_opposites(a, b, safe(), rng);
-                    ActionChoice::single(velocities, pick, ChoiceReason::OppositePickOne)
-                }
-                ActionMode::Continuous => ActionChoice {
-                    first: best,
-                    second: Some(second),
-                    velocity: blend_velocity(velocities, best, second),
-                    reason: ChoiceReason::Blend,
-                },
-            },
-            BlendDecision::Blend { best, second } => match self.params.action_mode {
-                ActionMode::Discrete => {
-                    ActionChoice::single(velocities, best.0, ChoiceReason::Greedy)
-                }
-                ActionMode::Continuous => ActionChoice {
-                    first: best,
-                    second: Some(second),
-                    velocity: blend_velocity(velocities, best, second),
-                    reason: ChoiceReason::Blend,
-                },
+            (BlendDecision::Blend { best, .. }, ActionMode::Discrete) => {
+                ActionChoice::single(velocities, best.0, ChoiceReason::Greedy)
+            }
+            (
+                BlendDecision::Blend { best, second }
+                | BlendDecision::OppositeBlendNext { best, second, .. },
+                ActionMode::Continuous,
+            ) => ActionChoice {
+                first: best,
+                second: Some(second),
+                velocity: blend_velocity(velocities, best, second),
+                reason: ChoiceReason::Blend,
             },
         }
     }
