@@ -793,7 +793,7 @@ fn check_stored_params_rebuild_the_same(params: Option<&Map<String, Value>>) {
 /// The assertions of [`json_messages`] for a `/listen` text message.
 fn check_listen_message(text: &str) {
     match parse_text_message(text) {
-        Ok(ListenAction::Configure(rate_hz)) => {
+        Ok(ListenAction::Configure(rate_hz, _)) => {
             let message: Value = serde_json::from_str(text).expect("an accepted config is JSON");
             let config = &message["config"];
             if let Some(fields) = config.as_object() {

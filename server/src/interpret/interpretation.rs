@@ -4,6 +4,7 @@
 use crate::learn::{Qualifier, TeachingEvent};
 
 use super::matching::find_phrases;
+use super::normalize::normalize;
 use super::meaning::{CommandWord, Meaning};
 use super::vocabulary::Vocabulary;
 
@@ -50,15 +51,21 @@ pub enum InterpretationKind {
     Qualifier,
     /// No word of interest was found.
     Unknown,
+    /// Words of interest were heard, but the recognizer was not sure enough
+    /// of them: nothing is applied, and [`Interpretation::guess`] says what
+    /// they would have meant.
+    Uncertain,
 }
 
 impl InterpretationKind {
-    /// Lower-case name, as used on the wire: `"command"`, `"qualifier"`, `"unknown"`.
+    /// Lower-case name, as used on the wire: `"command"`, `"qualifier"`,
+    /// `"unknown"`, `"uncertain"`.
     pub fn name(self) -> &'static str {
         match self {
             InterpretationKind::Command => "command",
             InterpretationKind::Qualifier => "qualifier",
             InterpretationKind::Unknown => "unknown",
+            InterpretationKind::Uncertain => "uncertain",
         }
     }
 }
@@ -80,6 +87,89 @@ pub struct Interpretation {
     pub reward: Option<f64>,
     /// What to apply to the episode, in order; empty when idle or evaluating.
     pub events: Vec<TeachingEvent>,
+    /// For an [`InterpretationKind::Uncertain`] utterance, what it would have
+    /// been had the recognizer been sure; `None` otherwise.
+    pub guess: Option<Guess>,
+}
+
+/// What an uncertain utterance would have meant.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Guess {
+    /// Command or qualifier.
+    pub kind: InterpretationKind,
+    /// The command it would have been.
+    pub action: Option<CommandWord>,
+    /// The qualifier it would have been.
+    pub qualifier: Option<Qualifier>,
+    /// The lowest confidence among the words of interest, in [0, 1].
+    pub confidence: f64,
+}
+
+/// One word as a speech recognizer heard it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeardWord {
+    /// The word as the recognizer spells it.
+    pub text: String,
+    /// The recognizer's confidence in it, in [0, 1].
+    pub confidence: f64,
+}
+
+/// Interprets what a recognizer heard: `text` and its `words` with their
+/// confidences, as [`interpret`] does, but a result is applied only when the
+/// recognizer is sure of the words of interest in it. When the lowest
+/// confidence among them is below `min_confidence`, the interpretation is
+/// [`InterpretationKind::Uncertain`]: it keeps the words found, has no
+/// action, qualifier, reward or events, and its [`Interpretation::guess`]
+/// holds what it would have been.
+///
+/// A recognized word belongs to the words of interest when its normalized
+/// form is one of the found phrases' words. A word said twice, once inside a
+/// phrase and once outside, counts at its lower confidence: the rule errs
+/// towards asking again rather than applying a misheard word.
+pub fn interpret_heard(
+    vocabulary: &Vocabulary,
+    text: &str,
+    words: &[HeardWord],
+    phase: Phase,
+    min_confidence: f64,
+) -> Interpretation {
+    let interpretation = interpret(vocabulary, text, phase);
+    if interpretation.kind == InterpretationKind::Unknown {
+        return interpretation;
+    }
+    let words_of_interest: Vec<&str> = interpretation
+        .words
+        .iter()
+        .flat_map(|phrase| phrase.split_whitespace())
+        .collect();
+    let confidence = words
+        .iter()
+        .filter(|word| {
+            let normalized = normalize(&word.text);
+            normalized
+                .split_whitespace()
+                .any(|part| words_of_interest.contains(&part))
+        })
+        .map(|word| word.confidence)
+        .fold(f64::INFINITY, f64::min);
+    // A transcript without word timings (none matched) is taken at its word.
+    if !confidence.is_finite() || confidence >= min_confidence {
+        return interpretation;
+    }
+    Interpretation {
+        kind: InterpretationKind::Uncertain,
+        words: interpretation.words,
+        action: None,
+        qualifier: None,
+        reward: None,
+        events: Vec::new(),
+        guess: Some(Guess {
+            kind: interpretation.kind,
+            action: interpretation.action,
+            qualifier: interpretation.qualifier,
+            confidence,
+        }),
+    }
 }
 
 /// Interprets the teacher's `text` with `vocabulary` during `phase`.
@@ -132,6 +222,7 @@ pub fn interpret(vocabulary: &Vocabulary, text: &str, phase: Phase) -> Interpret
         qualifier: judged.map(|(qualifier, _)| qualifier),
         reward: judged.map(|(_, reward)| reward),
         events,
+        guess: None,
     }
 }
 
@@ -383,6 +474,63 @@ mod tests {
             interpret(&vocabulary(), "", Phase::Trace).kind,
             InterpretationKind::Unknown
         );
+    }
+
+    fn heard(words: &[(&str, f64)]) -> Vec<HeardWord> {
+        words
+            .iter()
+            .map(|(text, confidence)| HeardWord {
+                text: (*text).to_owned(),
+                confidence: *confidence,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_word_of_interest_heard_below_the_threshold_is_uncertain_and_applies_nothing() {
+        let words = heard(&[("ahora", 0.9), ("izquierda", 0.4)]);
+        let heard = interpret_heard(&vocabulary(), "ahora izquierda", &words, Phase::Learn, 0.5);
+        assert_eq!(heard.kind, InterpretationKind::Uncertain);
+        assert_eq!(heard.words, ["izquierda"]);
+        assert_eq!((heard.action, heard.qualifier, heard.reward), (None, None, None));
+        assert!(heard.events.is_empty());
+        assert_eq!(
+            heard.guess,
+            Some(Guess {
+                kind: InterpretationKind::Command,
+                action: Some(CommandWord::Action(Action::Left)),
+                qualifier: None,
+                confidence: 0.4,
+            })
+        );
+    }
+
+    #[test]
+    fn words_of_interest_heard_at_or_above_the_threshold_apply_as_a_transcript_would() {
+        // The low confidence of "ahora", no word of interest, does not matter.
+        let words = heard(&[("ahora", 0.1), ("bien", 0.5), ("izquierda", 0.8)]);
+        let text = "ahora bien izquierda";
+        let heard = interpret_heard(&vocabulary(), text, &words, Phase::Learn, 0.5);
+        assert_eq!(heard, interpret(&vocabulary(), text, Phase::Learn));
+        assert_eq!(heard.guess, None);
+    }
+
+    #[test]
+    fn the_least_sure_word_of_interest_decides() {
+        let words = heard(&[("bien", 0.95), ("izquierda", 0.3)]);
+        let heard = interpret_heard(&vocabulary(), "bien izquierda", &words, Phase::Learn, 0.5);
+        assert_eq!(heard.kind, InterpretationKind::Uncertain);
+        let guess = heard.guess.expect("a guess");
+        assert_eq!(guess.qualifier, Some(Qualifier::Good));
+        assert_eq!(guess.confidence, 0.3);
+    }
+
+    #[test]
+    fn an_unsure_utterance_without_words_of_interest_stays_unknown() {
+        let words = heard(&[("hola", 0.1)]);
+        let heard = interpret_heard(&vocabulary(), "hola", &words, Phase::Learn, 0.5);
+        assert_eq!(heard.kind, InterpretationKind::Unknown);
+        assert_eq!(heard.guess, None);
     }
 
     #[test]

@@ -23,7 +23,9 @@ pub mod vocabulary;
 #[cfg(test)]
 mod builtin_tests;
 
-pub use interpretation::{interpret, Interpretation, InterpretationKind, Phase};
+pub use interpretation::{
+    interpret, interpret_heard, Guess, HeardWord, Interpretation, InterpretationKind, Phase,
+};
 pub use matching::NEGATION_MAX_GAP_WORDS;
 pub use meaning::{CommandWord, Meaning};
 pub use normalize::normalize;

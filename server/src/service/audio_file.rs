@@ -17,7 +17,7 @@ use crate::service::routes::AppState;
 use crate::service::session::SessionCommand;
 use crate::speech::audio::StreamResampler;
 use crate::speech::wav::read_wav;
-use crate::speech::{FinalResult, Recognition, SAMPLE_RATE_HZ};
+use crate::speech::{FinalResult, ListenMode, Recognition, SAMPLE_RATE_HZ};
 
 /// Largest WAV body accepted: 16 MiB (over 8 minutes of 16 kHz mono).
 pub const MAX_WAV_BYTES: usize = 16 << 20;
@@ -106,6 +106,9 @@ pub async fn post_audio(
     let samples = resampler.process(&wav.samples);
     let phrases = registry.grammar_phrases(&status.language);
     let metrics = registry.metrics().clone();
+    // A recording sent on purpose is a person talking to the robot, as with
+    // the button held.
+    let min_confidence = engine.min_confidence(ListenMode::PushToTalk);
     let finals = tokio::task::spawn_blocking(move || -> Result<Vec<FinalResult>, String> {
         let mut recognizer = engine.recognizer(&phrases).map_err(|e| e.to_string())?;
         let mut finals = Vec::new();
@@ -131,7 +134,7 @@ pub async fn post_audio(
         .filter(|result| !result.text.trim().is_empty())
     {
         let mut answer = final_json(result);
-        answer["interpretation"] = apply_final_result(&session, result).await;
+        answer["interpretation"] = apply_final_result(&session, result, min_confidence).await;
         results.push(answer);
     }
     Ok(ApiJson(AudioRecognitionWire {

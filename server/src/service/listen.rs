@@ -30,7 +30,9 @@ use crate::service::registry::SessionLimits;
 use crate::service::routes::AppState;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::speech::audio::{samples_from_le_bytes, StreamResampler};
-use crate::speech::{Engine, FinalResult, Recognition, Recognizer};
+use crate::interpret::HeardWord;
+use crate::service::session::HeardUtterance;
+use crate::speech::{Engine, FinalResult, ListenMode, Recognition, Recognizer};
 
 /// Largest audio frame accepted, bytes: 1 MiB, 32 s at 16 kHz. Larger frames
 /// get an error and are dropped; the socket itself takes up to 16 MiB so a
@@ -161,7 +163,8 @@ pub(crate) fn final_json(result: &FinalResult) -> Value {
 
 /// What one client message asks for.
 pub(crate) enum ListenAction {
-    Configure(u32),
+    /// A config: the sample rate, and the listen mode if it names one.
+    Configure(u32, Option<ListenMode>),
     Audio(Vec<u8>),
     EndUtterance { close: bool },
     Ignore,
@@ -209,10 +212,12 @@ impl AudioPace {
     }
 }
 
-/// Config keys of vosk-server's clients that are accepted: `sample_rate`,
-/// and two that change nothing here (results always carry word times and
-/// one alternative).
-pub(crate) const HARMLESS_CONFIG_KEYS: [&str; 3] = ["sample_rate", "words", "max_alternatives"];
+/// Config keys that are accepted: vosk-server's `sample_rate`, two of its
+/// keys that change nothing here (results always carry word times and one
+/// alternative), and teachbot's `listen_mode` (`push_to_talk` or
+/// `continuous`, the default: how sure the recognizer must be).
+pub(crate) const HARMLESS_CONFIG_KEYS: [&str; 4] =
+    ["sample_rate", "words", "max_alternatives", "listen_mode"];
 
 /// What a text message of a `/listen` stream asks for, or the error JSON to
 /// answer it with.
@@ -248,7 +253,16 @@ pub(crate) fn parse_text_message(text: &str) -> Result<ListenAction, Value> {
                 format!("sample_rate {rate} is not a whole number of Hz"),
             ));
         }
-        return Ok(ListenAction::Configure(rate as u32));
+        let mode = match config.get("listen_mode") {
+            None => None,
+            Some(name) => Some(name.as_str().and_then(ListenMode::from_name).ok_or_else(|| {
+                error_json(
+                    "invalid_config",
+                    format!("listen_mode {name} is neither \"push_to_talk\" nor \"continuous\""),
+                )
+            })?),
+        };
+        return Ok(ListenAction::Configure(rate as u32, mode));
     }
     if message.get("eof").is_some() {
         return Ok(ListenAction::EndUtterance { close: true });
@@ -272,7 +286,9 @@ async fn run_listen(
 ) {
     // Speaking to the robot is being there: the trace's watchdog counts it.
     let _teacher = session.teacher_connected();
-    let (requests, mut replies) = spawn_decoder(engine, phrases, metrics);
+    // vosk-server's clients stream continuously, so that is the default.
+    let mut mode = ListenMode::Continuous;
+    let (requests, mut replies) = spawn_decoder(Arc::clone(&engine), phrases, metrics);
     let mut resampler: Option<(StreamResampler, u32)> = None;
     let mut pace = AudioPace::new(
         limits.audio_speed_limit,
@@ -289,9 +305,10 @@ async fn run_listen(
         let (answer, close) = match action {
             Err(error) => (Some(error), false),
             Ok(ListenAction::Ignore) => (None, false),
-            Ok(ListenAction::Configure(rate)) => match StreamResampler::new(rate) {
+            Ok(ListenAction::Configure(rate, new_mode)) => match StreamResampler::new(rate) {
                 Ok(new) => {
                     resampler = Some((new, rate));
+                    mode = new_mode.unwrap_or(mode);
                     (None, false)
                 }
                 Err(error) => (
@@ -324,14 +341,14 @@ async fn run_listen(
                         Err(error) => error_json("invalid_audio", error.to_string()),
                         Ok(samples) => {
                             let samples = resampler.process(&samples);
-                            decode(&requests, &mut replies, &session, DecodeRequest::Audio(samples)).await
+                            decode(&requests, &mut replies, &session, engine.min_confidence(mode), DecodeRequest::Audio(samples)).await
                         }
                     },
                 };
                 (Some(answer), false)
             }
             Ok(ListenAction::EndUtterance { close }) => {
-                let answer = decode(&requests, &mut replies, &session, DecodeRequest::Finish).await;
+                let answer = decode(&requests, &mut replies, &session, engine.min_confidence(mode), DecodeRequest::Finish).await;
                 (Some(answer), close)
             }
         };
@@ -357,6 +374,7 @@ async fn decode(
     requests: &mpsc::Sender<DecodeRequest>,
     replies: &mut mpsc::Receiver<DecodeReply>,
     session: &SessionHandle,
+    min_confidence: f64,
     request: DecodeRequest,
 ) -> Value {
     if requests.send(request).await.is_err() {
@@ -369,20 +387,38 @@ async fn decode(
         Some(DecodeReply::Recognized(Recognition::Final(result))) => {
             let mut answer = final_json(&result);
             if !result.text.trim().is_empty() {
-                answer["interpretation"] = apply_final_result(session, &result).await;
+                answer["interpretation"] =
+                    apply_final_result(session, &result, min_confidence).await;
             }
             answer
         }
     }
 }
 
-/// Applies a recognized final result to the session as an utterance and
-/// returns its interpretation's JSON (or the error's, if the session refused).
-pub(crate) async fn apply_final_result(session: &SessionHandle, result: &FinalResult) -> Value {
+/// Applies a recognized final result to the session as an utterance whose
+/// words of interest need `min_confidence`, and returns its interpretation's
+/// JSON (or the error's, if the session refused).
+pub(crate) async fn apply_final_result(
+    session: &SessionHandle,
+    result: &FinalResult,
+    min_confidence: f64,
+) -> Value {
+    let heard = HeardUtterance {
+        words: result
+            .words
+            .iter()
+            .map(|word| HeardWord {
+                text: word.word.clone(),
+                confidence: word.confidence,
+            })
+            .collect(),
+        min_confidence,
+    };
     let interpretation = session
         .request(|reply| SessionCommand::Utterance {
             text: result.text.clone(),
             source: UtteranceSource::Speech,
+            heard: Some(heard),
             reply,
         })
         .await;
@@ -427,14 +463,22 @@ mod tests {
     fn a_config_sets_the_rate_and_may_not_name_files() {
         assert!(matches!(
             parse_text_message(r#"{"config": {"sample_rate": 16000}}"#),
-            Ok(ListenAction::Configure(16000))
+            Ok(ListenAction::Configure(16000, None))
         ));
         assert!(matches!(
             parse_text_message(
                 r#"{"config": {"sample_rate": 8000, "words": 1, "max_alternatives": 0}}"#
             ),
-            Ok(ListenAction::Configure(8000))
+            Ok(ListenAction::Configure(8000, None))
         ));
+        assert!(matches!(
+            parse_text_message(r#"{"config": {"sample_rate": 16000, "listen_mode": "push_to_talk"}}"#),
+            Ok(ListenAction::Configure(16000, Some(ListenMode::PushToTalk)))
+        ));
+        assert_eq!(
+            code_of(r#"{"config": {"sample_rate": 16000, "listen_mode": "loud"}}"#).as_deref(),
+            Some("invalid_config")
+        );
         assert_eq!(
             code_of(r#"{"config": {"sample_rate": 16000, "model": "/etc"}}"#).as_deref(),
             Some("unsupported_config")

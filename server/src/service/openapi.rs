@@ -7,7 +7,7 @@ use utoipa::{Modify, OpenApi};
 use crate::service::audio_file::AudioRecognitionWire;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
-    ComponentWire, CreateSessionRequest, EpisodeSummary, Health, InterpretationWire, PolicyWire,
+    ComponentWire, CreateSessionRequest, EpisodeSummary, Health, GuessWire, InterpretationWire, PolicyWire,
     QValuesWire, SessionCreated, SessionStatus, StartEpisodeRequest, StateWire, StepWire,
     UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldWire,
 };
@@ -35,7 +35,7 @@ use crate::service::wire::{
     components(schemas(
         CreateSessionRequest, SessionCreated, SessionStatus, StartEpisodeRequest, EpisodeSummary,
         StepWire, ComponentWire, PolicyWire, StateWire, QValuesWire, UtteranceRequest,
-        InterpretationWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
+        InterpretationWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
         VocabularyWire, VocabularyEntryWire
     )),
     modifiers(&BearerToken)

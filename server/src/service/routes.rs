@@ -295,6 +295,7 @@ pub async fn post_utterance(
         .request(|reply| SessionCommand::Utterance {
             text: request.text,
             source: UtteranceSource::Rest,
+            heard: None,
             reply,
         })
         .await??;

@@ -28,7 +28,8 @@ use crate::episode::{
 };
 use crate::experiment::run::fnv1a;
 use crate::interpret::{
-    interpret, CommandWord, Interpretation, InterpretationKind, Phase, Vocabulary,
+    interpret, interpret_heard, CommandWord, HeardWord, Interpretation, InterpretationKind, Phase,
+    Vocabulary,
 };
 use crate::learn::{Action, Learner, TeachingEvent};
 use crate::service::clock::{now_rfc3339, unix_ms_now};
@@ -37,7 +38,7 @@ use crate::service::error::ApiError;
 use crate::service::metrics::Metrics;
 use crate::service::params::SessionParams;
 use crate::service::wire::{
-    EpisodeSummary, InterpretationWire, LiveStep, PolicyWire, ServerMessage, SessionStatus,
+    EpisodeSummary, GuessWire, InterpretationWire, LiveStep, PolicyWire, ServerMessage, SessionStatus,
 };
 use crate::sim::World;
 use crate::store::{
@@ -56,6 +57,15 @@ const FAST_BURST_STEPS: u32 = 256;
 const FAST_LIVE_INTERVAL: Duration = Duration::from_millis(50);
 /// Messages a watcher may fall behind by before it is dropped.
 pub const BROADCAST_CAPACITY: usize = 1024;
+
+/// What a speech recognizer heard, and how sure it must be to apply it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeardUtterance {
+    /// The recognized words with their confidences.
+    pub words: Vec<HeardWord>,
+    /// The confidence below which words of interest are not applied.
+    pub min_confidence: f64,
+}
 
 /// Where an utterance came from, as stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,6 +119,10 @@ pub enum SessionCommand {
         text: String,
         /// Where it came from.
         source: UtteranceSource,
+        /// For speech, the words as recognized with their confidences and
+        /// the confidence the words of interest need to be applied; `None`
+        /// for typed text, which is taken at its word.
+        heard: Option<HeardUtterance>,
         /// Its interpretation.
         reply: oneshot::Sender<Result<InterpretationWire, ApiError>>,
     },
@@ -358,6 +372,7 @@ fn kind_name(kind: &InterpretationKind) -> &'static str {
         InterpretationKind::Command => "command",
         InterpretationKind::Qualifier => "qualifier",
         InterpretationKind::Unknown => "unknown",
+        InterpretationKind::Uncertain => "uncertain",
     }
 }
 
@@ -525,9 +540,19 @@ impl SessionTask {
             SessionCommand::Utterance {
                 text,
                 source,
+                heard,
                 reply,
             } => {
-                let interpretation = interpret(&self.vocabulary, &text, self.phase());
+                let interpretation = match &heard {
+                    Some(heard) => interpret_heard(
+                        &self.vocabulary,
+                        &text,
+                        &heard.words,
+                        self.phase(),
+                        heard.min_confidence,
+                    ),
+                    None => interpret(&self.vocabulary, &text, self.phase()),
+                };
                 let _ = reply.send(
                     self.apply_interpretation(text, interpretation, source)
                         .await,
@@ -558,6 +583,7 @@ impl SessionTask {
                     } else {
                         vec![event]
                     },
+                    guess: None,
                 };
                 let _ = reply.send(
                     self.apply_interpretation(word, interpretation, source)
@@ -979,6 +1005,12 @@ impl SessionTask {
             qualifier: interpretation.qualifier.map(|q| q.name().to_string()),
             applied,
             episode: episode_number,
+            guess: interpretation.guess.as_ref().map(|guess| GuessWire {
+                kind: kind_name(&guess.kind).to_string(),
+                action: guess.action.map(|word| word.name().to_string()),
+                qualifier: guess.qualifier.map(|q| q.name().to_string()),
+                confidence: guess.confidence,
+            }),
         };
         self.writer
             .send(WriteCommand::Utterance(UtteranceRow {

@@ -204,7 +204,8 @@ pub struct UtteranceRequest {
 pub struct InterpretationWire {
     /// The text as received.
     pub text: String,
-    /// `command`, `qualifier` or `unknown`.
+    /// `command`, `qualifier`, `unknown`, or `uncertain` (words of interest
+    /// heard with too little confidence: nothing applied, see `guess`).
     pub kind: String,
     /// The words of interest found.
     pub words: Vec<String>,
@@ -218,6 +219,22 @@ pub struct InterpretationWire {
     pub applied: bool,
     /// The episode it was applied to.
     pub episode: Option<i64>,
+    /// For an `uncertain` utterance only: what it would have meant.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub guess: Option<GuessWire>,
+}
+
+/// What an uncertain utterance would have meant, had the recognizer been sure.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct GuessWire {
+    /// `command` or `qualifier`.
+    pub kind: String,
+    /// The command it would have been.
+    pub action: Option<String>,
+    /// The qualifier it would have been.
+    pub qualifier: Option<String>,
+    /// The lowest confidence among its words of interest, in [0, 1].
+    pub confidence: f64,
 }
 
 /// A language's vocabulary, grouped by meaning.

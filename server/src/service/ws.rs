@@ -312,6 +312,7 @@ async fn handle_client_text(
                     Teaching::Words(text) => SessionCommand::Utterance {
                         text,
                         source,
+                        heard: None,
                         reply,
                     },
                     Teaching::Qualifier(word) => SessionCommand::Qualifier {

@@ -81,6 +81,37 @@ pub enum SpeechError {
     },
 }
 
+/// How the teacher talks to a stream, which decides how sure a recognizer
+/// must be before words of interest are applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ListenMode {
+    /// The microphone is open only while the button is held: the person is
+    /// talking to the robot.
+    PushToTalk,
+    /// The microphone stays open ("keep listening", and every vosk-server
+    /// client): the person may be talking to someone else, so it is stricter.
+    Continuous,
+}
+
+impl ListenMode {
+    /// Parses `push_to_talk` or `continuous`, the `/listen` config's `listen_mode`.
+    pub fn from_name(name: &str) -> Option<ListenMode> {
+        match name {
+            "push_to_talk" => Some(ListenMode::PushToTalk),
+            "continuous" => Some(ListenMode::Continuous),
+            _ => None,
+        }
+    }
+
+    /// The wire name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ListenMode::PushToTalk => "push_to_talk",
+            ListenMode::Continuous => "continuous",
+        }
+    }
+}
+
 /// One stream's decoder.
 pub trait Recognizer: Send {
     /// Feeds 16 kHz mono samples. Returns [`Recognition::Final`] when the
@@ -107,4 +138,10 @@ pub trait Engine: Send + Sync {
 
     /// The words of `phrases` the model does not know (they cannot be recognized).
     fn unknown_words(&self, phrases: &[String]) -> Vec<String>;
+
+    /// The confidence a result's words of interest need, in `mode`, to be
+    /// applied; below it they are reported as uncertain. Each engine's
+    /// confidences mean something different, so each has its own, measured
+    /// with `teachbot speech-report`.
+    fn min_confidence(&self, mode: ListenMode) -> f64;
 }

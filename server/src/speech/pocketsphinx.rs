@@ -1,5 +1,20 @@
 //! PocketSphinx through Debian's libpocketsphinx (0.8+5prealpha): English,
-//! offline, restricted to the session's phrases by a JSGF grammar.
+//! offline. Each stream decodes its audio twice, at once:
+//!
+//! - the *command* decoder, restricted to the session's phrases by a JSGF
+//!   grammar: it hears a command spoken alone well, but maps every sound to
+//!   some phrase ("ten of clubs" comes out as "enough awesome");
+//! - the *dictation* decoder, with Debian's general English trigram model
+//!   (`en-us.lm.bin`) and the whole dictionary: it hears what was really
+//!   said, with real word posteriors, in which the interpreter then looks
+//!   for words of interest (the paper's design).
+//!
+//! Which one speaks for the utterance is decided by comparing their path
+//! scores per frame ([`grammar_confidence`]): free speech explains a
+//! command said alone about as well as the grammar does, and speech that is
+//! no command far better. The dictation decoder is the grammar's background
+//! model; no phone loop is needed (measured: a phone loop beats the words
+//! of the vocabulary as often as it beats other speech).
 //!
 //! Read in this order: [`PocketSphinxEngine`] (the loaded model: paths and
 //! the pronunciation dictionary), then the recognizer it makes per stream
@@ -32,9 +47,11 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use self::dictionary::{base_word, Dictionary, TemporaryDictionaryFile};
-use self::ffi::{Decoder, DecoderSettings, Segment};
+use self::ffi::{Decoder, DecoderSettings, SearchSettings, Segment};
 use self::grammar::{dictionary_text, grammar_words, is_spoken_word, jsgf, recognizable_phrases};
-use super::{Engine, FinalResult, Recognition, RecognizedWord, Recognizer, SpeechError};
+use super::{
+    Engine, FinalResult, ListenMode, Recognition, RecognizedWord, Recognizer, SpeechError,
+};
 
 /// Debian's English model folder (package `pocketsphinx-en-us`): the acoustic
 /// model in `en-us/` and the dictionary `cmudict-en-us.dict`.
@@ -51,6 +68,28 @@ const ACOUSTIC_MODEL_DIR_NAME: &str = "en-us";
 
 /// The pronunciation dictionary inside the model folder.
 const DICTIONARY_FILE_NAME: &str = "cmudict-en-us.dict";
+
+/// The general English trigram model inside the model folder, which the
+/// dictation decoder searches with.
+const LANGUAGE_MODEL_FILE_NAME: &str = "en-us.lm.bin";
+
+/// The scale of [`grammar_confidence`]: by how much, per 10 ms frame, the
+/// grammar's path may score below free speech's before its confidence falls
+/// by a factor e. Measured with `teachbot speech-report` (docs/speech.md).
+const GRAMMAR_SCORE_SCALE_PER_FRAME: f64 = 4.0;
+
+/// The grammar's result speaks for an utterance when its confidence is at
+/// least this; below it, the dictation's transcript does. Measured with
+/// `teachbot speech-report` (docs/speech.md).
+const GRAMMAR_MIN_CONFIDENCE: f64 = 0.3;
+
+/// The confidence words of interest need with the button held. Measured
+/// with `teachbot speech-report` (docs/speech.md).
+const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.3;
+
+/// The confidence words of interest need while listening continuously.
+/// Measured with `teachbot speech-report` (docs/speech.md).
+const CONTINUOUS_MIN_CONFIDENCE: f64 = 0.5;
 
 /// Files the acoustic model cannot do without (PocketSphinx would only log
 /// their absence and fail without saying why).
@@ -97,6 +136,10 @@ pub struct PocketSphinxEngine {
     acoustic_model_dir: String,
     /// Every word the model can recognize, with its pronunciations.
     dictionary: Dictionary,
+    /// The whole dictionary's file, which the dictation decoder loads.
+    dictionary_path: String,
+    /// The general language model's file.
+    language_model_path: String,
 }
 
 /// A [`SpeechError::ModelLoad`] for `path`.
@@ -184,9 +227,21 @@ impl PocketSphinxEngine {
             ));
         }
 
+        let language_model_path = model_dir.join(LANGUAGE_MODEL_FILE_NAME);
+        if !language_model_path.is_file() {
+            return Err(model_load_error(
+                model_dir,
+                format!(
+                    "no general language model {LANGUAGE_MODEL_FILE_NAME} (Debian's \
+                     pocketsphinx-en-us ships it)"
+                ),
+            ));
+        }
         let engine = PocketSphinxEngine {
             acoustic_model_dir: utf8_path(&acoustic_model_dir)?.to_owned(),
             dictionary,
+            dictionary_path: utf8_path(&dictionary_path)?.to_owned(),
+            language_model_path: utf8_path(&language_model_path)?.to_owned(),
         };
         // A model PocketSphinx refuses should fail here, at start-up, rather
         // than at the first stream.
@@ -238,11 +293,21 @@ impl Engine for PocketSphinxEngine {
     fn unknown_words(&self, phrases: &[String]) -> Vec<String> {
         recognizable_phrases(&self.dictionary, phrases).unknown_words
     }
+
+    fn min_confidence(&self, mode: ListenMode) -> f64 {
+        match mode {
+            ListenMode::PushToTalk => PUSH_TO_TALK_MIN_CONFIDENCE,
+            ListenMode::Continuous => CONTINUOUS_MIN_CONFIDENCE,
+        }
+    }
 }
 
-/// One stream's decoder and where it is in the stream.
+/// One stream's two decoders and where they are in the stream.
 struct PocketSphinxRecognizer {
+    /// The command decoder: the session's phrases only.
     decoder: Decoder,
+    /// The dictation decoder: any English, fed the same audio.
+    dictation: Decoder,
     /// Whether `ps_start_utt` was called and the utterance not yet ended.
     utterance_running: bool,
     /// Whether the detector has reported speech in the running utterance.
@@ -273,11 +338,13 @@ impl PocketSphinxRecognizer {
         let settings = DecoderSettings {
             acoustic_model_dir: &engine.acoustic_model_dir,
             dictionary: utf8_path(dictionary_file.path())?,
-            beam: DECODER_BEAM,
-            phone_beam: DECODER_PHONE_BEAM,
-            word_beam: DECODER_WORD_BEAM,
-            top_n: DECODER_TOP_N,
-            phone_insertion_penalty: DECODER_PHONE_INSERTION_PENALTY,
+            search: Some(SearchSettings {
+                beam: DECODER_BEAM,
+                phone_beam: DECODER_PHONE_BEAM,
+                word_beam: DECODER_WORD_BEAM,
+                top_n: DECODER_TOP_N,
+                phone_insertion_penalty: DECODER_PHONE_INSERTION_PENALTY,
+            }),
         };
         let mut decoder = Decoder::new(&settings).map_err(|reason| {
             model_load_error(&PathBuf::from(&engine.acoustic_model_dir), reason)
@@ -290,8 +357,20 @@ impl PocketSphinxRecognizer {
                 engine: ENGINE_NAME,
                 reason,
             })?;
+        // PocketSphinx's own beams for the language model: the wide beams
+        // above make a search over 134,000 words many times slower.
+        let mut dictation = Decoder::new(&DecoderSettings {
+            acoustic_model_dir: &engine.acoustic_model_dir,
+            dictionary: &engine.dictionary_path,
+            search: None,
+        })
+        .map_err(|reason| model_load_error(&PathBuf::from(&engine.dictionary_path), reason))?;
+        dictation
+            .set_language_model(&engine.language_model_path)
+            .map_err(|reason| model_load_error(&PathBuf::from(&engine.language_model_path), reason))?;
         let mut recognizer = PocketSphinxRecognizer {
             decoder,
+            dictation,
             utterance_running: false,
             heard_speech: false,
             speech_samples: 0,
@@ -306,6 +385,7 @@ impl PocketSphinxRecognizer {
     fn ensure_utterance(&mut self) -> Result<(), SpeechError> {
         if !self.utterance_running {
             self.decoder.start_utterance().map_err(decode_error)?;
+            self.dictation.start_utterance().map_err(decode_error)?;
             self.utterance_running = true;
             self.heard_speech = false;
             self.speech_samples = 0;
@@ -313,25 +393,88 @@ impl PocketSphinxRecognizer {
         Ok(())
     }
 
-    /// Ends the running utterance, returns its result and starts the next.
+    /// Ends the running utterance, returns its result and starts the next:
+    /// the command decoder's or the dictation decoder's, as
+    /// [`chosen_result`] decides.
     ///
     /// When no path reached the grammar's end (5prealpha then has no final
-    /// hypothesis, as when the audio stops mid-word), the result is the best
-    /// partial hypothesis, taken just before the end.
+    /// hypothesis, as when the audio stops mid-word), the command result is
+    /// the best partial hypothesis, taken just before the end.
     fn end_utterance(&mut self) -> Result<FinalResult, SpeechError> {
         self.ensure_utterance()?;
-        let partial = result_of(
-            self.decoder.hypothesis().as_deref(),
-            &self.decoder.segments(),
-        );
+        let frames = self.speech_samples as f64 / (f64::from(super::SAMPLE_RATE_HZ) / FRAMES_PER_SECOND);
+        let partial = self.decoder.scored_hypothesis();
+        let partial_segments = self.decoder.segments();
         self.decoder.end_utterance().map_err(decode_error)?;
+        self.dictation.end_utterance().map_err(decode_error)?;
         self.utterance_running = false;
-        let result = match self.decoder.hypothesis() {
-            Some(hypothesis) => result_of(Some(&hypothesis), &self.decoder.segments()),
-            None => partial,
+        let command = match self.decoder.scored_hypothesis() {
+            Some((hypothesis, score)) => ScoredResult {
+                result: result_of(Some(&hypothesis), &self.decoder.segments()),
+                score: Some(score),
+            },
+            None => ScoredResult {
+                result: result_of(partial.as_ref().map(|(text, _)| text.as_str()), &partial_segments),
+                score: partial.map(|(_, score)| score),
+            },
         };
+        self.dictation.compute_posteriors();
+        let dictation = match self.dictation.scored_hypothesis() {
+            Some((hypothesis, score)) => ScoredResult {
+                result: result_of(Some(&hypothesis), &self.dictation.segments()),
+                score: Some(score),
+            },
+            None => ScoredResult {
+                result: FinalResult::default(),
+                score: None,
+            },
+        };
+        let result = chosen_result(command, dictation, frames);
         self.ensure_utterance()?;
         Ok(result)
+    }
+}
+
+/// One decoder's result for an utterance and its path score, if it had a path.
+#[derive(Clone, Debug, PartialEq)]
+struct ScoredResult {
+    result: FinalResult,
+    score: Option<i32>,
+}
+
+/// How far the grammar can be believed, in [0, 1], from how much worse its
+/// path scored than free speech's over the utterance's `frames`:
+/// `exp(per-frame difference / scale)`, 1 when the grammar scored as well or
+/// better. A likelihood ratio against a background model, the classic
+/// confidence of a keyword decoder; the dictation decoder is the background.
+pub fn grammar_confidence(grammar_score: i32, dictation_score: i32, frames: f64) -> f64 {
+    if frames <= 0.0 {
+        return 0.0;
+    }
+    let per_frame = (f64::from(grammar_score) - f64::from(dictation_score)) / frames;
+    (per_frame / GRAMMAR_SCORE_SCALE_PER_FRAME).exp().min(1.0)
+}
+
+/// The result that speaks for an utterance: the command decoder's, with
+/// every word at the grammar's confidence, when that confidence is at least
+/// [`GRAMMAR_MIN_CONFIDENCE`]; otherwise the dictation decoder's transcript
+/// with its posteriors (perhaps with words of interest among other words,
+/// perhaps with none).
+fn chosen_result(command: ScoredResult, dictation: ScoredResult, frames: f64) -> FinalResult {
+    let confidence = match (command.score, dictation.score) {
+        (Some(grammar), Some(free)) => grammar_confidence(grammar, free, frames),
+        // No free-speech path at all: nothing to compare against.
+        (Some(_), None) => 1.0,
+        (None, _) => 0.0,
+    };
+    if !command.result.text.is_empty() && confidence >= GRAMMAR_MIN_CONFIDENCE {
+        let mut result = command.result;
+        for word in &mut result.words {
+            word.confidence = confidence;
+        }
+        result
+    } else {
+        dictation.result
     }
 }
 
@@ -387,6 +530,7 @@ impl Recognizer for PocketSphinxRecognizer {
         for chunk in samples.chunks(ENDPOINT_CHECK_SAMPLES) {
             self.ensure_utterance()?;
             self.decoder.process(chunk).map_err(decode_error)?;
+            self.dictation.process(chunk).map_err(decode_error)?;
             let in_speech = self.decoder.in_speech();
             self.heard_speech |= in_speech;
             if self.heard_speech {

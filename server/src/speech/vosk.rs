@@ -17,7 +17,8 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use super::{
-    Engine, FinalResult, Recognition, RecognizedWord, Recognizer, SpeechError, SAMPLE_RATE_HZ,
+    Engine, FinalResult, ListenMode, Recognition, RecognizedWord, Recognizer, SpeechError,
+    SAMPLE_RATE_HZ,
 };
 
 /// The engine's name, as [`Engine::name`] gives it and errors cite it.
@@ -25,6 +26,14 @@ const ENGINE_NAME: &str = "vosk";
 
 /// What a Vosk grammar recognizes for speech that is none of its phrases.
 const UNKNOWN_WORD: &str = "[unk]";
+
+/// The `conf` words of interest need with the button held. Measured with
+/// `teachbot speech-report` (docs/speech.md).
+const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.5;
+
+/// The `conf` words of interest need while listening continuously.
+/// Measured with `teachbot speech-report` (docs/speech.md).
+const CONTINUOUS_MIN_CONFIDENCE: f64 = 0.7;
 
 /// A loaded Vosk model for one language.
 pub struct VoskEngine {
@@ -115,6 +124,13 @@ impl Engine for VoskEngine {
             recognizer,
             _model: Arc::clone(&self.model),
         }))
+    }
+
+    fn min_confidence(&self, mode: ListenMode) -> f64 {
+        match mode {
+            ListenMode::PushToTalk => PUSH_TO_TALK_MIN_CONFIDENCE,
+            ListenMode::Continuous => CONTINUOUS_MIN_CONFIDENCE,
+        }
     }
 
     fn unknown_words(&self, phrases: &[String]) -> Vec<String> {

@@ -72,6 +72,8 @@ extern "C" {
         jsgf_string: *const c_char,
     ) -> c_int;
     fn ps_set_search(ps: *mut PsDecoder, name: *const c_char) -> c_int;
+    fn ps_set_lm_file(ps: *mut PsDecoder, name: *const c_char, path: *const c_char) -> c_int;
+    fn ps_get_prob(ps: *mut PsDecoder) -> i32;
 
     fn ps_start_utt(ps: *mut PsDecoder) -> c_int;
     fn ps_process_raw(
@@ -102,6 +104,9 @@ extern "C" {
 /// The search name the grammar is registered under.
 const GRAMMAR_SEARCH_NAME: &CStr = c"teachbot";
 
+/// The search name the general language model is registered under.
+const LANGUAGE_MODEL_SEARCH_NAME: &CStr = c"dictation";
+
 /// One word of a hypothesis, as PocketSphinx reports it.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Segment {
@@ -125,6 +130,12 @@ pub(super) struct DecoderSettings<'a> {
     pub acoustic_model_dir: &'a str,
     /// The pronunciation dictionary (`-dict`).
     pub dictionary: &'a str,
+    /// The search's beams and penalties; `None` leaves PocketSphinx's defaults.
+    pub search: Option<SearchSettings<'a>>,
+}
+
+/// Beams and penalties of a search, as PocketSphinx's arguments take them.
+pub(super) struct SearchSettings<'a> {
     /// `-beam`: the HMM pruning beam, a probability ratio such as `1e-80`.
     pub beam: &'a str,
     /// `-pbeam`: the beam for phone transitions.
@@ -202,39 +213,58 @@ impl Decoder {
         silence_logging();
         let acoustic_model_dir = c_string(settings.acoustic_model_dir, "the acoustic model path")?;
         let dictionary = c_string(settings.dictionary, "the dictionary path")?;
-        let beam = c_string(settings.beam, "-beam")?;
-        let phone_beam = c_string(settings.phone_beam, "-pbeam")?;
-        let word_beam = c_string(settings.word_beam, "-wbeam")?;
-        let top_n = c_string(settings.top_n, "-topn")?;
-        let phone_insertion_penalty = c_string(settings.phone_insertion_penalty, "-pip")?;
+        let mut arguments: Vec<(&CStr, CString)> = Vec::new();
+        if let Some(search) = &settings.search {
+            arguments.push((c"-beam", c_string(search.beam, "-beam")?));
+            arguments.push((c"-pbeam", c_string(search.phone_beam, "-pbeam")?));
+            arguments.push((c"-wbeam", c_string(search.word_beam, "-wbeam")?));
+            arguments.push((c"-topn", c_string(search.top_n, "-topn")?));
+            arguments.push((c"-pip", c_string(search.phone_insertion_penalty, "-pip")?));
+        }
+        // cmd_ln_init is variadic: one call with the search arguments, one
+        // without them (PocketSphinx's defaults).
         let _construction = CONSTRUCTION.lock().unwrap_or_else(PoisonError::into_inner);
 
         // SAFETY: `ps_args()` returns a static table of argument definitions;
         // every other argument is a NUL-terminated string that outlives the
         // call (cmd_ln_init copies them), given in name-value pairs, and the
         // list ends with a null pointer as cmd_ln_init's variadic convention
-        // requires.
+        // requires (the search arguments, when absent, are that null).
         let config = unsafe {
-            cmd_ln_init(
-                ptr::null_mut(),
-                ps_args(),
-                1,
-                c"-hmm".as_ptr(),
-                acoustic_model_dir.as_ptr(),
-                c"-dict".as_ptr(),
-                dictionary.as_ptr(),
-                c"-beam".as_ptr(),
-                beam.as_ptr(),
-                c"-pbeam".as_ptr(),
-                phone_beam.as_ptr(),
-                c"-wbeam".as_ptr(),
-                word_beam.as_ptr(),
-                c"-topn".as_ptr(),
-                top_n.as_ptr(),
-                c"-pip".as_ptr(),
-                phone_insertion_penalty.as_ptr(),
-                ptr::null::<c_char>(),
-            )
+            match arguments.as_slice() {
+                [(beam_name, beam), (phone_beam_name, phone_beam), (word_beam_name, word_beam), (top_n_name, top_n), (pip_name, pip)] => {
+                    cmd_ln_init(
+                        ptr::null_mut(),
+                        ps_args(),
+                        1,
+                        c"-hmm".as_ptr(),
+                        acoustic_model_dir.as_ptr(),
+                        c"-dict".as_ptr(),
+                        dictionary.as_ptr(),
+                        beam_name.as_ptr(),
+                        beam.as_ptr(),
+                        phone_beam_name.as_ptr(),
+                        phone_beam.as_ptr(),
+                        word_beam_name.as_ptr(),
+                        word_beam.as_ptr(),
+                        top_n_name.as_ptr(),
+                        top_n.as_ptr(),
+                        pip_name.as_ptr(),
+                        pip.as_ptr(),
+                        ptr::null::<c_char>(),
+                    )
+                }
+                _ => cmd_ln_init(
+                    ptr::null_mut(),
+                    ps_args(),
+                    1,
+                    c"-hmm".as_ptr(),
+                    acoustic_model_dir.as_ptr(),
+                    c"-dict".as_ptr(),
+                    dictionary.as_ptr(),
+                    ptr::null::<c_char>(),
+                ),
+            }
         };
         let config = NonNull::new(config)
             .ok_or_else(|| "the configuration was refused (cmd_ln_init failed)".to_owned())?;
@@ -281,6 +311,47 @@ impl Decoder {
             );
         }
         Ok(())
+    }
+
+    /// Loads the n-gram language model at `path` (ARPA or binary) and makes
+    /// it the active search: free speech, every word of the dictionary.
+    pub(super) fn set_language_model(&mut self, path: &str) -> Result<(), String> {
+        let path = c_string(path, "the language model path")?;
+        let _construction = CONSTRUCTION.lock().unwrap_or_else(PoisonError::into_inner);
+        // SAFETY: the decoder is valid and owned by `self`; both strings are
+        // NUL-terminated and outlive the call (PocketSphinx reads the file
+        // and copies the name).
+        let status = unsafe {
+            ps_set_lm_file(
+                self.decoder.as_ptr(),
+                LANGUAGE_MODEL_SEARCH_NAME.as_ptr(),
+                path.as_ptr(),
+            )
+        };
+        if status < 0 {
+            return Err("the language model was refused (ps_set_lm_file failed)".to_owned());
+        }
+        // SAFETY: as above; the search of that name was just registered.
+        let status =
+            unsafe { ps_set_search(self.decoder.as_ptr(), LANGUAGE_MODEL_SEARCH_NAME.as_ptr()) };
+        if status < 0 {
+            return Err(
+                "the language model search could not be activated (ps_set_search failed)"
+                    .to_owned(),
+            );
+        }
+        Ok(())
+    }
+
+    /// Computes word posteriors over the last utterance's lattice, so that
+    /// [`Decoder::segments`] reports them (only a language model search
+    /// builds a lattice here; a grammar search keeps posteriors of 1).
+    pub(super) fn compute_posteriors(&mut self) {
+        // SAFETY: the decoder is valid and owned by `self`; the call only
+        // reads the finished utterance's lattice and stores posteriors in it.
+        unsafe {
+            ps_get_prob(self.decoder.as_ptr());
+        }
     }
 
     /// Starts an utterance (`ps_start_utt`).
@@ -330,13 +401,19 @@ impl Decoder {
     /// [`Decoder::end_utterance`]. `None` when there is none; in particular a
     /// final `None` means no path reached the grammar's end.
     pub(super) fn hypothesis(&mut self) -> Option<String> {
+        self.scored_hypothesis().map(|(text, _)| text)
+    }
+
+    /// The best hypothesis and its path score (in the decoder's integer log
+    /// base, higher is better), as [`Decoder::hypothesis`].
+    pub(super) fn scored_hypothesis(&mut self) -> Option<(String, i32)> {
         let mut best_score: i32 = 0;
         // SAFETY: the decoder is valid and owned by `self`; the score pointer
         // is a live local. The returned string belongs to the decoder and is
         // valid until its next call, and is copied before that.
         unsafe {
             let text = ps_get_hyp(self.decoder.as_ptr(), &mut best_score);
-            copy_c_string(text)
+            copy_c_string(text).map(|text| (text, best_score))
         }
     }
 
