@@ -12,6 +12,7 @@ use clap::{Parser, Subcommand};
 use teachbot::experiment::overrides::{apply_override, check_overrides_together, OVERRIDE_KEYS};
 use teachbot::experiment::spec::action_mode_from_name;
 use teachbot::experiment::voice_channel::TeacherVoice;
+use teachbot::experiment::speech_report::{markdown, measure_language};
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
 use teachbot::interpret::Vocabulary;
 use teachbot::service::auth::AccessPolicy;
@@ -120,6 +121,47 @@ enum Command {
         #[arg(long = "vosk-model", value_name = "LANG=DIR")]
         vosk_models: Vec<String>,
     },
+    /// Measure how each language's speech engine hears a teacher: phrases
+    /// said alone, commands inside sentences, and everyday speech that must
+    /// teach nothing, spoken by espeak-ng in several voices (docs/speech.md).
+    SpeechReport {
+        /// Languages, comma-separated; those without an engine are skipped.
+        #[arg(long, default_value = "en,ko,es", value_delimiter = ',')]
+        language: Vec<String>,
+        /// Only the first N phrases and corpus lines of each kind, for a quick look.
+        #[arg(long)]
+        limit: Option<usize>,
+        /// Speech engine: auto, vosk or pocketsphinx.
+        #[arg(long, default_value = "auto")]
+        recognizer: String,
+        /// A Vosk model folder for a language, `LANG=DIR` (repeatable).
+        #[arg(long = "vosk-model", value_name = "LANG=DIR")]
+        vosk_models: Vec<String>,
+    },
+}
+
+/// `teachbot speech-report`: each language's figures, printed as Markdown.
+fn speech_report(
+    languages: &[String],
+    limit: Option<usize>,
+    voice: &VoiceConfig,
+) -> anyhow::Result<()> {
+    let mut reports = Vec::new();
+    for language in languages {
+        let vocabulary = Arc::new(
+            Vocabulary::builtin(language)
+                .with_context(|| format!("no built-in vocabulary for {language:?}"))?,
+        );
+        let vocabularies = HashMap::from([(language.clone(), Arc::clone(&vocabulary))]);
+        let Some(engine) = load_voice_engines(voice, &vocabularies).engine(language) else {
+            println!("{language}: no speech engine on this machine; skipped");
+            continue;
+        };
+        eprintln!("{language}: measuring {} ...", engine.name());
+        reports.push(measure_language(engine.as_ref(), &vocabulary, limit)?);
+    }
+    print!("{}", markdown(&reports));
+    Ok(())
 }
 
 /// The speech set-up named by `--recognizer` and `--vosk-model LANG=DIR`.
@@ -164,6 +206,12 @@ fn load_teacher_voice(language: &str, voice: &VoiceConfig) -> anyhow::Result<Tea
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::SpeechReport {
+            language,
+            limit,
+            recognizer,
+            vosk_models,
+        } => speech_report(&language, limit, &voice_config(&recognizer, &vosk_models)?),
         Command::Serve {
             addr,
             db,

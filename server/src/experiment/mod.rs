@@ -14,6 +14,7 @@ pub mod plots;
 pub mod run;
 pub mod runner;
 pub mod spec;
+pub mod speech_report;
 pub mod summary;
 pub mod table;
 pub mod voice_channel;

@@ -47,7 +47,7 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use self::dictionary::{base_word, Dictionary, TemporaryDictionaryFile};
-use self::ffi::{Decoder, DecoderSettings, SearchSettings, Segment};
+use self::ffi::{Decoder, DecoderSettings, Segment};
 use self::grammar::{dictionary_text, grammar_words, is_spoken_word, jsgf, recognizable_phrases};
 use super::{
     Engine, FinalResult, ListenMode, Recognition, RecognizedWord, Recognizer, SpeechError,
@@ -115,17 +115,29 @@ const ENDPOINT_CHECK_SAMPLES: usize = 800;
 /// takes for speech would otherwise grow one utterance without end.
 const MAX_UTTERANCE_SAMPLES: usize = 30 * super::SAMPLE_RATE_HZ as usize;
 
-/// Search beams and penalties. Chosen on the English vocabulary spoken by
-/// espeak-ng (the tests' audio), with this module's grammar: PocketSphinx's
-/// defaults (`-beam 1e-48 -pbeam 1e-48 -wbeam 7e-29 -topn 4 -pip 1`) understood
-/// 89.6% of the phrases in one stream (75.0% with a fresh stream each) at
-/// 0.016 of real time; these wider beams, eight Gaussians per codebook and a
-/// phone insertion penalty of 0.5 understand 96.9% (86.5%) at about 0.04.
-const DECODER_BEAM: &str = "1e-80";
-const DECODER_PHONE_BEAM: &str = "1e-80";
-const DECODER_WORD_BEAM: &str = "1e-60";
-const DECODER_TOP_N: &str = "8";
-const DECODER_PHONE_INSERTION_PENALTY: &str = "0.5";
+/// The command decoder's search beams and penalties. Chosen on the English
+/// vocabulary spoken by espeak-ng (the tests' audio), with this module's
+/// grammar: PocketSphinx's defaults (`-beam 1e-48 -pbeam 1e-48 -wbeam 7e-29
+/// -topn 4 -pip 1`) understood 89.6% of the phrases in one stream (75.0% with
+/// a fresh stream each) at 0.016 of real time; these wider beams, eight
+/// Gaussians per codebook and a phone insertion penalty of 0.5 understand
+/// 96.9% (86.5%) at about 0.04.
+const COMMAND_DECODER_ARGUMENTS: [(&str, &str); 5] = [
+    ("-beam", "1e-80"),
+    ("-pbeam", "1e-80"),
+    ("-wbeam", "1e-60"),
+    ("-topn", "8"),
+    ("-pip", "0.5"),
+];
+
+/// The dictation decoder's: PocketSphinx's own beams; the command decoder's
+/// wide ones make a search over 134,000 words many times slower. Measured
+/// and not kept (`teachbot speech-report --language en --limit 25`): no
+/// second, flat-lexicon pass (`-fwdflat no`: real-time factor 0.23 instead of
+/// 0.28, but 9.8 false events a minute instead of 1.4, as its scores no
+/// longer compare with the grammar's) and narrower histograms (`-maxhmmpf
+/// 3000 -maxwpf 10`: 0.21, and 84% of the phrases alone either way).
+const DICTATION_DECODER_ARGUMENTS: [(&str, &str); 0] = [];
 
 /// The English PocketSphinx model, loaded: where the acoustic model is, and
 /// the pronunciation dictionary. Each stream gets a recognizer of its own
@@ -338,13 +350,7 @@ impl PocketSphinxRecognizer {
         let settings = DecoderSettings {
             acoustic_model_dir: &engine.acoustic_model_dir,
             dictionary: utf8_path(dictionary_file.path())?,
-            search: Some(SearchSettings {
-                beam: DECODER_BEAM,
-                phone_beam: DECODER_PHONE_BEAM,
-                word_beam: DECODER_WORD_BEAM,
-                top_n: DECODER_TOP_N,
-                phone_insertion_penalty: DECODER_PHONE_INSERTION_PENALTY,
-            }),
+            arguments: &COMMAND_DECODER_ARGUMENTS,
         };
         let mut decoder = Decoder::new(&settings).map_err(|reason| {
             model_load_error(&PathBuf::from(&engine.acoustic_model_dir), reason)
@@ -357,12 +363,10 @@ impl PocketSphinxRecognizer {
                 engine: ENGINE_NAME,
                 reason,
             })?;
-        // PocketSphinx's own beams for the language model: the wide beams
-        // above make a search over 134,000 words many times slower.
         let mut dictation = Decoder::new(&DecoderSettings {
             acoustic_model_dir: &engine.acoustic_model_dir,
             dictionary: &engine.dictionary_path,
-            search: None,
+            arguments: &DICTATION_DECODER_ARGUMENTS,
         })
         .map_err(|reason| model_load_error(&PathBuf::from(&engine.dictionary_path), reason))?;
         dictation

@@ -54,11 +54,12 @@ opaque_c_type!(
 // `unsigned char`, `float64` is `double`.
 extern "C" {
     fn ps_args() -> *const ArgDefinition;
-    fn cmd_ln_init(
+    fn cmd_ln_parse_r(
         inout_cmdln: *mut CmdLn,
         definitions: *const ArgDefinition,
+        argc: c_int,
+        argv: *mut *mut c_char,
         strict: c_int,
-        ...
     ) -> *mut CmdLn;
     fn cmd_ln_free_r(cmdln: *mut CmdLn) -> c_int;
     fn err_set_logfp(stream: *mut c_void);
@@ -130,22 +131,9 @@ pub(super) struct DecoderSettings<'a> {
     pub acoustic_model_dir: &'a str,
     /// The pronunciation dictionary (`-dict`).
     pub dictionary: &'a str,
-    /// The search's beams and penalties; `None` leaves PocketSphinx's defaults.
-    pub search: Option<SearchSettings<'a>>,
-}
-
-/// Beams and penalties of a search, as PocketSphinx's arguments take them.
-pub(super) struct SearchSettings<'a> {
-    /// `-beam`: the HMM pruning beam, a probability ratio such as `1e-80`.
-    pub beam: &'a str,
-    /// `-pbeam`: the beam for phone transitions.
-    pub phone_beam: &'a str,
-    /// `-wbeam`: the beam for word exits.
-    pub word_beam: &'a str,
-    /// `-topn`: how many Gaussians per codebook are scored.
-    pub top_n: &'a str,
-    /// `-pip`: the phone insertion penalty (a probability factor, 1 is none).
-    pub phone_insertion_penalty: &'a str,
+    /// Further arguments, name and value (`("-beam", "1e-80")`); any not
+    /// given keep PocketSphinx's defaults.
+    pub arguments: &'a [(&'a str, &'a str)],
 }
 
 /// One PocketSphinx decoder and its configuration, owned by one stream.
@@ -211,63 +199,41 @@ impl Decoder {
     /// until [`Decoder::set_grammar`]. Errors are PocketSphinx's refusals, in words.
     pub(super) fn new(settings: &DecoderSettings<'_>) -> Result<Decoder, String> {
         silence_logging();
-        let acoustic_model_dir = c_string(settings.acoustic_model_dir, "the acoustic model path")?;
-        let dictionary = c_string(settings.dictionary, "the dictionary path")?;
-        let mut arguments: Vec<(&CStr, CString)> = Vec::new();
-        if let Some(search) = &settings.search {
-            arguments.push((c"-beam", c_string(search.beam, "-beam")?));
-            arguments.push((c"-pbeam", c_string(search.phone_beam, "-pbeam")?));
-            arguments.push((c"-wbeam", c_string(search.word_beam, "-wbeam")?));
-            arguments.push((c"-topn", c_string(search.top_n, "-topn")?));
-            arguments.push((c"-pip", c_string(search.phone_insertion_penalty, "-pip")?));
+        // An argument vector as a command line has it: the program's name
+        // first (cmd_ln_parse_r skips it), then name-value pairs.
+        let mut argument_texts: Vec<CString> = vec![c"teachbot".to_owned()];
+        argument_texts.push(c"-hmm".to_owned());
+        argument_texts.push(c_string(settings.acoustic_model_dir, "the acoustic model path")?);
+        argument_texts.push(c"-dict".to_owned());
+        argument_texts.push(c_string(settings.dictionary, "the dictionary path")?);
+        for (name, value) in settings.arguments {
+            argument_texts.push(c_string(name, "an argument name")?);
+            argument_texts.push(c_string(value, name)?);
         }
-        // cmd_ln_init is variadic: one call with the search arguments, one
-        // without them (PocketSphinx's defaults).
+        let mut argument_pointers: Vec<*mut c_char> = argument_texts
+            .iter()
+            .map(|text| text.as_ptr().cast_mut())
+            .collect();
+        let argument_count = c_int::try_from(argument_pointers.len())
+            .map_err(|_| "too many decoder arguments".to_owned())?;
         let _construction = CONSTRUCTION.lock().unwrap_or_else(PoisonError::into_inner);
 
         // SAFETY: `ps_args()` returns a static table of argument definitions;
-        // every other argument is a NUL-terminated string that outlives the
-        // call (cmd_ln_init copies them), given in name-value pairs, and the
-        // list ends with a null pointer as cmd_ln_init's variadic convention
-        // requires (the search arguments, when absent, are that null).
+        // `argument_pointers` holds `argument_count` pointers to NUL-terminated
+        // strings owned by `argument_texts`, which outlives the call;
+        // cmd_ln_parse_r only reads them (it copies the values it keeps), the
+        // `*mut` being the C signature's, not a write.
         let config = unsafe {
-            match arguments.as_slice() {
-                [(beam_name, beam), (phone_beam_name, phone_beam), (word_beam_name, word_beam), (top_n_name, top_n), (pip_name, pip)] => {
-                    cmd_ln_init(
-                        ptr::null_mut(),
-                        ps_args(),
-                        1,
-                        c"-hmm".as_ptr(),
-                        acoustic_model_dir.as_ptr(),
-                        c"-dict".as_ptr(),
-                        dictionary.as_ptr(),
-                        beam_name.as_ptr(),
-                        beam.as_ptr(),
-                        phone_beam_name.as_ptr(),
-                        phone_beam.as_ptr(),
-                        word_beam_name.as_ptr(),
-                        word_beam.as_ptr(),
-                        top_n_name.as_ptr(),
-                        top_n.as_ptr(),
-                        pip_name.as_ptr(),
-                        pip.as_ptr(),
-                        ptr::null::<c_char>(),
-                    )
-                }
-                _ => cmd_ln_init(
-                    ptr::null_mut(),
-                    ps_args(),
-                    1,
-                    c"-hmm".as_ptr(),
-                    acoustic_model_dir.as_ptr(),
-                    c"-dict".as_ptr(),
-                    dictionary.as_ptr(),
-                    ptr::null::<c_char>(),
-                ),
-            }
+            cmd_ln_parse_r(
+                ptr::null_mut(),
+                ps_args(),
+                argument_count,
+                argument_pointers.as_mut_ptr(),
+                1,
+            )
         };
         let config = NonNull::new(config)
-            .ok_or_else(|| "the configuration was refused (cmd_ln_init failed)".to_owned())?;
+            .ok_or_else(|| "the configuration was refused (cmd_ln_parse_r failed)".to_owned())?;
 
         // SAFETY: `config` is a valid configuration just created; ps_init
         // takes its own reference, so ours stays ours to free.
