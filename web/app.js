@@ -251,7 +251,7 @@ function onLiveMessage(message) {
       scheduleQValues(message.state_id);
       break;
     case 'interpretation':
-      addHeard(describeInterpretation(message), message.kind === 'unknown' ? 'unknown' : '');
+      addHeard(describeInterpretation(message), message.kind === 'unknown' || message.kind === 'uncertain' ? message.kind : '');
       break;
     case 'episode_started':
       page.lastTrail = page.trail;
@@ -273,6 +273,13 @@ function onLiveMessage(message) {
 }
 
 function describeInterpretation(i) {
+  // Words of interest heard too faintly are not applied: say what was
+  // guessed and ask again, rather than act on a mishearing.
+  if (i.kind === 'uncertain') {
+    const guess = i.guess || {};
+    const meant = guess.action || guess.qualifier || i.words.join(' ');
+    return `heard “${meant}”? not applied, say it again`;
+  }
   const what = [];
   if (i.qualifier) what.push(`${i.qualifier}${i.reward != null ? ` ${i.reward > 0 ? '+' : ''}${i.reward}` : ''}`);
   if (i.action) what.push(i.action);
@@ -543,13 +550,19 @@ async function ensureMic() {
   source.connect(mic.node);
 }
 
+// With "keep listening" the person may be talking to someone else, so the
+// server asks for more confidence than with the button held.
+function listenMode() {
+  return $('mic-toggle').checked ? 'continuous' : 'push_to_talk';
+}
+
 function openListen() {
   return new Promise((resolve, reject) => {
     const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
     const socket = new WebSocket(`${scheme}://${location.host}/api/sessions/${page.session.id}/listen?token=${encodeURIComponent(page.session.token)}`);
     socket.binaryType = 'arraybuffer';
     socket.addEventListener('open', () => {
-      socket.send(JSON.stringify({ config: { sample_rate: 16000 } }));
+      socket.send(JSON.stringify({ config: { sample_rate: 16000, listen_mode: listenMode() } }));
       resolve(socket);
     });
     socket.addEventListener('error', () => reject(new Error('cannot open the audio stream')));
@@ -630,6 +643,12 @@ function wire() {
     if ($('mic-toggle').checked) { mic.talking ? stopTalking() : startTalking(); } else startTalking();
   });
   micButton.addEventListener('contextmenu', (event) => event.preventDefault());
+  // The open stream learns the new mode at once (a config keeps the stream).
+  $('mic-toggle').addEventListener('change', () => {
+    if (mic.socket && mic.socket.readyState === WebSocket.OPEN) {
+      mic.socket.send(JSON.stringify({ config: { sample_rate: 16000, listen_mode: listenMode() } }));
+    }
+  });
   micButton.addEventListener('pointerup', () => { if (!$('mic-toggle').checked) stopTalking(); });
   micButton.addEventListener('pointerleave', () => { if (!$('mic-toggle').checked) stopTalking(); });
   document.addEventListener('keydown', (event) => {

@@ -11,8 +11,8 @@ use clap::{Parser, Subcommand};
 
 use teachbot::experiment::overrides::{apply_override, check_overrides_together, OVERRIDE_KEYS};
 use teachbot::experiment::spec::action_mode_from_name;
-use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::speech_report::{markdown, measure_language};
+use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
 use teachbot::interpret::Vocabulary;
 use teachbot::service::auth::AccessPolicy;

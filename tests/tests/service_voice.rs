@@ -46,14 +46,14 @@ async fn open_listen(server: &TestServer, session: &TestSession, rate_hz: u32) -
     .await
     .expect("listen socket");
     listen
-        .send_json(json!({"config": {"sample_rate": rate_hz}}))
+        .send_json(json!({"config": {"sample_rate": rate_hz, "listen_mode": "push_to_talk"}}))
         .await
         .expect("config");
     listen
 }
 
 /// Streams `audio` in 0.1 s frames and ends the utterance with `reset`
-/// (push-to-talk); returns every final result, the last one included.
+/// (push-to-talk, as the config says); returns every final result, the last one included.
 async fn speak(listen: &mut WsClient, audio: &[u8], rate_hz: u32) -> Vec<Value> {
     let frame_bytes = (rate_hz / 10 * 2) as usize;
     let mut finals = Vec::new();

@@ -74,7 +74,12 @@ pub fn report_voices(language: &str) -> Vec<SpokenVoice> {
             ("en-us+klatt3", 175),
             ("en-gb", 130),
         ],
-        "es" => &[("es", 150), ("es-419", 175), ("es+klatt", 130), ("es-419", 200)],
+        "es" => &[
+            ("es", 150),
+            ("es-419", 175),
+            ("es+klatt", 130),
+            ("es-419", 200),
+        ],
         "ko" => &[("ko+klatt", 175), ("ko+klatt2", 150), ("ko+klatt3", 200)],
         _ => &[],
     };
@@ -276,9 +281,7 @@ fn score(
             score.understood += 1;
         } else if score.examples.len() < 8 {
             let heard: Vec<&str> = decoded.finals.iter().map(|r| r.text.as_str()).collect();
-            score
-                .examples
-                .push((text.to_owned(), heard.join(" / ")));
+            score.examples.push((text.to_owned(), heard.join(" / ")));
         }
         if n_expected == 0 {
             score.false_events += n_events;
@@ -324,7 +327,13 @@ pub fn measure_language(
         let voice = &voices[line_idx % voices.len()];
         let speech = synthesize(voice, sentence.trim(), SAMPLE_RATE_HZ)?;
         let decoded = decode_utterance(recognizer.as_mut(), &speech, &mut rng, &mut report)?;
-        score(engine, vocabulary, sentence.trim(), &decoded, &mut report.embedded);
+        score(
+            engine,
+            vocabulary,
+            sentence.trim(),
+            &decoded,
+            &mut report.embedded,
+        );
     }
     for (line_idx, sentence) in corpus_lines(non_command_text).take(limit).enumerate() {
         for voice_idx in 0..NON_COMMAND_VOICES_PER_SENTENCE.min(voices.len()) {
@@ -332,7 +341,13 @@ pub fn measure_language(
             let speech = synthesize(voice, sentence, SAMPLE_RATE_HZ)?;
             report.non_command_speech_s += speech.len() as f64 / f64::from(SAMPLE_RATE_HZ);
             let decoded = decode_utterance(recognizer.as_mut(), &speech, &mut rng, &mut report)?;
-            score(engine, vocabulary, sentence, &decoded, &mut report.non_command);
+            score(
+                engine,
+                vocabulary,
+                sentence,
+                &decoded,
+                &mut report.non_command,
+            );
         }
     }
     Ok(report)

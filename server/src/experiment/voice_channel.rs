@@ -22,10 +22,10 @@ use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::channel::{event_meanings, RecognitionTally, TeacherChannel};
-use crate::interpret::{interpret, Meaning, Phase, Vocabulary};
+use crate::interpret::{interpret, interpret_heard, HeardWord, Meaning, Phase, Vocabulary};
 use crate::learn::TeachingEvent;
 use crate::speech::synthesis::{synthesize, with_noise_floor, SpokenVoice};
-use crate::speech::{Engine, Recognition, Recognizer, SAMPLE_RATE_HZ};
+use crate::speech::{Engine, FinalResult, ListenMode, Recognition, Recognizer, SAMPLE_RATE_HZ};
 
 /// Silence before and after each utterance: 0.3 s, as a push-to-talk button
 /// pressed a little before and released a little after speaking.
@@ -165,19 +165,19 @@ pub struct VoiceChannel<'a> {
 
 impl VoiceChannel<'_> {
     /// Recognizes one utterance: the whole audio, then the end of the
-    /// utterance (push-to-talk released); every final text, joined.
-    fn recognize(&mut self, samples: &[i16]) -> String {
-        let mut texts = Vec::new();
+    /// utterance (push-to-talk released); every final result with words.
+    fn recognize(&mut self, samples: &[i16]) -> Vec<FinalResult> {
+        let mut finals = Vec::new();
         for chunk in samples.chunks(FEED_SAMPLES) {
             if let Ok(Recognition::Final(result)) = self.recognizer.accept(chunk) {
-                texts.push(result.text);
+                finals.push(result);
             }
         }
         if let Ok(result) = self.recognizer.finish() {
-            texts.push(result.text);
+            finals.push(result);
         }
-        texts.retain(|text| !text.trim().is_empty());
-        texts.join(", ")
+        finals.retain(|result| !result.text.trim().is_empty());
+        finals
     }
 }
 
@@ -204,8 +204,31 @@ impl TeacherChannel for VoiceChannel<'_> {
         };
         let mut noise_rng = ChaCha8Rng::from_rng(&mut &mut *rng);
         let samples = with_noise_floor(&speech, PAD_SAMPLES, NOISE_FLOOR_LSB, &mut noise_rng);
-        let text = self.recognize(&samples);
-        let heard = interpret(&self.voice.vocabulary, &text, phase).events;
+        // The teacher talks to the robot, as with the button held: each
+        // result is applied as the server would, uncertain words held back.
+        let min_confidence = self.voice.engine.min_confidence(ListenMode::PushToTalk);
+        let heard: Vec<TeachingEvent> = self
+            .recognize(&samples)
+            .iter()
+            .flat_map(|result| {
+                let words: Vec<HeardWord> = result
+                    .words
+                    .iter()
+                    .map(|word| HeardWord {
+                        text: word.word.clone(),
+                        confidence: word.confidence,
+                    })
+                    .collect();
+                interpret_heard(
+                    &self.voice.vocabulary,
+                    &result.text,
+                    &words,
+                    phase,
+                    min_confidence,
+                )
+                .events
+            })
+            .collect();
         let heard_meanings: Vec<Meaning> = heard.iter().flat_map(event_meanings).collect();
         self.tally.record(&meanings, &heard_meanings);
         heard

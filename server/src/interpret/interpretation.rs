@@ -4,8 +4,8 @@
 use crate::learn::{Qualifier, TeachingEvent};
 
 use super::matching::find_phrases;
-use super::normalize::normalize;
 use super::meaning::{CommandWord, Meaning};
+use super::normalize::normalize;
 use super::vocabulary::Vocabulary;
 
 /// The stage of the learning process the words arrive in (the paper's
@@ -492,7 +492,10 @@ mod tests {
         let heard = interpret_heard(&vocabulary(), "ahora izquierda", &words, Phase::Learn, 0.5);
         assert_eq!(heard.kind, InterpretationKind::Uncertain);
         assert_eq!(heard.words, ["izquierda"]);
-        assert_eq!((heard.action, heard.qualifier, heard.reward), (None, None, None));
+        assert_eq!(
+            (heard.action, heard.qualifier, heard.reward),
+            (None, None, None)
+        );
         assert!(heard.events.is_empty());
         assert_eq!(
             heard.guess,

@@ -23,15 +23,15 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 use tokio::sync::mpsc;
 
+use crate::interpret::HeardWord;
 use crate::service::auth::bearer_token;
 use crate::service::error::{not_a_websocket, ApiError, ApiPath, ApiQuery};
 use crate::service::metrics::Metrics;
 use crate::service::registry::SessionLimits;
 use crate::service::routes::AppState;
+use crate::service::session::HeardUtterance;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::speech::audio::{samples_from_le_bytes, StreamResampler};
-use crate::interpret::HeardWord;
-use crate::service::session::HeardUtterance;
 use crate::speech::{Engine, FinalResult, ListenMode, Recognition, Recognizer};
 
 /// Largest audio frame accepted, bytes: 1 MiB, 32 s at 16 kHz. Larger frames
@@ -166,7 +166,9 @@ pub(crate) enum ListenAction {
     /// A config: the sample rate, and the listen mode if it names one.
     Configure(u32, Option<ListenMode>),
     Audio(Vec<u8>),
-    EndUtterance { close: bool },
+    EndUtterance {
+        close: bool,
+    },
     Ignore,
 }
 
@@ -253,15 +255,20 @@ pub(crate) fn parse_text_message(text: &str) -> Result<ListenAction, Value> {
                 format!("sample_rate {rate} is not a whole number of Hz"),
             ));
         }
-        let mode = match config.get("listen_mode") {
-            None => None,
-            Some(name) => Some(name.as_str().and_then(ListenMode::from_name).ok_or_else(|| {
-                error_json(
-                    "invalid_config",
-                    format!("listen_mode {name} is neither \"push_to_talk\" nor \"continuous\""),
-                )
-            })?),
-        };
+        let mode =
+            match config.get("listen_mode") {
+                None => None,
+                Some(name) => Some(name.as_str().and_then(ListenMode::from_name).ok_or_else(
+                    || {
+                        error_json(
+                            "invalid_config",
+                            format!(
+                                "listen_mode {name} is neither \"push_to_talk\" nor \"continuous\""
+                            ),
+                        )
+                    },
+                )?),
+            };
         return Ok(ListenAction::Configure(rate as u32, mode));
     }
     if message.get("eof").is_some() {
@@ -348,7 +355,14 @@ async fn run_listen(
                 (Some(answer), false)
             }
             Ok(ListenAction::EndUtterance { close }) => {
-                let answer = decode(&requests, &mut replies, &session, engine.min_confidence(mode), DecodeRequest::Finish).await;
+                let answer = decode(
+                    &requests,
+                    &mut replies,
+                    &session,
+                    engine.min_confidence(mode),
+                    DecodeRequest::Finish,
+                )
+                .await;
                 (Some(answer), close)
             }
         };
@@ -472,7 +486,9 @@ mod tests {
             Ok(ListenAction::Configure(8000, None))
         ));
         assert!(matches!(
-            parse_text_message(r#"{"config": {"sample_rate": 16000, "listen_mode": "push_to_talk"}}"#),
+            parse_text_message(
+                r#"{"config": {"sample_rate": 16000, "listen_mode": "push_to_talk"}}"#
+            ),
             Ok(ListenAction::Configure(16000, Some(ListenMode::PushToTalk)))
         ));
         assert_eq!(

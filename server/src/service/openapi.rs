@@ -7,9 +7,9 @@ use utoipa::{Modify, OpenApi};
 use crate::service::audio_file::AudioRecognitionWire;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
-    ComponentWire, CreateSessionRequest, EpisodeSummary, Health, GuessWire, InterpretationWire, PolicyWire,
-    QValuesWire, SessionCreated, SessionStatus, StartEpisodeRequest, StateWire, StepWire,
-    UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldWire,
+    ComponentWire, CreateSessionRequest, EpisodeSummary, GuessWire, Health, InterpretationWire,
+    PolicyWire, QValuesWire, SessionCreated, SessionStatus, StartEpisodeRequest, StateWire,
+    StepWire, UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldWire,
 };
 
 /// The API's description.

@@ -38,7 +38,8 @@ use crate::service::error::ApiError;
 use crate::service::metrics::Metrics;
 use crate::service::params::SessionParams;
 use crate::service::wire::{
-    EpisodeSummary, GuessWire, InterpretationWire, LiveStep, PolicyWire, ServerMessage, SessionStatus,
+    EpisodeSummary, GuessWire, InterpretationWire, LiveStep, PolicyWire, ServerMessage,
+    SessionStatus,
 };
 use crate::sim::World;
 use crate::store::{

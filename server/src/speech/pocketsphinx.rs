@@ -81,11 +81,11 @@ const GRAMMAR_SCORE_SCALE_PER_FRAME: f64 = 4.0;
 /// The grammar's result speaks for an utterance when its confidence is at
 /// least this; below it, the dictation's transcript does. Measured with
 /// `teachbot speech-report` (docs/speech.md).
-const GRAMMAR_MIN_CONFIDENCE: f64 = 0.3;
+const GRAMMAR_MIN_CONFIDENCE: f64 = 0.15;
 
 /// The confidence words of interest need with the button held. Measured
 /// with `teachbot speech-report` (docs/speech.md).
-const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.3;
+const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.15;
 
 /// The confidence words of interest need while listening continuously.
 /// Measured with `teachbot speech-report` (docs/speech.md).
@@ -371,7 +371,9 @@ impl PocketSphinxRecognizer {
         .map_err(|reason| model_load_error(&PathBuf::from(&engine.dictionary_path), reason))?;
         dictation
             .set_language_model(&engine.language_model_path)
-            .map_err(|reason| model_load_error(&PathBuf::from(&engine.language_model_path), reason))?;
+            .map_err(|reason| {
+                model_load_error(&PathBuf::from(&engine.language_model_path), reason)
+            })?;
         let mut recognizer = PocketSphinxRecognizer {
             decoder,
             dictation,
@@ -406,7 +408,8 @@ impl PocketSphinxRecognizer {
     /// the best partial hypothesis, taken just before the end.
     fn end_utterance(&mut self) -> Result<FinalResult, SpeechError> {
         self.ensure_utterance()?;
-        let frames = self.speech_samples as f64 / (f64::from(super::SAMPLE_RATE_HZ) / FRAMES_PER_SECOND);
+        let frames =
+            self.speech_samples as f64 / (f64::from(super::SAMPLE_RATE_HZ) / FRAMES_PER_SECOND);
         let partial = self.decoder.scored_hypothesis();
         let partial_segments = self.decoder.segments();
         self.decoder.end_utterance().map_err(decode_error)?;
@@ -418,7 +421,10 @@ impl PocketSphinxRecognizer {
                 score: Some(score),
             },
             None => ScoredResult {
-                result: result_of(partial.as_ref().map(|(text, _)| text.as_str()), &partial_segments),
+                result: result_of(
+                    partial.as_ref().map(|(text, _)| text.as_str()),
+                    &partial_segments,
+                ),
                 score: partial.map(|(_, score)| score),
             },
         };
@@ -471,6 +477,13 @@ fn chosen_result(command: ScoredResult, dictation: ScoredResult, frames: f64) ->
         (Some(_), None) => 1.0,
         (None, _) => 0.0,
     };
+    tracing::debug!(
+        grammar = %command.result.text,
+        dictation = %dictation.result.text,
+        confidence,
+        frames,
+        "pocketsphinx: grammar against free speech"
+    );
     if !command.result.text.is_empty() && confidence >= GRAMMAR_MIN_CONFIDENCE {
         let mut result = command.result;
         for word in &mut result.words {

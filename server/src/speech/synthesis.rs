@@ -27,12 +27,16 @@ pub struct SpokenVoice {
 
 impl SpokenVoice {
     /// The voice a language's tests and simulated teacher speak with: the
-    /// one its recognizer was measured with. Korean uses the Klatt
-    /// synthesizer, which the Vosk model hears far better than espeak's
-    /// default Korean voice (92.6% against 52% of the vocabulary).
+    /// one its recognizer was measured with. Korean and English use the
+    /// Klatt synthesizer, which the models hear far better than espeak's
+    /// default voices: Vosk 92.6% against 52% of the Korean vocabulary;
+    /// PocketSphinx's free-speech decoder, which judges every English
+    /// command, hears "turn left" from `en-us` as "do you" and from
+    /// `en-us+klatt` as "turn left". `teachbot speech-report` still measures
+    /// the default voices too (docs/speech.md).
     pub fn for_language(language: &str) -> Option<SpokenVoice> {
         let (espeak_voice, words_per_minute) = match language {
-            "en" => ("en-us", 150),
+            "en" => ("en-us+klatt", 150),
             "ko" => ("ko+klatt", 175),
             "es" => ("es", 150),
             _ => return None,

@@ -203,7 +203,10 @@ impl Decoder {
         // first (cmd_ln_parse_r skips it), then name-value pairs.
         let mut argument_texts: Vec<CString> = vec![c"teachbot".to_owned()];
         argument_texts.push(c"-hmm".to_owned());
-        argument_texts.push(c_string(settings.acoustic_model_dir, "the acoustic model path")?);
+        argument_texts.push(c_string(
+            settings.acoustic_model_dir,
+            "the acoustic model path",
+        )?);
         argument_texts.push(c"-dict".to_owned());
         argument_texts.push(c_string(settings.dictionary, "the dictionary path")?);
         for (name, value) in settings.arguments {

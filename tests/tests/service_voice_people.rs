@@ -1,0 +1,240 @@
+//! The voice channel as a person meets it: real recordings of people who say
+//! no command (`../shared/speech/`, from CMU PocketSphinx's test data) must
+//! teach nothing, and a result the recognizer is not
+//! sure of must apply nothing and say so on `/listen` and the live socket.
+//! Real server, real PocketSphinx with Debian's English model, real audio.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
+use teachbot::speech::audio::samples_to_le_bytes;
+use teachbot::speech::synthesis::{synthesize, with_noise_floor, SpokenVoice};
+use teachbot::speech::wav::read_wav;
+use teachbot_e2e::server::{TestServer, TestSession, WsClient};
+use teachbot_e2e::workspace_root;
+
+const WAIT: Duration = Duration::from_secs(60);
+const RATE_HZ: u32 = 16_000;
+
+/// The shared folder of real recordings, beside the project's checkout (CI
+/// lays a copy of `shared/` there too).
+fn real_speech_dir() -> PathBuf {
+    let dir = workspace_root().join("../shared/speech");
+    assert!(
+        dir.is_dir(),
+        "the real recordings of people are expected in {} (the shared/ folder beside the checkout)",
+        dir.display()
+    );
+    dir
+}
+
+/// Every recording of the shared folder: its name, rate and s16le bytes.
+fn real_recordings() -> Vec<(String, u32, Vec<u8>)> {
+    let mut recordings: Vec<(String, u32, Vec<u8>)> = std::fs::read_dir(real_speech_dir())
+        .expect("read the recordings folder")
+        .filter_map(Result::ok)
+        .map(|entry| entry.path())
+        .filter(|path| path.extension().is_some_and(|ext| ext == "wav"))
+        .map(|path| {
+            let bytes = std::fs::read(&path).expect("read a recording");
+            let wav = read_wav(&bytes).expect("a 16-bit PCM WAV");
+            assert_eq!(wav.channels, 1, "{} is mono", path.display());
+            let name = path
+                .file_name()
+                .map(|name| name.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            (name, wav.sample_rate_hz, samples_to_le_bytes(&wav.samples))
+        })
+        .collect();
+    recordings.sort();
+    assert!(
+        recordings.len() >= 7,
+        "seven recordings ship in shared/speech"
+    );
+    recordings
+}
+
+/// `text` said by `voice` at `words_per_minute`, with 0.4 s of a quiet
+/// room's noise on each side, as s16le at 16 kHz.
+fn spoken(voice: &str, words_per_minute: u32, text: &str) -> Vec<u8> {
+    let voice = SpokenVoice {
+        espeak_voice: voice.to_owned(),
+        words_per_minute,
+        pitch: 50,
+    };
+    let speech = synthesize(&voice, text, RATE_HZ).expect("espeak-ng and sox");
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    samples_to_le_bytes(&with_noise_floor(
+        &speech,
+        (RATE_HZ as usize * 2) / 5,
+        15,
+        &mut rng,
+    ))
+}
+
+/// Opens `/listen` with `listen_mode` and the rate.
+async fn open_listen(
+    server: &TestServer,
+    session: &TestSession,
+    rate_hz: u32,
+    listen_mode: &str,
+) -> WsClient {
+    let mut listen = WsClient::connect_path(
+        server,
+        &session.id,
+        "listen",
+        &format!("token={}", session.token),
+    )
+    .await
+    .expect("listen socket");
+    listen
+        .send_json(json!({"config": {"sample_rate": rate_hz, "listen_mode": listen_mode}}))
+        .await
+        .expect("config");
+    listen
+}
+
+/// Streams `audio` in 0.2 s frames as vosk-server's `test.py` does, then
+/// ends the utterance with `end` (`reset` for push-to-talk, `eof` for a
+/// client that streamed continuously); every final result, in order.
+async fn stream(listen: &mut WsClient, audio: &[u8], rate_hz: u32, end: &str) -> Vec<Value> {
+    let frame_bytes = (rate_hz / 5 * 2) as usize;
+    let mut finals = Vec::new();
+    for frame in audio.chunks(frame_bytes) {
+        listen.send_binary(frame.to_vec()).await.expect("frame");
+        let answer = listen.next_json(WAIT).await.expect("an answer per frame");
+        assert!(answer.get("error").is_none(), "{answer}");
+        if answer.get("text").is_some() {
+            finals.push(answer);
+        }
+    }
+    listen.send_json(json!({ end: 1 })).await.expect("end");
+    let last = listen.next_json(WAIT).await.expect("the last result");
+    assert!(last.get("text").is_some(), "{last}");
+    finals.push(last);
+    finals
+}
+
+/// What the finals taught: every action and qualifier applied.
+fn taught(finals: &[Value]) -> Vec<String> {
+    finals
+        .iter()
+        .filter_map(|result| result.get("interpretation"))
+        .flat_map(|interpretation| {
+            ["action", "qualifier"]
+                .into_iter()
+                .filter_map(|key| interpretation[key].as_str().map(str::to_owned))
+        })
+        .collect()
+}
+
+/// A server, and an English session in a running trace: the phase in which
+/// every command would move the robot and "stop" would end the trace.
+async fn english_session_in_a_trace() -> (TestServer, TestSession) {
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
+    let client = server.client();
+    let session = client
+        .create_session(json!({"world": "t1", "language": "en"}))
+        .await
+        .expect("session");
+    let status = client.status(&session).await.expect("status");
+    assert_eq!(status["voice"], "pocketsphinx", "{status}");
+    client
+        .start_episode(&session, "trace", 1.0, 100_000)
+        .await
+        .expect("trace");
+    (server, session)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_recordings_of_people_teach_nothing_with_push_to_talk_or_listening_on() {
+    let (server, session) = english_session_in_a_trace().await;
+    let client = server.client();
+    let mut heard_anything = false;
+    for (mode, end) in [("push_to_talk", "reset"), ("continuous", "eof")] {
+        for (name, rate_hz, audio) in real_recordings() {
+            let mut listen = open_listen(&server, &session, rate_hz, mode).await;
+            let finals = stream(&mut listen, &audio, rate_hz, end).await;
+            let texts: Vec<&str> = finals.iter().filter_map(|f| f["text"].as_str()).collect();
+            heard_anything |= texts.iter().any(|text| !text.is_empty());
+            assert_eq!(
+                taught(&finals),
+                Vec::<String>::new(),
+                "{mode}: {name} holds no command, yet taught something; heard {texts:?}: {finals:?}"
+            );
+            for interpretation in finals.iter().filter_map(|f| f.get("interpretation")) {
+                assert_eq!(
+                    interpretation["applied"], false,
+                    "{mode} {name}: {interpretation}"
+                );
+            }
+        }
+    }
+    assert!(
+        heard_anything,
+        "the recognizer heard words in the recordings (it was listening)"
+    );
+    // Nothing ended the trace: no "stop" was heard.
+    let status = client.status(&session).await.expect("status");
+    assert_eq!(status["phase"], "trace", "{status}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_uncertain_result_applies_nothing_and_says_so_on_listen_and_the_live_socket() {
+    let (server, session) = english_session_in_a_trace().await;
+    let mut live = WsClient::connect(&server, &session.id, &format!("token={}", session.token))
+        .await
+        .expect("live socket");
+    // The vocabulary said by several voices, listening on: some phrases come
+    // through with too little confidence to act on (the report counts them,
+    // docs/speech.md). The first such one is checked.
+    let vocabulary = teachbot::interpret::Vocabulary::builtin("en").expect("English");
+    let mut uncertain = None;
+    'search: for (voice, words_per_minute) in
+        [("en-gb", 130), ("en-us", 150), ("en-us+klatt3", 175)]
+    {
+        for phrase in vocabulary.grammar_phrases() {
+            let mut listen = open_listen(&server, &session, RATE_HZ, "continuous").await;
+            let audio = spoken(voice, words_per_minute, &phrase);
+            let finals = stream(&mut listen, &audio, RATE_HZ, "eof").await;
+            if let Some(found) = finals
+                .iter()
+                .find(|f| f["interpretation"]["kind"] == "uncertain")
+            {
+                uncertain = Some(found.clone());
+                break 'search;
+            }
+        }
+    }
+    let result = uncertain.expect("some phrase is heard without enough confidence");
+    let interpretation = &result["interpretation"];
+    assert_eq!(interpretation["applied"], false, "{result}");
+    for key in ["action", "qualifier", "reward"] {
+        assert!(interpretation[key].is_null(), "{key}: {result}");
+    }
+    let guess = &interpretation["guess"];
+    assert!(
+        guess["action"].is_string() || guess["qualifier"].is_string(),
+        "the best guess is given: {result}"
+    );
+    let confidence = guess["confidence"]
+        .as_f64()
+        .expect("the guess's confidence");
+    assert!((0.0..1.0).contains(&confidence), "{result}");
+    // The words' confidences on /listen are the recognizer's, not 1.
+    assert!(
+        result["result"]
+            .as_array()
+            .is_some_and(|words| words.iter().any(|w| w["conf"].as_f64() < Some(1.0))),
+        "{result}"
+    );
+    let shown = live
+        .wait_for("interpretation", WAIT, |m| m["kind"] == "uncertain")
+        .await
+        .expect("the live socket shows the uncertain result");
+    assert_eq!(shown["applied"], false, "{shown}");
+    assert_eq!(shown["guess"], interpretation["guess"], "{shown}");
+}
