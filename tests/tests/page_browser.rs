@@ -10,7 +10,8 @@ use std::time::Duration;
 
 use serde_json::{json, Value};
 use teachbot_e2e::browser::{Browser, BrowserKind, BrowserOptions};
-use teachbot_e2e::server::TestServer;
+use teachbot_e2e::listen::first_uncertain_result;
+use teachbot_e2e::server::{TestServer, TestSession};
 use teachbot_e2e::speech::spoken_wav;
 
 const WAIT: Duration = Duration::from_secs(60);
@@ -500,4 +501,50 @@ async fn a_server_with_an_admin_key_asks_for_it_on_the_page() {
         .await
         .expect("banner");
     assert_eq!(banner, "", "the page reported errors");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_says_when_words_were_heard_without_enough_confidence_to_apply() {
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
+    let browser = Browser::start(None).await.expect("chromium starts");
+    create_session_on_page(&browser, &server, "en").await;
+    start_trace_going_forward(&browser).await;
+    // The page's own session, as this browser keeps it; the audio comes from
+    // a second client, as from a teacher's other device.
+    let ids = browser
+        .execute(
+            "const id = location.hash.match(/session=([\\w-]+)/)[1]; \
+             return [id, localStorage.getItem(`teachbot.token.${id}`)];",
+            json!([]),
+        )
+        .await
+        .expect("the page's session");
+    let session = TestSession {
+        id: ids[0].as_str().expect("id").to_owned(),
+        token: ids[1].as_str().expect("token").to_owned(),
+        watch_token: String::new(),
+    };
+    let uncertain = first_uncertain_result(&server, &session)
+        .await
+        .expect("some phrase is heard without enough confidence");
+    assert_eq!(uncertain["interpretation"]["applied"], false, "{uncertain}");
+    let shown = browser
+        .wait_until(
+            "the uncertain result on the page",
+            "const item = [...document.querySelectorAll('#heard li')].find((li) => li.textContent.includes('not applied, say it again')); \
+             return item ? item.textContent : '';",
+            WAIT,
+        )
+        .await
+        .expect("the page says what it heard and that it did not apply it");
+    let guess = &uncertain["interpretation"]["guess"];
+    let meant = guess["action"]
+        .as_str()
+        .or_else(|| guess["qualifier"].as_str())
+        .expect("a guessed meaning");
+    assert!(
+        shown.as_str().is_some_and(|text| text.contains(meant)),
+        "the page names the guess {meant:?}: {shown}"
+    );
+    assert_no_page_errors(&browser).await;
 }

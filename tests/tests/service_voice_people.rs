@@ -7,17 +7,14 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
 use teachbot::speech::audio::samples_to_le_bytes;
-use teachbot::speech::synthesis::{synthesize, with_noise_floor, SpokenVoice};
 use teachbot::speech::wav::read_wav;
+use teachbot_e2e::listen::{first_uncertain_result, open_listen, stream};
 use teachbot_e2e::server::{TestServer, TestSession, WsClient};
 use teachbot_e2e::workspace_root;
 
 const WAIT: Duration = Duration::from_secs(60);
-const RATE_HZ: u32 = 16_000;
 
 /// The shared folder of real recordings, beside the project's checkout (CI
 /// lays a copy of `shared/` there too).
@@ -55,67 +52,6 @@ fn real_recordings() -> Vec<(String, u32, Vec<u8>)> {
         "seven recordings ship in shared/speech"
     );
     recordings
-}
-
-/// `text` said by `voice` at `words_per_minute`, with 0.4 s of a quiet
-/// room's noise on each side, as s16le at 16 kHz.
-fn spoken(voice: &str, words_per_minute: u32, text: &str) -> Vec<u8> {
-    let voice = SpokenVoice {
-        espeak_voice: voice.to_owned(),
-        words_per_minute,
-        pitch: 50,
-    };
-    let speech = synthesize(&voice, text, RATE_HZ).expect("espeak-ng and sox");
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    samples_to_le_bytes(&with_noise_floor(
-        &speech,
-        (RATE_HZ as usize * 2) / 5,
-        15,
-        &mut rng,
-    ))
-}
-
-/// Opens `/listen` with `listen_mode` and the rate.
-async fn open_listen(
-    server: &TestServer,
-    session: &TestSession,
-    rate_hz: u32,
-    listen_mode: &str,
-) -> WsClient {
-    let mut listen = WsClient::connect_path(
-        server,
-        &session.id,
-        "listen",
-        &format!("token={}", session.token),
-    )
-    .await
-    .expect("listen socket");
-    listen
-        .send_json(json!({"config": {"sample_rate": rate_hz, "listen_mode": listen_mode}}))
-        .await
-        .expect("config");
-    listen
-}
-
-/// Streams `audio` in 0.2 s frames as vosk-server's `test.py` does, then
-/// ends the utterance with `end` (`reset` for push-to-talk, `eof` for a
-/// client that streamed continuously); every final result, in order.
-async fn stream(listen: &mut WsClient, audio: &[u8], rate_hz: u32, end: &str) -> Vec<Value> {
-    let frame_bytes = (rate_hz / 5 * 2) as usize;
-    let mut finals = Vec::new();
-    for frame in audio.chunks(frame_bytes) {
-        listen.send_binary(frame.to_vec()).await.expect("frame");
-        let answer = listen.next_json(WAIT).await.expect("an answer per frame");
-        assert!(answer.get("error").is_none(), "{answer}");
-        if answer.get("text").is_some() {
-            finals.push(answer);
-        }
-    }
-    listen.send_json(json!({ end: 1 })).await.expect("end");
-    let last = listen.next_json(WAIT).await.expect("the last result");
-    assert!(last.get("text").is_some(), "{last}");
-    finals.push(last);
-    finals
 }
 
 /// What the finals taught: every action and qualifier applied.
@@ -188,27 +124,7 @@ async fn an_uncertain_result_applies_nothing_and_says_so_on_listen_and_the_live_
     let mut live = WsClient::connect(&server, &session.id, &format!("token={}", session.token))
         .await
         .expect("live socket");
-    // The vocabulary said by several voices, listening on: some phrases come
-    // through with too little confidence to act on (the report counts them,
-    // docs/speech.md). The first such one is checked.
-    let vocabulary = teachbot::interpret::Vocabulary::builtin("en").expect("English");
-    let mut uncertain = None;
-    'search: for (voice, words_per_minute) in
-        [("en-gb", 130), ("en-us", 150), ("en-us+klatt3", 175)]
-    {
-        for phrase in vocabulary.grammar_phrases() {
-            let mut listen = open_listen(&server, &session, RATE_HZ, "continuous").await;
-            let audio = spoken(voice, words_per_minute, &phrase);
-            let finals = stream(&mut listen, &audio, RATE_HZ, "eof").await;
-            if let Some(found) = finals
-                .iter()
-                .find(|f| f["interpretation"]["kind"] == "uncertain")
-            {
-                uncertain = Some(found.clone());
-                break 'search;
-            }
-        }
-    }
+    let uncertain = first_uncertain_result(&server, &session).await;
     let result = uncertain.expect("some phrase is heard without enough confidence");
     let interpretation = &result["interpretation"];
     assert_eq!(interpretation["applied"], false, "{result}");
