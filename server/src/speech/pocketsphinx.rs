@@ -75,20 +75,23 @@ const LANGUAGE_MODEL_FILE_NAME: &str = "en-us.lm.bin";
 
 /// The scale of [`grammar_confidence`]: by how much, per 10 ms frame, the
 /// grammar's path may score below free speech's before its confidence falls
-/// by a factor e. Measured with `teachbot speech-report` (docs/speech.md).
+/// by a factor e. It only maps the score difference onto [0, 1]; the
+/// thresholds below carry the decisions.
 const GRAMMAR_SCORE_SCALE_PER_FRAME: f64 = 4.0;
 
 /// The grammar's result speaks for an utterance when its confidence is at
-/// least this; below it, the dictation's transcript does. Measured with
-/// `teachbot speech-report` (docs/speech.md).
+/// least this; below it, the dictation's transcript does. Set between what
+/// was seen (docs/speech.md): the real recordings of people that hold no
+/// command score 0.01-0.12, espeak-ng's `en-us` "turn left" 0.17-0.27.
 const GRAMMAR_MIN_CONFIDENCE: f64 = 0.15;
 
-/// The confidence words of interest need with the button held. Measured
-/// with `teachbot speech-report` (docs/speech.md).
+/// The confidence words of interest need with the button held: the
+/// grammar's own threshold, so a command the grammar is taken for applies.
 const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.15;
 
-/// The confidence words of interest need while listening continuously.
-/// Measured with `teachbot speech-report` (docs/speech.md).
+/// The confidence words of interest need while listening continuously. A
+/// first setting, not yet swept: `teachbot speech-report` gives its figures
+/// (docs/speech.md).
 const CONTINUOUS_MIN_CONFIDENCE: f64 = 0.5;
 
 /// Files the acoustic model cannot do without (PocketSphinx would only log

@@ -27,12 +27,13 @@ const ENGINE_NAME: &str = "vosk";
 /// What a Vosk grammar recognizes for speech that is none of its phrases.
 const UNKNOWN_WORD: &str = "[unk]";
 
-/// The `conf` words of interest need with the button held. Measured with
-/// `teachbot speech-report` (docs/speech.md).
+/// The `conf` words of interest need with the button held. A first
+/// setting, not yet swept: `teachbot speech-report` gives its figures
+/// (docs/speech.md).
 const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.5;
 
-/// The `conf` words of interest need while listening continuously.
-/// Measured with `teachbot speech-report` (docs/speech.md).
+/// The `conf` words of interest need while listening continuously. A first
+/// setting, not yet swept, as above.
 const CONTINUOUS_MIN_CONFIDENCE: f64 = 0.7;
 
 /// A loaded Vosk model for one language.
