@@ -36,20 +36,10 @@ fn heard_meaning(interpretation: &Value) -> Option<String> {
         .map(str::to_string)
 }
 
+/// `/listen` for a push-to-talk client: every test here ends utterances
+/// with `reset`.
 async fn open_listen(server: &TestServer, session: &TestSession, rate_hz: u32) -> WsClient {
-    let mut listen = WsClient::connect_path(
-        server,
-        &session.id,
-        "listen",
-        &format!("token={}", session.token),
-    )
-    .await
-    .expect("listen socket");
-    listen
-        .send_json(json!({"config": {"sample_rate": rate_hz, "listen_mode": "push_to_talk"}}))
-        .await
-        .expect("config");
-    listen
+    teachbot_e2e::listen::open_listen(server, session, rate_hz, "push_to_talk").await
 }
 
 /// Streams `audio` in 0.1 s frames and ends the utterance with `reset`

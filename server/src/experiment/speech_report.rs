@@ -26,7 +26,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::interpret::{
-    interpret, interpret_heard, CommandWord, HeardWord, InterpretationKind, Phase, Vocabulary,
+    interpret, interpret_heard, CommandWord, InterpretationKind, Phase, Vocabulary,
 };
 use crate::learn::Qualifier;
 use crate::speech::synthesis::{synthesize, with_noise_floor, SpokenVoice};
@@ -238,18 +238,10 @@ fn applied(
     let mut n_events = 0;
     let mut uncertain = false;
     for result in finals {
-        let words: Vec<HeardWord> = result
-            .words
-            .iter()
-            .map(|word| HeardWord {
-                text: word.word.clone(),
-                confidence: word.confidence,
-            })
-            .collect();
         let heard = interpret_heard(
             vocabulary,
             &result.text,
-            &words,
+            &result.heard_words(),
             Phase::Learn,
             min_confidence,
         );

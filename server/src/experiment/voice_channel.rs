@@ -22,7 +22,7 @@ use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::channel::{event_meanings, RecognitionTally, TeacherChannel};
-use crate::interpret::{interpret, interpret_heard, HeardWord, Meaning, Phase, Vocabulary};
+use crate::interpret::{interpret, interpret_heard, Meaning, Phase, Vocabulary};
 use crate::learn::TeachingEvent;
 use crate::speech::synthesis::{synthesize, with_noise_floor, SpokenVoice};
 use crate::speech::{Engine, FinalResult, ListenMode, Recognition, Recognizer, SAMPLE_RATE_HZ};
@@ -211,18 +211,10 @@ impl TeacherChannel for VoiceChannel<'_> {
             .recognize(&samples)
             .iter()
             .flat_map(|result| {
-                let words: Vec<HeardWord> = result
-                    .words
-                    .iter()
-                    .map(|word| HeardWord {
-                        text: word.word.clone(),
-                        confidence: word.confidence,
-                    })
-                    .collect();
                 interpret_heard(
                     &self.voice.vocabulary,
                     &result.text,
-                    &words,
+                    &result.heard_words(),
                     phase,
                     min_confidence,
                 )

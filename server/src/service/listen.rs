@@ -23,7 +23,6 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 use tokio::sync::mpsc;
 
-use crate::interpret::HeardWord;
 use crate::service::auth::bearer_token;
 use crate::service::error::{not_a_websocket, ApiError, ApiPath, ApiQuery};
 use crate::service::metrics::Metrics;
@@ -418,14 +417,7 @@ pub(crate) async fn apply_final_result(
     min_confidence: f64,
 ) -> Value {
     let heard = HeardUtterance {
-        words: result
-            .words
-            .iter()
-            .map(|word| HeardWord {
-                text: word.word.clone(),
-                confidence: word.confidence,
-            })
-            .collect(),
+        words: result.heard_words(),
         min_confidence,
     };
     let interpretation = session

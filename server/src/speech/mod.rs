@@ -41,6 +41,19 @@ pub struct FinalResult {
     pub words: Vec<RecognizedWord>,
 }
 
+impl FinalResult {
+    /// Its words as the interpreter's confidence gate takes them.
+    pub fn heard_words(&self) -> Vec<crate::interpret::HeardWord> {
+        self.words
+            .iter()
+            .map(|word| crate::interpret::HeardWord {
+                text: word.word.clone(),
+                confidence: word.confidence,
+            })
+            .collect()
+    }
+}
+
 /// What feeding audio produced.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Recognition {
