@@ -14,11 +14,12 @@ use crate::speech::Engine;
 /// The `--recognizer` choice.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RecognizerChoice {
-    /// Vosk where a model is given or cached, PocketSphinx for English otherwise.
+    /// Vosk where a model is given or cached, PocketSphinx for English and
+    /// Spanish otherwise.
     Auto,
     /// Vosk only.
     Vosk,
-    /// PocketSphinx only (English).
+    /// PocketSphinx only (English, Spanish).
     PocketSphinx,
     /// No voice: transcripts only.
     None,
@@ -151,6 +152,19 @@ pub fn load_voice_engines(
                 engines.insert(Arc::new(engine));
             }
             Err(error) => tracing::warn!(%error, "pocketsphinx not available for en"),
+        }
+    }
+    // Spanish on the English acoustic model, when no Vosk model serves it.
+    if use_sphinx && engines.engine("es").is_none() && languages.iter().any(|l| l == "es") {
+        match PocketSphinxEngine::load_spanish(Path::new(DEBIAN_EN_US_MODEL)) {
+            Ok(engine) => {
+                tracing::info!(
+                    language = "es",
+                    "voice: pocketsphinx (Debian's en-us acoustic model, Spanish pronunciations by rule)"
+                );
+                engines.insert(Arc::new(engine));
+            }
+            Err(error) => tracing::warn!(%error, "pocketsphinx not available for es"),
         }
     }
     for language in languages {

@@ -40,13 +40,15 @@
 mod dictionary;
 mod ffi;
 mod grammar;
+mod spanish;
 #[cfg(test)]
 mod tests;
 
+use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
-use self::dictionary::{base_word, Dictionary, TemporaryDictionaryFile};
+use self::dictionary::{base_word, phrase_words, Dictionary, TemporaryModelFile};
 use self::ffi::{Decoder, DecoderSettings, Segment};
 use self::grammar::{dictionary_text, grammar_words, is_spoken_word, jsgf, recognizable_phrases};
 use super::{
@@ -62,6 +64,9 @@ const ENGINE_NAME: &str = "pocketsphinx";
 
 /// The language of the model.
 const LANGUAGE: &str = "en";
+
+/// The language served on the same acoustic model by spelling rules.
+const SPANISH_LANGUAGE: &str = "es";
 
 /// The acoustic model's folder inside the model folder.
 const ACOUSTIC_MODEL_DIR_NAME: &str = "en-us";
@@ -142,11 +147,25 @@ const COMMAND_DECODER_ARGUMENTS: [(&str, &str); 5] = [
 /// 3000 -maxwpf 10`: 0.21, and 84% of the phrases alone either way).
 const DICTATION_DECODER_ARGUMENTS: [(&str, &str); 0] = [];
 
-/// The English PocketSphinx model, loaded: where the acoustic model is, and
-/// the pronunciation dictionary. Each stream gets a recognizer of its own
-/// from [`Engine::recognizer`].
+/// Where a language's pronunciations come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Pronunciations {
+    /// The model's dictionary (English: CMUdict); a word it lacks cannot be
+    /// recognized.
+    Dictionary,
+    /// Spanish spelling rules: every Spanish word has a pronunciation.
+    SpanishRules,
+}
+
+/// A PocketSphinx language, loaded: where the acoustic model is, the
+/// background's pronunciation dictionary and language model. Each stream
+/// gets a recognizer of its own from [`Engine::recognizer`].
 #[derive(Debug)]
 pub struct PocketSphinxEngine {
+    /// The language served, `en` or `es`.
+    language: &'static str,
+    /// How the words of a session's phrases are pronounced.
+    pronunciations: Pronunciations,
     /// The acoustic model folder (`-hmm`), checked to exist.
     acoustic_model_dir: String,
     /// Every word the model can recognize, with its pronunciations.
@@ -155,6 +174,9 @@ pub struct PocketSphinxEngine {
     dictionary_path: String,
     /// The general language model's file.
     language_model_path: String,
+    /// Spanish: the background's dictionary and language model, made at
+    /// load and deleted with the engine.
+    _generated_files: Vec<TemporaryModelFile>,
 }
 
 /// A [`SpeechError::ModelLoad`] for `path`.
@@ -180,45 +202,65 @@ fn utf8_path(path: &Path) -> Result<&str, SpeechError> {
         .ok_or_else(|| model_load_error(path, "the path is not valid UTF-8"))
 }
 
-impl PocketSphinxEngine {
-    /// Loads the model folder `model_dir` ([`DEBIAN_EN_US_MODEL`] on Debian):
-    /// checks the acoustic model's files, reads the dictionary, and creates
-    /// one decoder to be sure PocketSphinx accepts them. Every failure is a
-    /// [`SpeechError::ModelLoad`] that names what is missing.
-    pub fn load(model_dir: &Path) -> Result<PocketSphinxEngine, SpeechError> {
-        let acoustic_model_dir = model_dir.join(ACOUSTIC_MODEL_DIR_NAME);
-        if !acoustic_model_dir.is_dir() {
-            return Err(model_load_error(
-                model_dir,
-                format!(
-                    "no acoustic model folder {ACOUSTIC_MODEL_DIR_NAME}/ (expected the layout of \
-                     {DEBIAN_EN_US_MODEL}, from Debian's pocketsphinx-en-us)"
-                ),
-            ));
-        }
-        let missing_files: Vec<&str> = ACOUSTIC_MODEL_FILES
-            .into_iter()
-            .filter(|file| !acoustic_model_dir.join(file).is_file())
-            .collect();
-        if !missing_files.is_empty() {
-            return Err(model_load_error(
-                &acoustic_model_dir,
-                format!("the acoustic model lacks {}", missing_files.join(", ")),
-            ));
-        }
-        if !MIXTURE_WEIGHT_FILES
-            .iter()
-            .any(|file| acoustic_model_dir.join(file).is_file())
-        {
-            return Err(model_load_error(
-                &acoustic_model_dir,
-                format!(
-                    "the acoustic model has no mixture weights ({})",
-                    MIXTURE_WEIGHT_FILES.join(" or ")
-                ),
-            ));
-        }
+/// Checks that `model_dir` holds an acoustic model folder with every file
+/// PocketSphinx needs, and returns that folder.
+fn checked_acoustic_model_dir(model_dir: &Path) -> Result<PathBuf, SpeechError> {
+    let acoustic_model_dir = model_dir.join(ACOUSTIC_MODEL_DIR_NAME);
+    if !acoustic_model_dir.is_dir() {
+        return Err(model_load_error(
+            model_dir,
+            format!(
+                "no acoustic model folder {ACOUSTIC_MODEL_DIR_NAME}/ (expected the layout of \
+                 {DEBIAN_EN_US_MODEL}, from Debian's pocketsphinx-en-us)"
+            ),
+        ));
+    }
+    let missing_files: Vec<&str> = ACOUSTIC_MODEL_FILES
+        .into_iter()
+        .filter(|file| !acoustic_model_dir.join(file).is_file())
+        .collect();
+    if !missing_files.is_empty() {
+        return Err(model_load_error(
+            &acoustic_model_dir,
+            format!("the acoustic model lacks {}", missing_files.join(", ")),
+        ));
+    }
+    if !MIXTURE_WEIGHT_FILES
+        .iter()
+        .any(|file| acoustic_model_dir.join(file).is_file())
+    {
+        return Err(model_load_error(
+            &acoustic_model_dir,
+            format!(
+                "the acoustic model has no mixture weights ({})",
+                MIXTURE_WEIGHT_FILES.join(" or ")
+            ),
+        ));
+    }
+    Ok(acoustic_model_dir)
+}
 
+/// Fails if the dictionary has a word the grammar reserves for itself.
+fn check_no_grammar_word(dictionary: &Dictionary, dictionary_path: &Path) -> Result<(), SpeechError> {
+    match grammar_words().find(|added| dictionary.contains(added.word)) {
+        Some(clash) => Err(model_load_error(
+            dictionary_path,
+            format!(
+                "the dictionary has a word {:?}, which the grammar reserves for itself",
+                clash.word
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+impl PocketSphinxEngine {
+    /// Loads the English model folder `model_dir` ([`DEBIAN_EN_US_MODEL`] on
+    /// Debian): checks the acoustic model's files, reads the dictionary, and
+    /// creates one decoder to be sure PocketSphinx accepts them. Every
+    /// failure is a [`SpeechError::ModelLoad`] that names what is missing.
+    pub fn load(model_dir: &Path) -> Result<PocketSphinxEngine, SpeechError> {
+        let acoustic_model_dir = checked_acoustic_model_dir(model_dir)?;
         let dictionary_path = model_dir.join(DICTIONARY_FILE_NAME);
         let dictionary = Dictionary::load(&dictionary_path).map_err(|error| {
             model_load_error(
@@ -232,16 +274,7 @@ impl PocketSphinxEngine {
                 "the dictionary has no words",
             ));
         }
-        if let Some(clash) = grammar_words().find(|added| dictionary.contains(added.word)) {
-            return Err(model_load_error(
-                &dictionary_path,
-                format!(
-                    "the dictionary has a word {:?}, which the grammar reserves for itself",
-                    clash.word
-                ),
-            ));
-        }
-
+        check_no_grammar_word(&dictionary, &dictionary_path)?;
         let language_model_path = model_dir.join(LANGUAGE_MODEL_FILE_NAME);
         if !language_model_path.is_file() {
             return Err(model_load_error(
@@ -253,23 +286,80 @@ impl PocketSphinxEngine {
             ));
         }
         let engine = PocketSphinxEngine {
+            language: LANGUAGE,
+            pronunciations: Pronunciations::Dictionary,
             acoustic_model_dir: utf8_path(&acoustic_model_dir)?.to_owned(),
             dictionary,
             dictionary_path: utf8_path(&dictionary_path)?.to_owned(),
             language_model_path: utf8_path(&language_model_path)?.to_owned(),
+            _generated_files: Vec::new(),
         };
-        // A model PocketSphinx refuses should fail here, at start-up, rather
-        // than at the first stream.
-        let probe_phrase = engine.dictionary.probe_word().ok_or_else(|| {
-            model_load_error(&dictionary_path, "the dictionary has no plain word")
-        })?;
-        PocketSphinxRecognizer::new(&engine, &[vec![probe_phrase]]).map_err(|error| {
+        engine.probe(model_dir)?;
+        Ok(engine)
+    }
+
+    /// Spanish on the English acoustic model of `model_dir`
+    /// ([`DEBIAN_EN_US_MODEL`]): pronunciations by rule, and a background of
+    /// free Spanish made of the 5000 most frequent words (see `spanish`).
+    /// Their dictionary and language model are written to the temporary
+    /// folder and kept there while the engine lives.
+    pub fn load_spanish(model_dir: &Path) -> Result<PocketSphinxEngine, SpeechError> {
+        let acoustic_model_dir = checked_acoustic_model_dir(model_dir)?;
+        let background: Vec<(&str, u64)> = spanish::background_words().collect();
+        let dictionary_text =
+            spanish::spanish_dictionary_text(background.iter().map(|(word, _)| *word));
+        let write_error = |error: std::io::Error| {
             model_load_error(
-                model_dir,
-                format!("PocketSphinx refused the model: {error}"),
+                &std::env::temp_dir(),
+                format!("cannot write the Spanish background model: {error}"),
+            )
+        };
+        let dictionary_file = TemporaryModelFile::write(&dictionary_text, "dict").map_err(write_error)?;
+        let language_model_file =
+            TemporaryModelFile::write(&spanish::unigram_language_model(&background), "lm")
+                .map_err(write_error)?;
+        let dictionary = Dictionary::parse(&dictionary_text);
+        check_no_grammar_word(&dictionary, dictionary_file.path())?;
+        let engine = PocketSphinxEngine {
+            language: SPANISH_LANGUAGE,
+            pronunciations: Pronunciations::SpanishRules,
+            acoustic_model_dir: utf8_path(&acoustic_model_dir)?.to_owned(),
+            dictionary,
+            dictionary_path: utf8_path(dictionary_file.path())?.to_owned(),
+            language_model_path: utf8_path(language_model_file.path())?.to_owned(),
+            _generated_files: vec![dictionary_file, language_model_file],
+        };
+        engine.probe(model_dir)?;
+        Ok(engine)
+    }
+
+    /// Creates one recognizer, so that a model PocketSphinx refuses fails
+    /// at start-up rather than at the first stream.
+    fn probe(&self, model_dir: &Path) -> Result<(), SpeechError> {
+        let probe_phrase = self.dictionary.probe_word().ok_or_else(|| {
+            model_load_error(
+                Path::new(&self.dictionary_path),
+                "the dictionary has no plain word",
             )
         })?;
-        Ok(engine)
+        PocketSphinxRecognizer::new(self, &self.dictionary, &[vec![probe_phrase]]).map_err(
+            |error| model_load_error(model_dir, format!("PocketSphinx refused the model: {error}")),
+        )?;
+        Ok(())
+    }
+
+    /// The dictionary the words of `phrases` are looked up in: English's
+    /// whole dictionary, or Spanish pronunciations made for these words.
+    fn phrase_dictionary(&self, phrases: &[String]) -> Cow<'_, Dictionary> {
+        match self.pronunciations {
+            Pronunciations::Dictionary => Cow::Borrowed(&self.dictionary),
+            Pronunciations::SpanishRules => {
+                let words: Vec<String> = phrases.iter().flat_map(|phrase| phrase_words(phrase)).collect();
+                Cow::Owned(Dictionary::parse(&spanish::spanish_dictionary_text(
+                    words.iter().map(String::as_str),
+                )))
+            }
+        }
     }
 }
 
@@ -279,14 +369,15 @@ impl Engine for PocketSphinxEngine {
     }
 
     fn language(&self) -> &str {
-        LANGUAGE
+        self.language
     }
 
     /// A recognizer whose grammar holds the phrases of `phrases` that the
     /// dictionary knows every word of; the others are left out (see
     /// [`Engine::unknown_words`]). An error if none is left.
     fn recognizer(&self, phrases: &[String]) -> Result<Box<dyn Recognizer>, SpeechError> {
-        let recognizable = recognizable_phrases(&self.dictionary, phrases);
+        let dictionary = self.phrase_dictionary(phrases);
+        let recognizable = recognizable_phrases(&dictionary, phrases);
         if recognizable.phrases.is_empty() {
             return Err(SpeechError::Grammar {
                 engine: ENGINE_NAME,
@@ -301,12 +392,12 @@ impl Engine for PocketSphinxEngine {
                 ),
             });
         }
-        let recognizer = PocketSphinxRecognizer::new(self, &recognizable.phrases)?;
+        let recognizer = PocketSphinxRecognizer::new(self, &dictionary, &recognizable.phrases)?;
         Ok(Box::new(recognizer))
     }
 
     fn unknown_words(&self, phrases: &[String]) -> Vec<String> {
-        recognizable_phrases(&self.dictionary, phrases).unknown_words
+        recognizable_phrases(&self.phrase_dictionary(phrases), phrases).unknown_words
     }
 
     fn min_confidence(&self, mode: ListenMode) -> f64 {
@@ -335,14 +426,15 @@ struct PocketSphinxRecognizer {
 }
 
 impl PocketSphinxRecognizer {
-    /// A decoder for `phrases` (dictionary spellings, at least one), with an
-    /// utterance started.
+    /// A decoder for `phrases` (spellings of `dictionary`, at least one),
+    /// with an utterance started.
     fn new(
         engine: &PocketSphinxEngine,
+        dictionary: &Dictionary,
         phrases: &[Vec<String>],
     ) -> Result<PocketSphinxRecognizer, SpeechError> {
         let dictionary_file =
-            TemporaryDictionaryFile::write(&dictionary_text(&engine.dictionary, phrases)).map_err(
+            TemporaryModelFile::write(&dictionary_text(dictionary, phrases), "dict").map_err(
                 |error| {
                     model_load_error(
                         &std::env::temp_dir(),

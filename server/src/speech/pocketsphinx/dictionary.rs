@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A pronunciation dictionary: each word with its pronunciations.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub(super) struct Dictionary {
     /// Base word (no `(2)` suffix) to its pronunciations (phones separated by
     /// spaces), in file order.
@@ -143,29 +143,32 @@ impl Dictionary {
     }
 }
 
-/// A dictionary file in the temporary folder, deleted when dropped. The
-/// decoder reads it once, while it is created.
-pub(super) struct TemporaryDictionaryFile {
+/// A file the decoder reads (a dictionary, a language model) in the
+/// temporary folder, deleted when dropped.
+#[derive(Debug)]
+pub(super) struct TemporaryModelFile {
     path: PathBuf,
 }
 
-impl TemporaryDictionaryFile {
-    /// Writes `text` to a new file of a unique name in the temporary folder.
-    pub(super) fn write(text: &str) -> std::io::Result<TemporaryDictionaryFile> {
+impl TemporaryModelFile {
+    /// Writes `text` to a new file of a unique name ending in `.{extension}`
+    /// in the temporary folder (PocketSphinx tells a language model's format
+    /// by its extension).
+    pub(super) fn write(text: &str, extension: &str) -> std::io::Result<TemporaryModelFile> {
         static NEXT_FILE_IDX: AtomicU64 = AtomicU64::new(0);
         let dir = std::env::temp_dir();
         let mut attempt = 0;
         loop {
             let file_idx = NEXT_FILE_IDX.fetch_add(1, Ordering::Relaxed);
             let path = dir.join(format!(
-                "teachbot-pocketsphinx-{}-{file_idx}.dict",
+                "teachbot-pocketsphinx-{}-{file_idx}.{extension}",
                 std::process::id()
             ));
             // `create_new` never reuses a file another process left behind.
             match File::create_new(&path) {
                 Ok(mut file) => {
                     // From here on the guard deletes the file, even if writing fails.
-                    let guard = TemporaryDictionaryFile { path };
+                    let guard = TemporaryModelFile { path };
                     file.write_all(text.as_bytes())?;
                     file.flush()?;
                     return Ok(guard);
@@ -184,7 +187,7 @@ impl TemporaryDictionaryFile {
     }
 }
 
-impl Drop for TemporaryDictionaryFile {
+impl Drop for TemporaryModelFile {
     fn drop(&mut self) {
         // Best effort: a file left behind is a few hundred bytes in /tmp.
         let _ = std::fs::remove_file(&self.path);
@@ -247,9 +250,11 @@ mod tests {
     }
 
     #[test]
-    fn a_temporary_dictionary_file_holds_the_text_and_is_deleted_when_dropped() {
-        let file = TemporaryDictionaryFile::write("left L EH F T\n").expect("write to temp dir");
+    fn a_temporary_model_file_holds_the_text_and_is_deleted_when_dropped() {
+        let file =
+            TemporaryModelFile::write("left L EH F T\n", "dict").expect("write to temp dir");
         let path = file.path().to_owned();
+        assert_eq!(path.extension().and_then(|e| e.to_str()), Some("dict"));
         assert_eq!(
             std::fs::read_to_string(&path).expect("read back"),
             "left L EH F T\n"
