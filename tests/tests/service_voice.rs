@@ -106,7 +106,7 @@ async fn vocabulary_accuracy(
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_whole_vocabulary_is_heard_through_listen_by_both_engines() {
+async fn the_whole_vocabulary_is_heard_through_listen_in_every_language() {
     let dir = tempfile::tempdir().expect("temp dir");
     // The whole vocabulary goes through one stream as fast as it is
     // synthesized, faster than any microphone: no pace limit here.
@@ -119,11 +119,19 @@ async fn the_whole_vocabulary_is_heard_through_listen_by_both_engines() {
     .expect("server starts");
     let client = server.client();
     let english = vocabulary_accuracy(&client, &server, "en", "pocketsphinx").await;
+    let spanish = vocabulary_accuracy(&client, &server, "es", "pocketsphinx").await;
     let korean = vocabulary_accuracy(&client, &server, "ko", "vosk").await;
     assert!(
         english >= 0.9,
         "PocketSphinx heard {:.1}% of the English vocabulary",
         english * 100.0
+    );
+    // Spanish's goal is 90% too (issue 16), not reached yet: 86% when this
+    // was written (docs/speech.md). This floor keeps what it has.
+    assert!(
+        spanish >= 0.8,
+        "PocketSphinx heard {:.1}% of the Spanish vocabulary",
+        spanish * 100.0
     );
     assert!(
         korean >= 0.9,
@@ -133,17 +141,24 @@ async fn the_whole_vocabulary_is_heard_through_listen_by_both_engines() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_spoken_command_moves_the_robot_in_english_and_in_korean() {
+async fn a_spoken_command_moves_the_robot_in_english_spanish_and_korean() {
     let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let client = server.client();
-    for (language, command, action, rate_hz) in [
-        ("en", "turn left", "left", 44_100),
-        ("ko", "왼쪽", "left", 16_000),
+    for (language, engine, command, action, rate_hz) in [
+        ("en", "pocketsphinx", "turn left", "left", 44_100),
+        ("es", "pocketsphinx", "gira a la izquierda", "left", 16_000),
+        ("ko", "vosk", "왼쪽", "left", 16_000),
     ] {
         let session = client
             .create_session(json!({"world": "t1", "language": language}))
             .await
             .expect("session");
+        // The session names the engine that serves its language.
+        assert_eq!(
+            client.status(&session).await.expect("status")["voice"],
+            engine,
+            "{language}"
+        );
         let mut live = WsClient::connect(&server, &session.id, &format!("token={}", session.token))
             .await
             .expect("live socket");
@@ -288,7 +303,13 @@ async fn bad_audio_gets_clear_errors_and_the_stream_goes_on() {
     let last = flood.next_json(WAIT).await.expect("final");
     assert!(last.get("text").is_some(), "{last}");
 
-    // A language with no engine: voice is unavailable, transcripts still work.
+    // A language with no engine (Vosk only, and no Spanish Vosk model):
+    // voice is unavailable, transcripts still work.
+    let vosk_only = TestServer::start_fresh(&["--recognizer", "vosk"])
+        .await
+        .expect("server starts");
+    let server = &vosk_only;
+    let client = server.client();
     let spanish = client
         .create_session(json!({"world": "t1", "language": "es"}))
         .await
@@ -298,7 +319,7 @@ async fn bad_audio_gets_clear_errors_and_the_stream_goes_on() {
         Value::Null
     );
     let refused = WsClient::connect_path(
-        &server,
+        server,
         &spanish.id,
         "listen",
         &format!("token={}", spanish.token),
