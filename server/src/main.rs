@@ -109,7 +109,7 @@ enum Command {
         /// `--set help=1` lists the keys.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
-        /// Speak every word of the teacher in this language (en, ko) with
+        /// Speak every word of the teacher in this language (en, es, ko) with
         /// espeak-ng and teach with what the recognizer heard. The teacher's
         /// own mistake rates are then 0 unless set with --set.
         #[arg(long, value_name = "LANG")]
@@ -189,15 +189,15 @@ fn voice_config(recognizer: &str, vosk_models: &[String]) -> anyhow::Result<Voic
 /// `voice` picks for it.
 fn load_teacher_voice(language: &str, voice: &VoiceConfig) -> anyhow::Result<TeacherVoice> {
     let vocabulary = Arc::new(Vocabulary::builtin(language).with_context(|| {
-        format!("no built-in vocabulary for --teacher-voice {language:?}; use en or ko")
+        format!("no built-in vocabulary for --teacher-voice {language:?}; use en, es or ko")
     })?);
     let vocabularies = HashMap::from([(language.to_string(), Arc::clone(&vocabulary))]);
     let engine = load_voice_engines(voice, &vocabularies)
         .engine(language)
         .with_context(|| {
             format!(
-                "no speech engine for --teacher-voice {language}: English needs PocketSphinx's model \
-                 (scripts/setup.sh installs it), other languages a Vosk model (--vosk-model {language}=DIR)"
+                "no speech engine for --teacher-voice {language}: English and Spanish need PocketSphinx's \
+                 model (scripts/setup.sh installs it), other languages a Vosk model (--vosk-model {language}=DIR)"
             )
         })?;
     TeacherVoice::new(engine, vocabulary)
