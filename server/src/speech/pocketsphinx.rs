@@ -50,7 +50,9 @@ use std::path::{Path, PathBuf};
 
 use self::dictionary::{base_word, phrase_words, Dictionary, TemporaryModelFile};
 use self::ffi::{Decoder, DecoderSettings, Segment};
-use self::grammar::{dictionary_text, grammar_words, is_spoken_word, jsgf, recognizable_phrases};
+use self::grammar::{
+    dictionary_text, grammar_words, is_spoken_word, jsgf, recognizable_phrases, PAUSE_WORD,
+};
 use super::{
     Engine, FinalResult, ListenMode, Recognition, RecognizedWord, Recognizer, SpeechError,
 };
@@ -83,6 +85,11 @@ const LANGUAGE_MODEL_FILE_NAME: &str = "en-us.lm.bin";
 /// by a factor e. It only maps the score difference onto [0, 1]; the
 /// thresholds below carry the decisions.
 const GRAMMAR_SCORE_SCALE_PER_FRAME: f64 = 4.0;
+
+/// The worst acoustic score per frame (the decoder's log base) that a
+/// pause between two phrases may have and still be taken for silence; see
+/// [`pauses_are_silent`].
+const WORST_PAUSE_SCORE_PER_FRAME: f64 = -80.0;
 
 /// The grammar's result speaks for an utterance when its confidence is at
 /// least this; below it, the dictation's transcript does. Set between what
@@ -511,16 +518,21 @@ impl PocketSphinxRecognizer {
         self.dictation.end_utterance().map_err(decode_error)?;
         self.utterance_running = false;
         let command = match self.decoder.scored_hypothesis() {
-            Some((hypothesis, score)) => ScoredResult {
-                result: result_of(Some(&hypothesis), &self.decoder.segments()),
-                score: Some(score),
-            },
+            Some((hypothesis, score)) => {
+                let segments = self.decoder.segments();
+                ScoredResult {
+                    result: result_of(Some(&hypothesis), &segments),
+                    score: Some(score),
+                    pauses_are_silent: pauses_are_silent(&segments),
+                }
+            }
             None => ScoredResult {
                 result: result_of(
                     partial.as_ref().map(|(text, _)| text.as_str()),
                     &partial_segments,
                 ),
                 score: partial.map(|(_, score)| score),
+                pauses_are_silent: pauses_are_silent(&partial_segments),
             },
         };
         self.dictation.compute_posteriors();
@@ -528,10 +540,12 @@ impl PocketSphinxRecognizer {
             Some((hypothesis, score)) => ScoredResult {
                 result: result_of(Some(&hypothesis), &self.dictation.segments()),
                 score: Some(score),
+                pauses_are_silent: true,
             },
             None => ScoredResult {
                 result: FinalResult::default(),
                 score: None,
+                pauses_are_silent: true,
             },
         };
         let result = chosen_result(command, dictation, frames);
@@ -545,6 +559,29 @@ impl PocketSphinxRecognizer {
 struct ScoredResult {
     result: FinalResult,
     score: Option<i32>,
+    /// Whether every pause between two phrases of the path sounds like one
+    /// ([`pauses_are_silent`]); always true for free speech, which has none.
+    pauses_are_silent: bool,
+}
+
+/// Whether every `_pause_` of a grammar path sounds like silence: its
+/// acoustic score per frame is no worse than [`WORST_PAUSE_SCORE_PER_FRAME`].
+///
+/// Why: a sentence that is no command, or that holds one among other words,
+/// is forced by the grammar into a sequence of phrases ("I think the coffee
+/// machine is broken again" came out as "that's it, awful, finish, not
+/// there"; "go forward ten meters" as "go forward, reverse"), and the
+/// pauses between them then cover speech. A real pause (a comma) scores
+/// about -45 a frame, silence -12 to -40; these covered speech at -108 to
+/// -168 (docs/speech.md).
+fn pauses_are_silent(segments: &[Segment]) -> bool {
+    segments
+        .iter()
+        .filter(|segment| base_word(&segment.word) == PAUSE_WORD.word)
+        .all(|pause| {
+            let n_frames = f64::from((pause.end_frame - pause.start_frame + 1).max(1));
+            f64::from(pause.acoustic_score) / n_frames >= WORST_PAUSE_SCORE_PER_FRAME
+        })
 }
 
 /// How far the grammar can be believed, in [0, 1], from how much worse its
@@ -567,6 +604,8 @@ pub fn grammar_confidence(grammar_score: i32, dictation_score: i32, frames: f64)
 /// perhaps with none).
 fn chosen_result(command: ScoredResult, dictation: ScoredResult, frames: f64) -> FinalResult {
     let confidence = match (command.score, dictation.score) {
+        // Phrases joined by a "pause" that covers speech are not what was said.
+        _ if !command.pauses_are_silent => 0.0,
         (Some(grammar), Some(free)) => grammar_confidence(grammar, free, frames),
         // No free-speech path at all: nothing to compare against.
         (Some(_), None) => 1.0,

@@ -121,6 +121,9 @@ pub(super) struct Segment {
     /// Posterior probability in [0, 1]; 1 when the decoder computed none
     /// (its log posterior is then 0).
     pub posterior: f64,
+    /// The acoustic score of the word's frames (log, the decoder's base;
+    /// higher is better).
+    pub acoustic_score: i32,
 }
 
 /// What a decoder is configured with, as PocketSphinx's command-line
@@ -418,6 +421,7 @@ impl Decoder {
                     start_frame,
                     end_frame,
                     posterior,
+                    acoustic_score: acoustic,
                 });
             }
             // SAFETY: `seg` is live; ps_seg_next frees it and returns the next

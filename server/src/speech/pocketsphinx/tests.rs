@@ -405,3 +405,4 @@ fn loading_a_folder_without_a_model_is_a_model_load_error_that_says_what_is_miss
     let error = PocketSphinxEngine::load(model.path()).expect_err("no dictionary");
     assert!(error.to_string().contains("cmudict-en-us.dict"), "{error}");
 }
+
