@@ -88,8 +88,10 @@ const GRAMMAR_SCORE_SCALE_PER_FRAME: f64 = 4.0;
 
 /// The worst acoustic score per frame (the decoder's log base) that a
 /// pause between two phrases may have and still be taken for silence; see
-/// [`pauses_are_silent`].
-const WORST_PAUSE_SCORE_PER_FRAME: f64 = -80.0;
+/// [`pauses_are_silent`]. The test
+/// `two_phrases_with_a_real_pause_between_them_are_heard_as_one_utterance_of_both`
+/// keeps a real pause above it.
+const WORST_PAUSE_SCORE_PER_FRAME: f64 = -60.0;
 
 /// The grammar's result speaks for an utterance when its confidence is at
 /// least this; below it, the dictation's transcript does. Set between what
@@ -571,9 +573,11 @@ struct ScoredResult {
 /// is forced by the grammar into a sequence of phrases ("I think the coffee
 /// machine is broken again" came out as "that's it, awful, finish, not
 /// there"; "go forward ten meters" as "go forward, reverse"), and the
-/// pauses between them then cover speech. A real pause (a comma) scores
+/// pauses between them then cover speech. A real pause (a comma) scored
 /// about -45 a frame, silence -12 to -40; these covered speech at -108 to
-/// -168 (docs/speech.md).
+/// -168. Of the thresholds measured (docs/speech.md), -60 gave the fewest
+/// false events (English push-to-talk 1.2 a minute, against 2.9 at -80 and
+/// 7.8 with no such check) and the most embedded commands understood.
 fn pauses_are_silent(segments: &[Segment]) -> bool {
     segments
         .iter()
