@@ -278,11 +278,16 @@ radius = 0.6
 }
 
 #[test]
-fn the_teacher_speaks_through_the_real_recognizers_in_every_language_and_still_teaches() -> anyhow::Result<()> {
+fn the_teacher_speaks_through_the_real_recognizers_in_every_language_and_still_teaches(
+) -> anyhow::Result<()> {
     // English and Spanish through PocketSphinx, Korean through Vosk with the
     // cached model: every word the simulated teacher says is synthesized,
     // recognized and interpreted, and the summary says how much was understood.
-    for (language, engine) in [("en", "pocketsphinx"), ("es", "pocketsphinx"), ("ko", "vosk")] {
+    for (language, engine) in [
+        ("en", "pocketsphinx"),
+        ("es", "pocketsphinx"),
+        ("ko", "vosk"),
+    ] {
         let out = tempfile::tempdir()?;
         let run = run_experiment(
             &[

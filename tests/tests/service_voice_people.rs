@@ -10,7 +10,7 @@ use std::time::Duration;
 use serde_json::{json, Value};
 use teachbot::speech::audio::samples_to_le_bytes;
 use teachbot::speech::wav::read_wav;
-use teachbot_e2e::listen::{first_uncertain_result, open_listen, stream};
+use teachbot_e2e::listen::{first_uncertain_result, open_listen, spoken, stream, RATE_HZ};
 use teachbot_e2e::server::{TestServer, TestSession, WsClient};
 use teachbot_e2e::workspace_root;
 
@@ -153,4 +153,47 @@ async fn an_uncertain_result_applies_nothing_and_says_so_on_listen_and_the_live_
         .expect("the live socket shows the uncertain result");
     assert_eq!(shown["applied"], false, "{shown}");
     assert_eq!(shown["guess"], interpretation["guess"], "{shown}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn go_forward_ten_meters_in_several_voices_never_drives_backward() {
+    // Issue 16's first report: "go forward ten meters" was heard as "go
+    // forward reverse", and the robot drove backward. Whatever is heard,
+    // nothing but forward may be applied. (That forward itself is applied
+    // is the goal, not reached yet: docs/speech.md.)
+    let (server, session) = english_session_in_a_trace().await;
+    let mut outcomes = Vec::new();
+    for (voice, words_per_minute) in [
+        ("en-us", 150),
+        ("en-us+klatt", 150),
+        ("en-us+klatt3", 175),
+        ("en-gb", 130),
+    ] {
+        let audio = spoken(voice, words_per_minute, "go forward ten meters");
+        let mut listen = open_listen(&server, &session, RATE_HZ, "push_to_talk").await;
+        let finals = stream(&mut listen, &audio, RATE_HZ, "reset").await;
+        let applied: Vec<String> = finals
+            .iter()
+            .filter_map(|f| f.get("interpretation"))
+            .filter(|interpretation| interpretation["applied"] == true)
+            .flat_map(|interpretation| {
+                ["action", "qualifier"]
+                    .into_iter()
+                    .filter_map(|key| interpretation[key].as_str().map(str::to_owned))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let texts: Vec<String> = finals
+            .iter()
+            .filter_map(|f| f["text"].as_str().map(str::to_owned))
+            .collect();
+        outcomes.push((voice, applied, texts));
+    }
+    println!("go forward ten meters: {outcomes:?}");
+    for (voice, applied, texts) in &outcomes {
+        assert!(
+            applied.iter().all(|taught| taught == "forward"),
+            "{voice}: heard {texts:?}, applied {applied:?}; all: {outcomes:?}"
+        );
+    }
 }

@@ -250,7 +250,10 @@ fn checked_acoustic_model_dir(model_dir: &Path) -> Result<PathBuf, SpeechError> 
 }
 
 /// Fails if the dictionary has a word the grammar reserves for itself.
-fn check_no_grammar_word(dictionary: &Dictionary, dictionary_path: &Path) -> Result<(), SpeechError> {
+fn check_no_grammar_word(
+    dictionary: &Dictionary,
+    dictionary_path: &Path,
+) -> Result<(), SpeechError> {
     match grammar_words().find(|added| dictionary.contains(added.word)) {
         Some(clash) => Err(model_load_error(
             dictionary_path,
@@ -323,7 +326,8 @@ impl PocketSphinxEngine {
                 format!("cannot write the Spanish background model: {error}"),
             )
         };
-        let dictionary_file = TemporaryModelFile::write(&dictionary_text, "dict").map_err(write_error)?;
+        let dictionary_file =
+            TemporaryModelFile::write(&dictionary_text, "dict").map_err(write_error)?;
         let language_model_file =
             TemporaryModelFile::write(&spanish::unigram_language_model(&background), "lm")
                 .map_err(write_error)?;
@@ -352,7 +356,12 @@ impl PocketSphinxEngine {
             )
         })?;
         PocketSphinxRecognizer::new(self, &self.dictionary, &[vec![probe_phrase]]).map_err(
-            |error| model_load_error(model_dir, format!("PocketSphinx refused the model: {error}")),
+            |error| {
+                model_load_error(
+                    model_dir,
+                    format!("PocketSphinx refused the model: {error}"),
+                )
+            },
         )?;
         Ok(())
     }
@@ -363,7 +372,10 @@ impl PocketSphinxEngine {
         match self.pronunciations {
             Pronunciations::Dictionary => Cow::Borrowed(&self.dictionary),
             Pronunciations::SpanishRules => {
-                let words: Vec<String> = phrases.iter().flat_map(|phrase| phrase_words(phrase)).collect();
+                let words: Vec<String> = phrases
+                    .iter()
+                    .flat_map(|phrase| phrase_words(phrase))
+                    .collect();
                 Cow::Owned(Dictionary::parse(&spanish::spanish_dictionary_text(
                     words.iter().map(String::as_str),
                 )))

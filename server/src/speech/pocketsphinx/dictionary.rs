@@ -251,8 +251,7 @@ mod tests {
 
     #[test]
     fn a_temporary_model_file_holds_the_text_and_is_deleted_when_dropped() {
-        let file =
-            TemporaryModelFile::write("left L EH F T\n", "dict").expect("write to temp dir");
+        let file = TemporaryModelFile::write("left L EH F T\n", "dict").expect("write to temp dir");
         let path = file.path().to_owned();
         assert_eq!(path.extension().and_then(|e| e.to_str()), Some("dict"));
         assert_eq!(

@@ -406,7 +406,6 @@ fn loading_a_folder_without_a_model_is_a_model_load_error_that_says_what_is_miss
     assert!(error.to_string().contains("cmudict-en-us.dict"), "{error}");
 }
 
-
 #[test]
 fn two_phrases_with_a_real_pause_between_them_are_heard_as_one_utterance_of_both() {
     // The grammar believes a sequence of phrases only where the pause
@@ -417,7 +416,12 @@ fn two_phrases_with_a_real_pause_between_them_are_heard_as_one_utterance_of_both
         .recognizer(&english_phrases())
         .expect("a recognizer");
     let decoded = decode(recognizer.as_mut(), &padded(&samples));
-    assert_eq!(decoded.finals.len(), 1, "one utterance: {:?}", decoded.finals);
+    assert_eq!(
+        decoded.finals.len(),
+        1,
+        "one utterance: {:?}",
+        decoded.finals
+    );
     assert_eq!(
         meaning_of(&english(), &decoded.text()),
         (
