@@ -24,11 +24,17 @@ pub struct RecognitionTally {
     pub misheard: u32,
     /// Heard as nothing of interest.
     pub missed: u32,
+    /// Of the utterances, those whose words were said inside a carrier
+    /// sentence ("okay, now left") rather than alone.
+    pub in_sentences: u32,
+    /// Of those, understood.
+    pub in_sentences_understood: u32,
 }
 
 impl RecognitionTally {
-    /// Counts one utterance.
-    pub fn record(&mut self, said: &[Meaning], heard: &[Meaning]) {
+    /// Counts one utterance; `in_sentence` when its words were said inside
+    /// a carrier sentence.
+    pub fn record(&mut self, said: &[Meaning], heard: &[Meaning], in_sentence: bool) {
         self.utterances += 1;
         if heard == said {
             self.understood += 1;
@@ -36,6 +42,12 @@ impl RecognitionTally {
             self.missed += 1;
         } else {
             self.misheard += 1;
+        }
+        if in_sentence {
+            self.in_sentences += 1;
+            if heard == said {
+                self.in_sentences_understood += 1;
+            }
         }
     }
 
@@ -45,11 +57,27 @@ impl RecognitionTally {
         self.understood += other.understood;
         self.misheard += other.misheard;
         self.missed += other.missed;
+        self.in_sentences += other.in_sentences;
+        self.in_sentences_understood += other.in_sentences_understood;
     }
 
     /// Share understood, or `None` before any utterance.
     pub fn accuracy(&self) -> Option<f64> {
         (self.utterances > 0).then(|| f64::from(self.understood) / f64::from(self.utterances))
+    }
+
+    /// Share understood of the utterances said alone, or `None` if none was.
+    pub fn accuracy_alone(&self) -> Option<f64> {
+        let alone = self.utterances - self.in_sentences;
+        (alone > 0)
+            .then(|| f64::from(self.understood - self.in_sentences_understood) / f64::from(alone))
+    }
+
+    /// Share understood of the utterances said inside a carrier sentence, or
+    /// `None` if none was.
+    pub fn accuracy_in_sentences(&self) -> Option<f64> {
+        (self.in_sentences > 0)
+            .then(|| f64::from(self.in_sentences_understood) / f64::from(self.in_sentences))
     }
 }
 
@@ -148,24 +176,33 @@ mod tests {
         let left = Meaning::Command(CommandWord::Action(Action::Left));
         let right = Meaning::Command(CommandWord::Action(Action::Right));
         let mut tally = RecognitionTally::default();
-        tally.record(&[left], &[left]);
-        tally.record(&[left], &[right]);
-        tally.record(&[left], &[]);
-        tally.record(&[left], &[left]);
+        tally.record(&[left], &[left], false);
+        tally.record(&[left], &[right], true);
+        tally.record(&[left], &[], false);
+        tally.record(&[left], &[left], true);
         assert_eq!(
             tally,
             RecognitionTally {
                 utterances: 4,
                 understood: 2,
                 misheard: 1,
-                missed: 1
+                missed: 1,
+                in_sentences: 2,
+                in_sentences_understood: 1,
             }
         );
         assert_eq!(tally.accuracy(), Some(0.5));
+        assert_eq!(tally.accuracy_alone(), Some(0.5));
+        assert_eq!(tally.accuracy_in_sentences(), Some(0.5));
+        tally.record(&[left], &[left], false);
+        assert_eq!(tally.accuracy_alone(), Some(2.0 / 3.0));
         assert_eq!(RecognitionTally::default().accuracy(), None);
+        assert_eq!(RecognitionTally::default().accuracy_alone(), None);
+        assert_eq!(RecognitionTally::default().accuracy_in_sentences(), None);
         let mut sum = RecognitionTally::default();
         sum.add(&tally);
         sum.add(&tally);
-        assert_eq!(sum.utterances, 8);
+        assert_eq!(sum.utterances, 10);
+        assert_eq!(sum.in_sentences, 4);
     }
 }

@@ -101,6 +101,10 @@ pub struct TeacherVoiceSummary {
     pub tally: RecognitionTally,
     /// Share understood with exactly the meaning said.
     pub accuracy: Option<f64>,
+    /// The same, of the words said alone.
+    pub accuracy_alone: Option<f64>,
+    /// The same, of the words said inside carrier sentences.
+    pub accuracy_in_sentences: Option<f64>,
 }
 
 impl TeacherVoiceSummary {
@@ -111,20 +115,29 @@ impl TeacherVoiceSummary {
             engine: engine.to_string(),
             tally,
             accuracy: tally.accuracy(),
+            accuracy_alone: tally.accuracy_alone(),
+            accuracy_in_sentences: tally.accuracy_in_sentences(),
         }
     }
 
     /// One line for the terminal.
     pub fn line(&self) -> String {
         let share = |n: u32| 100.0 * f64::from(n) / f64::from(self.tally.utterances.max(1));
+        let percent = |accuracy: Option<f64>| {
+            accuracy.map_or_else(|| "-".to_owned(), |a| format!("{:.1}%", 100.0 * a))
+        };
         format!(
-            "teacher's voice ({}, espeak-ng -> {}): {} utterances, {:.1}% understood, {:.1}% misheard, {:.1}% missed",
+            "teacher's voice ({}, espeak-ng -> {}): {} utterances, {:.1}% understood, {:.1}% misheard, {:.1}% missed \
+             (words alone {}, inside {} sentences {})",
             self.language,
             self.engine,
             self.tally.utterances,
             share(self.tally.understood),
             share(self.tally.misheard),
             share(self.tally.missed),
+            percent(self.accuracy_alone),
+            self.tally.in_sentences,
+            percent(self.accuracy_in_sentences),
         )
     }
 }

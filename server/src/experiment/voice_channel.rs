@@ -7,6 +7,10 @@
 //! A person never says a word the same way twice: each utterance picks one of
 //! the vocabulary's phrases for its meaning, a speaking rate and a pitch from
 //! a small spread around the language's voice, and a fresh faint noise floor.
+//! Nor only the bare words: part of the time ([`CARRIER_SHARE`]) they are
+//! said inside a carrier sentence ("okay, now turn left", "ahora a la
+//! izquierda"), as a person talks, so the experiment measures the whole
+//! chain from speech to what is applied.
 //! The synthesized audio of each (phrase, rate, pitch) is kept, so espeak-ng
 //! runs once per variant for the whole experiment; recognition runs for every
 //! utterance.
@@ -42,6 +46,36 @@ const RATE_SPREAD_WPM: [i32; 3] = [-15, 0, 15];
 
 /// Pitches an utterance may take (espeak-ng's default is 50).
 const PITCH_SPREAD: [u32; 3] = [40, 50, 60];
+
+/// The share of utterances whose words are said inside a carrier sentence.
+const CARRIER_SHARE: f64 = 0.3;
+
+/// Sentences the teacher puts its words in (`{}`), per language. None holds
+/// a word of interest (a test checks each against its vocabulary); a
+/// phrase that would mean something else inside one (Spanish "para" counts
+/// only alone) is said alone instead.
+fn carrier_sentences(language: &str) -> &'static [&'static str] {
+    match language {
+        "en" => &[
+            "okay, now {}",
+            "{}, please",
+            "now {}",
+            "hmm, {}",
+            "and now {}",
+            "{} now",
+        ],
+        "es" => &[
+            "ahora {}",
+            "{}, por favor",
+            "vale, {}",
+            "a ver, {}",
+            "venga, {}",
+            "{} ahora",
+        ],
+        "ko" => &["자, {}", "이제 {}", "음, {}", "{} 이제"],
+        _ => &[],
+    }
+}
 
 /// Audio of one phrase in one variant of the voice.
 type AudioCache = Mutex<HashMap<(String, u32, u32), Arc<Vec<i16>>>>;
@@ -145,14 +179,29 @@ impl TeacherVoice {
         Ok(audio)
     }
 
-    /// The words for `meanings`, one phrase each, picked at random.
-    fn words_for(&self, meanings: &[Meaning], rng: &mut dyn RngCore) -> Option<String> {
+    /// The words for `meanings`, one phrase each, picked at random, and
+    /// whether they were put in a carrier sentence ([`CARRIER_SHARE`] of
+    /// the time, when the sentence still means exactly `meanings`).
+    fn words_for(&self, meanings: &[Meaning], rng: &mut dyn RngCore) -> Option<(String, bool)> {
         let mut words = Vec::new();
         for meaning in meanings {
             let phrases = self.phrases_by_meaning.get(meaning)?;
             words.push(phrases[rng.random_range(0..phrases.len())].clone());
         }
-        Some(words.join(", "))
+        let words = words.join(", ");
+        let carriers = carrier_sentences(self.vocabulary.language());
+        if carriers.is_empty() || !rng.random_bool(CARRIER_SHARE) {
+            return Some((words, false));
+        }
+        let sentence = carriers[rng.random_range(0..carriers.len())].replace("{}", &words);
+        let in_sentence = interpret(&self.vocabulary, &sentence, Phase::Learn);
+        let sentence_meanings: Vec<Meaning> =
+            in_sentence.events.iter().flat_map(event_meanings).collect();
+        if sentence_meanings == meanings {
+            Some((sentence, true))
+        } else {
+            Some((words, false))
+        }
     }
 }
 
@@ -193,13 +242,15 @@ impl TeacherChannel for VoiceChannel<'_> {
         let words_per_minute =
             (self.voice.voice.words_per_minute as i32 + rate_offset).max(80) as u32;
         let pitch = PITCH_SPREAD[rng.random_range(0..PITCH_SPREAD.len())];
-        let speech = self
-            .voice
-            .words_for(&meanings, rng)
-            .and_then(|words| self.voice.audio_of(&words, words_per_minute, pitch).ok());
+        let said_as = self.voice.words_for(&meanings, rng);
+        let in_sentence = said_as
+            .as_ref()
+            .is_some_and(|(_, in_sentence)| *in_sentence);
+        let speech = said_as
+            .and_then(|(words, _)| self.voice.audio_of(&words, words_per_minute, pitch).ok());
         let Some(speech) = speech else {
             // Nothing could be said for this meaning: the robot hears nothing.
-            self.tally.record(&meanings, &[]);
+            self.tally.record(&meanings, &[], in_sentence);
             return Vec::new();
         };
         let mut noise_rng = ChaCha8Rng::from_rng(&mut &mut *rng);
@@ -222,11 +273,34 @@ impl TeacherChannel for VoiceChannel<'_> {
             })
             .collect();
         let heard_meanings: Vec<Meaning> = heard.iter().flat_map(event_meanings).collect();
-        self.tally.record(&meanings, &heard_meanings);
+        self.tally.record(&meanings, &heard_meanings, in_sentence);
         heard
     }
 
     fn tally(&self) -> Option<RecognitionTally> {
         Some(self.tally)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn carrier_sentences_hold_no_word_of_interest() {
+        for language in ["en", "es", "ko"] {
+            let vocabulary = Vocabulary::builtin(language).expect("a built-in vocabulary");
+            let carriers = carrier_sentences(language);
+            assert!(!carriers.is_empty(), "{language}");
+            for carrier in carriers {
+                assert_eq!(carrier.matches("{}").count(), 1, "{carrier}");
+                let bare = interpret(&vocabulary, &carrier.replace("{}", ""), Phase::Learn);
+                assert!(
+                    bare.words.is_empty(),
+                    "{language}: {carrier:?} holds {:?}",
+                    bare.words
+                );
+            }
+        }
     }
 }

@@ -310,7 +310,7 @@ pub(super) fn background_words() -> impl Iterator<Item = (&'static str, u64)> {
 /// frequencies: each word's probability is its share of the total. The
 /// sentence end gets the probability of an average word of the first
 /// hundred, so that utterances end where the audio does.
-pub(super) fn unigram_language_model<'a>(words: &[(&'a str, u64)]) -> String {
+pub(super) fn unigram_language_model(words: &[(&str, u64)]) -> String {
     let total: u64 = words.iter().map(|(_, frequency)| frequency).sum();
     let total = total.max(1) as f64;
     let sentence_end_log10 = (0.01f64).log10();
