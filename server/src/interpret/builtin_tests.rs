@@ -373,7 +373,8 @@ fn the_last_command_said_wins() {
         Phase::Learn,
     );
     assert_eq!(heard.action, Some(CommandWord::Action(Action::Right)));
-    assert_eq!(heard.qualifier, Some(Qualifier::Bad));
+    // The teacher corrected their own words: no judgement of the robot.
+    assert_eq!(heard.qualifier, None);
     let heard = interpret(
         &english(),
         "turn left... no wait, go straight",
@@ -427,5 +428,108 @@ fn a_vocabulary_in_another_script_works_without_code() {
     assert_eq!(
         interpret(&korean, "좋아요", Phase::Learn).kind,
         InterpretationKind::Unknown
+    );
+}
+
+/// The action and qualifier `text` means in a learning episode.
+fn action_and_qualifier(
+    vocabulary: &Vocabulary,
+    text: &str,
+) -> (Option<CommandWord>, Option<Qualifier>) {
+    let heard = interpret(vocabulary, text, Phase::Learn);
+    (heard.action, heard.qualifier)
+}
+
+#[test]
+fn words_of_interest_in_other_senses_mean_nothing() {
+    let english = english();
+    let left = Some(CommandWord::Action(Action::Left));
+    let stop = Some(CommandWord::Stop);
+    assert_eq!(
+        action_and_qualifier(&english, "turn left right now"),
+        (left, None)
+    );
+    assert_eq!(action_and_qualifier(&english, "right now"), (None, None));
+    assert_eq!(
+        action_and_qualifier(&english, "I'm going back home"),
+        (None, None)
+    );
+    assert_eq!(
+        action_and_qualifier(&english, "all right, turn left"),
+        (left, None)
+    );
+    assert_eq!(
+        action_and_qualifier(&english, "stop right there"),
+        (stop, None)
+    );
+    // "Right" alone and "turn right" are still the action.
+    assert_eq!(
+        action_and_qualifier(&english, "turn right"),
+        (Some(CommandWord::Action(Action::Right)), None)
+    );
+    let spanish = spanish();
+    assert_eq!(action_and_qualifier(&spanish, "no sé"), (None, None));
+    assert_eq!(
+        action_and_qualifier(&spanish, "no sé, gira a la izquierda"),
+        (left, None)
+    );
+}
+
+#[test]
+fn not_good_enough_is_bad_and_does_not_stop() {
+    let english = english();
+    assert_eq!(
+        action_and_qualifier(&english, "that's not good enough"),
+        (None, Some(Qualifier::Bad))
+    );
+    assert_eq!(
+        action_and_qualifier(&english, "that's not good enough, go left"),
+        (
+            Some(CommandWord::Action(Action::Left)),
+            Some(Qualifier::Bad)
+        )
+    );
+    assert_eq!(
+        action_and_qualifier(&english, "that's good enough"),
+        (None, Some(Qualifier::Good))
+    );
+    // "That's enough" still stops.
+    assert_eq!(
+        action_and_qualifier(&english, "that's enough"),
+        (Some(CommandWord::Stop), None)
+    );
+}
+
+#[test]
+fn a_correction_between_two_commands_makes_the_later_win_without_judging_the_robot() {
+    let english = english();
+    let spanish = spanish();
+    let left = Some(CommandWord::Action(Action::Left));
+    assert_eq!(
+        action_and_qualifier(&english, "go forward, no, left"),
+        (left, None)
+    );
+    assert_eq!(
+        interpret(&english, "go forward, no, left", Phase::Learn).events,
+        [TeachingEvent::Command {
+            action: Action::Left,
+            qualifier: None
+        }]
+    );
+    assert_eq!(
+        action_and_qualifier(&spanish, "avanza, no, a la izquierda"),
+        (left, None)
+    );
+    // A "no" before the only command, or after the last, judges the robot.
+    assert_eq!(
+        action_and_qualifier(&spanish, "no, a la derecha"),
+        (
+            Some(CommandWord::Action(Action::Right)),
+            Some(Qualifier::Bad)
+        )
+    );
+    assert_eq!(
+        action_and_qualifier(&english, "turn left, no"),
+        (left, Some(Qualifier::Bad))
     );
 }

@@ -417,15 +417,17 @@ mod tests {
 
     #[test]
     fn the_last_command_and_the_last_qualifier_win() {
+        // The "no" between the two commands corrects the teacher's own
+        // words: it is dropped, not a judgement of the robot.
         let heard = interpret(&vocabulary(), "izquierda, no, derecha", Phase::Learn);
-        assert_eq!(heard.words, ["izquierda", "no", "derecha"]);
+        assert_eq!(heard.words, ["izquierda", "derecha"]);
         assert_eq!(heard.action, Some(CommandWord::Action(Action::Right)));
-        assert_eq!(heard.qualifier, Some(Qualifier::Bad));
+        assert_eq!(heard.qualifier, None);
         assert_eq!(
             heard.events,
             [TeachingEvent::Command {
                 action: Action::Right,
-                qualifier: Some(Qualifier::Bad),
+                qualifier: None,
             }]
         );
         let heard = interpret(&vocabulary(), "mal... bien", Phase::Learn);

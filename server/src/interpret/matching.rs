@@ -21,12 +21,16 @@
 //!   negated: "no, a la derecha" is how a teacher corrects the robot, and
 //!   double negatives that mean praise ("no está mal", "not bad") are phrases
 //!   of their own in the vocabulary files.
+//! - Other senses: the vocabulary's `other_senses` ("right now", "back home",
+//!   "no sé") are matched like phrases, longest first, and mean nothing.
+//! - Self-correction: a "bad" qualifier between two commands of one
+//!   utterance ("go forward, no, left") is dropped; the later command wins.
 
 use crate::learn::Qualifier;
 
 use super::meaning::Meaning;
 use super::normalize::split_clauses;
-use super::vocabulary::Vocabulary;
+use super::vocabulary::{PhraseAt, Vocabulary};
 
 /// The most words that may stand between a negation and the qualifier it
 /// negates: three reaches "no lo estás haciendo bien".
@@ -51,26 +55,52 @@ struct Placed {
     end: usize,
 }
 
-/// Every phrase of `vocabulary` found in `text`, in the order spoken.
+/// Every phrase of `vocabulary` found in `text`, in the order spoken, less
+/// the teacher's corrections of their own words ([`without_self_corrections`]).
 pub(super) fn find_phrases(vocabulary: &Vocabulary, text: &str) -> Vec<FoundPhrase> {
-    split_clauses(text)
+    let found: Vec<FoundPhrase> = split_clauses(text)
         .iter()
         .flat_map(|clause| find_phrases_in_clause(vocabulary, clause))
         .map(|placed| placed.found)
-        .collect()
+        .collect();
+    without_self_corrections(found)
+}
+
+/// `found` without the "bad" qualifiers that stand between two commands:
+/// in "go forward, no, left" the "no" corrects the teacher's own words, not
+/// the robot, which has done nothing yet; the later command wins (the
+/// interpreter keeps the last one) and no reward is given. A "no" after the
+/// last command, or before the only one ("no, a la derecha"), still judges
+/// the robot.
+fn without_self_corrections(found: Vec<FoundPhrase>) -> Vec<FoundPhrase> {
+    let is_command = |phrase: &FoundPhrase| matches!(phrase.meaning, Meaning::Command(_));
+    let mut kept = Vec::with_capacity(found.len());
+    for (phrase_idx, phrase) in found.iter().enumerate() {
+        let corrects_own_words = phrase.meaning == Meaning::Qualifier(Qualifier::Bad)
+            && found[..phrase_idx].iter().any(is_command)
+            && found[phrase_idx + 1..].iter().any(is_command);
+        if !corrects_own_words {
+            kept.push(phrase.clone());
+        }
+    }
+    kept
 }
 
 fn find_phrases_in_clause(vocabulary: &Vocabulary, clause: &[String]) -> Vec<Placed> {
     let mut placed: Vec<Placed> = Vec::new();
     let mut word_idx = 0;
     while word_idx < clause.len() {
-        let Some((n_words, phrase)) = vocabulary.longest_phrase_at(clause, word_idx) else {
+        let Some((n_words, phrase_at)) = vocabulary.longest_phrase_at(clause, word_idx) else {
             word_idx += 1;
             continue;
         };
         let start = word_idx;
         let end = word_idx + n_words;
         word_idx = end;
+        let PhraseAt::Meaning(phrase) = phrase_at else {
+            // Words of interest in another sense ("right now"): nothing.
+            continue;
+        };
         let found = FoundPhrase {
             words: clause[start..end].join(" "),
             meaning: phrase.meaning,

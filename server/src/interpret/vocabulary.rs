@@ -5,6 +5,7 @@
 //! ```toml
 //! language = "es"
 //! negations = ["no", "nunca"]      # optional; single words, see `interpret`
+//! other_senses = ["no sé"]         # optional; phrases that mean nothing
 //! [[entry]]
 //! meaning = "forward"              # forward|backward|left|right|stop|excellent|good|bad|terrible|goal
 //! phrases = ["avanzar", "hacia adelante"]
@@ -17,6 +18,10 @@
 //! phrases = ["para"]
 //! alone = true                     # optional: only as a whole utterance or clause
 //! ```
+//!
+//! `other_senses` are phrases in which words of interest mean something else
+//! ("right now", "back home"): they are matched like the entries' phrases,
+//! longest first, and mean nothing, so "turn left right now" is left.
 //!
 //! Phrases are stored normalized ([`super::normalize()`]). The file struct below is
 //! private and converted by hand, so the vocabulary itself never depends on serde.
@@ -55,6 +60,19 @@ pub struct Vocabulary {
     max_phrase_words: usize,
     /// Normalized negation words.
     negations: HashSet<String>,
+    /// Phrases that mean nothing, by their words, in file order.
+    other_senses: Vec<String>,
+    /// The words of each of `other_senses`.
+    other_sense_words: HashSet<Vec<String>>,
+}
+
+/// What [`Vocabulary::longest_phrase_at`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum PhraseAt<'a> {
+    /// A phrase with a meaning.
+    Meaning(&'a VocabularyPhrase),
+    /// One of the vocabulary's `other_senses`: its words mean nothing.
+    OtherSense,
 }
 
 /// Why a vocabulary file could not be read. Every message names the file (or,
@@ -145,6 +163,26 @@ pub enum VocabularyError {
         /// The meaning it was listed with again.
         second_meaning: &'static str,
     },
+    /// A phrase is listed both as an entry's phrase and among `other_senses`.
+    #[error(
+        "vocabulary {file}: phrase {phrase:?} is listed both as {meaning} and among other_senses"
+    )]
+    OtherSenseWithMeaning {
+        /// Which file.
+        file: String,
+        /// The phrase, normalized.
+        phrase: String,
+        /// The entry's meaning.
+        meaning: &'static str,
+    },
+    /// An `other_senses` phrase has no words once normalized.
+    #[error("vocabulary {file}: other_senses has an empty phrase {phrase:?}")]
+    EmptyOtherSense {
+        /// Which file.
+        file: String,
+        /// The phrase as written.
+        phrase: String,
+    },
     /// The same phrase is listed twice with one meaning but a different reward
     /// or `alone` setting.
     #[error("vocabulary {file}: phrase {phrase:?} is listed twice as {meaning} with a different reward or alone setting")]
@@ -173,6 +211,8 @@ struct VocabularyFile {
     language: String,
     #[serde(default)]
     negations: Vec<String>,
+    #[serde(default)]
+    other_senses: Vec<String>,
     #[serde(default, rename = "entry")]
     entries: Vec<EntryFile>,
 }
@@ -227,12 +267,20 @@ impl Vocabulary {
         &self.phrases
     }
 
-    /// Every phrase's text once, sorted: a recognizer's grammar.
+    /// The phrases that mean nothing (`other_senses`), normalized.
+    pub fn other_senses(&self) -> &[String] {
+        &self.other_senses
+    }
+
+    /// Every phrase's text once, sorted: a recognizer's grammar. The
+    /// `other_senses` are in it too, so that a recognizer can hear "right
+    /// now" as said rather than force it onto "right".
     pub fn grammar_phrases(&self) -> Vec<String> {
         let mut phrases: Vec<String> = self
             .phrases
             .iter()
             .map(|phrase| phrase.text.clone())
+            .chain(self.other_senses.iter().cloned())
             .collect();
         phrases.sort();
         phrases.dedup();
@@ -245,20 +293,25 @@ impl Vocabulary {
     }
 
     /// The longest phrase that starts at word `start` of `clause`, with its
-    /// length in words. A phrase marked `alone` fits only if it is the whole clause.
+    /// length in words: an entry's phrase or one of `other_senses`. A phrase
+    /// marked `alone` fits only if it is the whole clause.
     pub(super) fn longest_phrase_at(
         &self,
         clause: &[String],
         start: usize,
-    ) -> Option<(usize, &VocabularyPhrase)> {
+    ) -> Option<(usize, PhraseAt<'_>)> {
         let remaining_words = clause.len().saturating_sub(start);
         (1..=self.max_phrase_words.min(remaining_words))
             .rev()
             .find_map(|n_words| {
-                let phrase_idx = *self.phrase_by_words.get(&clause[start..start + n_words])?;
+                let words = &clause[start..start + n_words];
+                if self.other_sense_words.contains(words) {
+                    return Some((n_words, PhraseAt::OtherSense));
+                }
+                let phrase_idx = *self.phrase_by_words.get(words)?;
                 let phrase = &self.phrases[phrase_idx];
                 let is_whole_clause = start == 0 && n_words == clause.len();
-                (!phrase.alone || is_whole_clause).then_some((n_words, phrase))
+                (!phrase.alone || is_whole_clause).then_some((n_words, PhraseAt::Meaning(phrase)))
             })
     }
 }
@@ -319,7 +372,34 @@ fn parse_vocabulary_named(text: &str, file: &str) -> Result<Vocabulary, Vocabula
             }
         }
     }
-    let max_phrase_words = phrase_by_words.keys().map(Vec::len).max().unwrap_or(0);
+    let mut other_senses: Vec<String> = Vec::new();
+    let mut other_sense_words: HashSet<Vec<String>> = HashSet::new();
+    for other_sense in &parsed.other_senses {
+        let text = normalize(other_sense);
+        if text.is_empty() {
+            return Err(VocabularyError::EmptyOtherSense {
+                file: file.to_owned(),
+                phrase: other_sense.clone(),
+            });
+        }
+        let words: Vec<String> = text.split(' ').map(str::to_owned).collect();
+        if let Some(&phrase_idx) = phrase_by_words.get(&words) {
+            return Err(VocabularyError::OtherSenseWithMeaning {
+                file: file.to_owned(),
+                phrase: text,
+                meaning: phrases[phrase_idx].meaning.name(),
+            });
+        }
+        if other_sense_words.insert(words) {
+            other_senses.push(text);
+        }
+    }
+    let max_phrase_words = phrase_by_words
+        .keys()
+        .chain(other_sense_words.iter())
+        .map(Vec::len)
+        .max()
+        .unwrap_or(0);
 
     Ok(Vocabulary {
         language,
@@ -327,6 +407,8 @@ fn parse_vocabulary_named(text: &str, file: &str) -> Result<Vocabulary, Vocabula
         phrase_by_words,
         max_phrase_words,
         negations,
+        other_senses,
+        other_sense_words,
     })
 }
 
@@ -744,16 +826,71 @@ mod tests {
         )
         .expect("valid vocabulary");
         let words = |text: &str| -> Vec<String> { text.split(' ').map(str::to_owned).collect() };
+        let text_at = |clause: &[String], start: usize| match vocabulary
+            .longest_phrase_at(clause, start)
+        {
+            Some((n_words, PhraseAt::Meaning(phrase))) => Some((n_words, phrase.text.clone())),
+            Some((n_words, PhraseAt::OtherSense)) => Some((n_words, "(other sense)".to_owned())),
+            None => None,
+        };
         let clause = words("muy bien para");
-        let (n_words, phrase) = vocabulary.longest_phrase_at(&clause, 0).expect("a phrase");
-        assert_eq!((n_words, phrase.text.as_str()), (2, "muy bien"));
-        let (n_words, phrase) = vocabulary.longest_phrase_at(&clause, 1).expect("a phrase");
-        assert_eq!((n_words, phrase.text.as_str()), (1, "bien"));
+        assert_eq!(text_at(&clause, 0), Some((2, "muy bien".to_owned())));
+        assert_eq!(text_at(&clause, 1), Some((1, "bien".to_owned())));
         assert!(vocabulary.longest_phrase_at(&clause, 2).is_none());
         assert!(vocabulary.longest_phrase_at(&clause, 3).is_none());
-        let (_, phrase) = vocabulary
-            .longest_phrase_at(&words("para"), 0)
-            .expect("alone");
+        let Some((_, PhraseAt::Meaning(phrase))) = vocabulary.longest_phrase_at(&words("para"), 0)
+        else {
+            panic!("para alone is a phrase");
+        };
         assert_eq!(phrase.meaning, Meaning::Command(CommandWord::Stop));
+    }
+
+    #[test]
+    fn other_senses_are_matched_longest_first_and_must_not_be_phrases() {
+        let vocabulary = Vocabulary::parse(
+            r#"
+            language = "en"
+            other_senses = ["right now", "Right now!"]
+            [[entry]]
+            meaning = "right"
+            phrases = ["right"]
+            "#,
+        )
+        .expect("valid vocabulary");
+        assert_eq!(vocabulary.other_senses(), ["right now"]);
+        let clause: Vec<String> = ["right", "now"].map(str::to_owned).to_vec();
+        assert_eq!(
+            vocabulary.longest_phrase_at(&clause, 0),
+            Some((2, PhraseAt::OtherSense))
+        );
+        assert!(vocabulary
+            .grammar_phrases()
+            .contains(&"right now".to_owned()));
+        let error = parse_error(
+            r#"
+            language = "en"
+            other_senses = ["right"]
+            [[entry]]
+            meaning = "right"
+            phrases = ["right"]
+            "#,
+        );
+        assert!(
+            matches!(error, VocabularyError::OtherSenseWithMeaning { .. }),
+            "{error}"
+        );
+        let error = parse_error(
+            r#"
+            language = "en"
+            other_senses = ["¡!"]
+            [[entry]]
+            meaning = "right"
+            phrases = ["right"]
+            "#,
+        );
+        assert!(
+            matches!(error, VocabularyError::EmptyOtherSense { .. }),
+            "{error}"
+        );
     }
 }
