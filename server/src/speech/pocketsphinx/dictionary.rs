@@ -128,18 +128,23 @@ impl Dictionary {
     pub(super) fn entries_of<'a>(&self, words: impl IntoIterator<Item = &'a str>) -> String {
         let mut text = String::new();
         for word in words {
-            let Some(pronunciations) = self.pronunciations.get(word) else {
-                continue;
-            };
-            for (pronunciation_idx, phones) in pronunciations.iter().enumerate() {
-                if pronunciation_idx == 0 {
-                    text.push_str(&format!("{word} {phones}\n"));
-                } else {
-                    text.push_str(&format!("{word}({}) {phones}\n", pronunciation_idx + 1));
-                }
+            if let Some(pronunciations) = self.pronunciations.get(word) {
+                push_entry_lines(&mut text, word, pronunciations);
             }
         }
         text
+    }
+}
+
+/// Appends the dictionary lines of `word`, one a pronunciation (phones
+/// separated by spaces): `word PH ON ES`, then `word(2) ...` and so on.
+pub(super) fn push_entry_lines(text: &mut String, word: &str, pronunciations: &[String]) {
+    for (pronunciation_idx, phones) in pronunciations.iter().enumerate() {
+        if pronunciation_idx == 0 {
+            text.push_str(&format!("{word} {phones}\n"));
+        } else {
+            text.push_str(&format!("{word}({}) {phones}\n", pronunciation_idx + 1));
+        }
     }
 }
 

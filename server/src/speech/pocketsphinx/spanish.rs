@@ -15,6 +15,8 @@
 //! frequent Spanish words (`server/lexicon/es-words.txt`, from wordfreq),
 //! pronounced by the same rules.
 
+use super::dictionary::push_entry_lines;
+
 /// The most frequent Spanish words with their frequencies per billion words
 /// (made by `server/lexicon/make-es-words.py`).
 const SPANISH_WORDS: &str = include_str!("../../../lexicon/es-words.txt");
@@ -281,15 +283,8 @@ pub(super) fn spanish_pronunciations(word: &str) -> Option<Vec<String>> {
 pub(super) fn spanish_dictionary_text<'a>(words: impl IntoIterator<Item = &'a str>) -> String {
     let mut text = String::new();
     for word in words {
-        let Some(pronunciations) = spanish_pronunciations(word) else {
-            continue;
-        };
-        for (pronunciation_idx, phones) in pronunciations.iter().enumerate() {
-            if pronunciation_idx == 0 {
-                text.push_str(&format!("{word} {phones}\n"));
-            } else {
-                text.push_str(&format!("{word}({}) {phones}\n", pronunciation_idx + 1));
-            }
+        if let Some(pronunciations) = spanish_pronunciations(word) {
+            push_entry_lines(&mut text, word, &pronunciations);
         }
     }
     text
