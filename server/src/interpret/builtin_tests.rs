@@ -476,22 +476,19 @@ fn words_of_interest_in_other_senses_mean_nothing() {
 }
 
 #[test]
-fn not_good_enough_is_bad_and_does_not_stop() {
+fn good_enough_never_stops_the_robot() {
     let english = english();
     assert_eq!(
         action_and_qualifier(&english, "that's not good enough"),
-        (None, Some(Qualifier::Bad))
+        (None, None)
     );
     assert_eq!(
         action_and_qualifier(&english, "that's not good enough, go left"),
-        (
-            Some(CommandWord::Action(Action::Left)),
-            Some(Qualifier::Bad)
-        )
+        (Some(CommandWord::Action(Action::Left)), None)
     );
     assert_eq!(
         action_and_qualifier(&english, "that's good enough"),
-        (None, Some(Qualifier::Good))
+        (None, None)
     );
     // "That's enough" still stops.
     assert_eq!(

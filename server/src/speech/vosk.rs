@@ -27,14 +27,19 @@ const ENGINE_NAME: &str = "vosk";
 /// What a Vosk grammar recognizes for speech that is none of its phrases.
 const UNKNOWN_WORD: &str = "[unk]";
 
-/// The `conf` words of interest need with the button held. A first
-/// setting, not yet swept: `teachbot speech-report` gives its figures
-/// (docs/speech.md).
-const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.5;
+/// The `conf` words of interest need with the button held. Swept with
+/// `teachbot speech-report --language ko --limit 40` (docs/speech.md): 0.5,
+/// 0.7 and 0.9 understood 80%, 78% and 74% of the phrases alone, with 26,
+/// 15 and 5 false events a minute of other speech. A missed command is
+/// said again; a false one teaches the robot wrong, so fewer of those is
+/// worth a few more misses.
+const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.7;
 
-/// The `conf` words of interest need while listening continuously. A first
-/// setting, not yet swept, as above.
-const CONTINUOUS_MIN_CONFIDENCE: f64 = 0.7;
+/// The `conf` words of interest need while listening continuously, when
+/// the person may be talking to someone else: stricter. Swept as above:
+/// 0.7, 0.9 and 0.99 understood 78%, 74% and 73% of the phrases, with 15,
+/// 5.4 and 4.8 false events a minute.
+const CONTINUOUS_MIN_CONFIDENCE: f64 = 0.9;
 
 /// A loaded Vosk model for one language.
 pub struct VoskEngine {
