@@ -297,9 +297,13 @@ fn the_teacher_speaks_through_the_real_recognizers_in_every_language_and_still_t
                 "rl-t-f",
                 "--seeds",
                 "2",
-                // Seed 0 with the Korean voice learns t1 in 13 episodes.
+                // Room for a slow learner: recognition through the real
+                // engines differs a little from machine to machine, and so
+                // the whole run. Here 12 Korean seeds of 12 learned t1 within
+                // 13 episodes; on CI's machine seed 1 had not within 16
+                // (docs/speech.md).
                 "--max-episodes",
-                "16",
+                "30",
                 "--teacher-voice",
                 language,
             ],

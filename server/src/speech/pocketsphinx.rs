@@ -103,10 +103,18 @@ const GRAMMAR_MIN_CONFIDENCE: f64 = 0.15;
 /// grammar's own threshold, so a command the grammar is taken for applies.
 const PUSH_TO_TALK_MIN_CONFIDENCE: f64 = 0.15;
 
-/// The confidence words of interest need while listening continuously. A
-/// first setting, not yet swept: `teachbot speech-report` gives its figures
-/// (docs/speech.md).
-const CONTINUOUS_MIN_CONFIDENCE: f64 = 0.5;
+/// The confidence words of interest need in English while listening
+/// continuously, when the person may be talking to someone else. Swept from
+/// 0.15 to 0.9 (`teachbot speech-report --language en --limit 40`,
+/// docs/speech.md): the one with the fewest false events whose phrases said
+/// alone stay at 80% or more. Against the first setting, 0.5: false events
+/// 0.59 a minute to none in the sample, phrases alone 83.8% to 80.0%,
+/// embedded commands 37.5% to 27.5%.
+const ENGLISH_CONTINUOUS_MIN_CONFIDENCE: f64 = 0.9;
+
+/// The same for Spanish, by the same rule: against 0.5, false events 2.86 a
+/// minute to 2.29, phrases alone 83.1% to 80.0%, embedded 45.0% to 35.0%.
+const SPANISH_CONTINUOUS_MIN_CONFIDENCE: f64 = 0.7;
 
 /// Files the acoustic model cannot do without (PocketSphinx would only log
 /// their absence and fail without saying why).
@@ -424,7 +432,10 @@ impl Engine for PocketSphinxEngine {
     fn min_confidence(&self, mode: ListenMode) -> f64 {
         match mode {
             ListenMode::PushToTalk => PUSH_TO_TALK_MIN_CONFIDENCE,
-            ListenMode::Continuous => CONTINUOUS_MIN_CONFIDENCE,
+            ListenMode::Continuous => match self.pronunciations {
+                Pronunciations::Dictionary => ENGLISH_CONTINUOUS_MIN_CONFIDENCE,
+                Pronunciations::SpanishRules => SPANISH_CONTINUOUS_MIN_CONFIDENCE,
+            },
         }
     }
 }
