@@ -568,6 +568,7 @@ function openListen() {
     socket.addEventListener('error', () => reject(new Error('cannot open the audio stream')));
     socket.addEventListener('message', (event) => onListenMessage(JSON.parse(event.data)));
     socket.addEventListener('close', () => {
+      delete $('mic').dataset.finishing;
       if (mic.socket === socket) mic.socket = null;
     });
   });
@@ -578,6 +579,8 @@ function onListenMessage(message) {
     $('partial').textContent = message.partial;
   } else if (message.text !== undefined) {
     $('partial').textContent = '';
+    // The answer to the release's reset is the utterance's last result.
+    delete $('mic').dataset.finishing;
   } else if (message.error) {
     addHeard(`audio: ${message.error.message}`, 'unknown');
   }
@@ -610,7 +613,11 @@ function stopTalking() {
   $('mic').classList.remove('on');
   $('mic-label').textContent = 'hold to talk';
   // Push-to-talk released: end the utterance, keep the stream for the next.
-  if (mic.socket && mic.socket.readyState === WebSocket.OPEN) mic.socket.send(JSON.stringify({ reset: 1 }));
+  // Until its last result is back, words of it may still act on the robot.
+  if (mic.socket && mic.socket.readyState === WebSocket.OPEN) {
+    $('mic').dataset.finishing = 'true';
+    mic.socket.send(JSON.stringify({ reset: 1 }));
+  }
 }
 
 // ---------- wiring ----------

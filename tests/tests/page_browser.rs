@@ -426,6 +426,18 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
         "released, the mic stops listening"
     );
 
+    // The held stream looped the recording more than once: until the
+    // release's last result is back, a second "turn left" may still come and
+    // undo the forward below.
+    browser
+        .wait_until(
+            "the released utterance's last result",
+            "return document.getElementById('mic').dataset.finishing === undefined;",
+            WAIT,
+        )
+        .await
+        .expect("the release's reset is answered");
+
     // "Keep listening": the stream stays open and the engine's endpointing
     // ends each utterance. Forward first, so a new "left" shows.
     browser
