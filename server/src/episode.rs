@@ -449,7 +449,6 @@ pub fn finish_episode<R: Rng>(
     }
     if end.is_terminal() {
         learner.learn(&mut episode.memory, None);
-        learner.replay();
         return;
     }
     sense(
@@ -469,7 +468,6 @@ pub fn finish_episode<R: Rng>(
             learner.learn(&mut episode.memory, None);
         }
     }
-    learner.replay();
 }
 
 #[cfg(test)]

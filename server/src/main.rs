@@ -9,7 +9,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 
-use teachbot::experiment::overrides::{apply_override, check_overrides_together, OVERRIDE_KEYS};
+use teachbot::experiment::overrides::{apply_override, OVERRIDE_KEYS};
 use teachbot::experiment::spec::action_mode_from_name;
 use teachbot::experiment::speech_report::{markdown, measure_language};
 use teachbot::experiment::voice_channel::TeacherVoice;
@@ -311,7 +311,6 @@ fn main() -> anyhow::Result<()> {
             for assignment in &overrides {
                 apply_override(&mut spec, assignment)?;
             }
-            check_overrides_together(&spec)?;
             let show_progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let output = run_experiment(&spec, &out, show_progress, teacher_voice.as_ref())?;
             print!("{}", output.table);

@@ -3,7 +3,6 @@
 
 use super::spec::{AloneProfile, ExperimentSpec};
 use crate::learn::blend::{BlendRule, OppositeRule};
-use crate::learn::coarse::CoarseParams;
 use crate::learn::learner::ScanTransform;
 use crate::learn::novelty::NoveltyParams;
 use crate::learn::shield::ShieldParams;
@@ -23,9 +22,6 @@ pub enum OverrideError {
         /// Every key accepted.
         known: String,
     },
-    /// Two tunables that do not work together.
-    #[error("{0}")]
-    Conflict(&'static str),
     /// The value does not parse or is out of range.
     #[error("parameter {key}: {reason} (got {value:?})")]
     BadValue {
@@ -39,7 +35,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 34] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 32] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -123,10 +119,6 @@ pub const OVERRIDE_KEYS: [(&str, &str); 34] = [
     ("max_steps", "step limit of a training episode, >= 1"),
     ("laser_noise_m", "standard deviation of laser noise, >= 0"),
     (
-        "replay_sweeps",
-        "backward replay sweeps after each episode, >= 0; 0 turns replay off",
-    ),
-    (
         "shield",
         "true (the default) or false (the paper): draw random actions only among those the sensors show to be safe",
     ),
@@ -141,10 +133,6 @@ pub const OVERRIDE_KEYS: [(&str, &str); 34] = [
     (
         "novelty",
         "true or false (the default): random actions head for the place the robot's odometry has visited least",
-    ),
-    (
-        "coarse_threshold",
-        "similarity of a second, coarser level of states whose Q adds to each state's, in [0, 1]; 0 turns it off",
     ),
 ];
 
@@ -362,10 +350,6 @@ fn apply_override_to_teaching(
             spec.sim.laser.noise_std_m =
                 parse_number(key, value, 0.0, 10.0, "expected metres >= 0")? as f32
         }
-        "replay_sweeps" => {
-            learner.replay.sweeps =
-                parse_number(key, value, 0.0, 1000.0, "expected a count >= 0")? as u32
-        }
         "shield" => {
             learner.shield = parse_bool(key, value)?.then(ShieldParams::default);
         }
@@ -382,13 +366,6 @@ fn apply_override_to_teaching(
         "novelty" => {
             learner.novelty = parse_bool(key, value)?.then(NoveltyParams::default);
         }
-        "coarse_threshold" => {
-            let threshold = unit("expected a number in [0, 1]")?;
-            learner.coarse_states = (threshold > 0.0).then(|| CoarseParams {
-                threshold,
-                ..CoarseParams::default()
-            });
-        }
         _ => {
             return Err(OverrideError::UnknownKey {
                 key: key.to_string(),
@@ -399,23 +376,6 @@ fn apply_override_to_teaching(
                     .join(", "),
             })
         }
-    }
-    Ok(())
-}
-
-/// Checks the tunables together, once every override is applied.
-pub fn check_overrides_together(spec: &ExperimentSpec) -> Result<(), OverrideError> {
-    let learners =
-        std::iter::once(&spec.learner).chain(spec.alone.as_ref().map(|alone| &alone.learner));
-    if learners
-        .into_iter()
-        .any(|learner| learner.coarse_states.is_some() && learner.replay.sweeps > 0)
-    {
-        // Replay updates the fine Q-table alone; with a coarse level it would
-        // learn from values the policy does not act on.
-        return Err(OverrideError::Conflict(
-            "coarse_threshold and replay_sweeps cannot be combined yet: replay does not update the coarse level",
-        ));
     }
     Ok(())
 }
@@ -433,27 +393,6 @@ mod tests {
             vec![ActionMode::Continuous],
             1,
         )
-    }
-
-    #[test]
-    fn coarse_threshold_turns_the_coarse_level_on_and_off_and_refuses_replay() {
-        let mut spec = ExperimentSpec::new(
-            vec![],
-            vec![TeachingMode::Rl],
-            vec![ActionMode::Continuous],
-            1,
-        );
-        assert_eq!(spec.learner.coarse_states, None);
-        apply_override(&mut spec, "coarse_threshold=0.4").unwrap();
-        assert_eq!(spec.learner.coarse_states.map(|c| c.threshold), Some(0.4));
-        check_overrides_together(&spec).unwrap();
-        apply_override(&mut spec, "replay_sweeps=2").unwrap();
-        let error = check_overrides_together(&spec).expect_err("replay with a coarse level");
-        assert!(error.to_string().contains("cannot be combined"), "{error}");
-        apply_override(&mut spec, "coarse_threshold=0").unwrap();
-        assert_eq!(spec.learner.coarse_states, None);
-        check_overrides_together(&spec).unwrap();
-        assert!(apply_override(&mut spec, "coarse_threshold=1.5").is_err());
     }
 
     #[test]

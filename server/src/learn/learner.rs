@@ -8,9 +8,7 @@ use super::action::{Action, ActionVelocities, N_ACTIONS};
 #[cfg(test)]
 use super::blend::OppositeRule;
 use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
-use super::coarse::{CoarseLevel, CoarseParams};
 use super::novelty::{NoveltyParams, VisitMap};
-use super::replay::{ReplayMemory, ReplayParams, Transition};
 use super::reward::RewardParams;
 use super::sarsa::{sarsa_lambda_update, DecisionOutcome, EligibilityTraces, QTable, SarsaParams};
 use super::shield::ShieldParams;
@@ -80,11 +78,6 @@ pub struct LearnerParams {
     pub initial_q: f64,
     /// The transform applied to each scan before matching.
     pub scan_transform: ScanTransform,
-    /// Experience replay after each episode (off in the paper's learner).
-    pub replay: ReplayParams,
-    /// A second, coarser level of states whose Q-values add to the states'
-    /// own (`None`, the default: the paper's single level). See [`super::coarse`].
-    pub coarse_states: Option<CoarseParams>,
     /// Random actions drawn only among those the sensors show to be safe
     /// (the default; `None` is the paper's uniform draw). See [`super::shield`].
     pub shield: Option<ShieldParams>,
@@ -106,8 +99,6 @@ impl Default for LearnerParams {
             inherit_q_from_nearest: false,
             initial_q: 0.0,
             scan_transform: ScanTransform::Raw,
-            replay: ReplayParams::default(),
-            coarse_states: None,
             shield: Some(ShieldParams::default()),
             novelty: None,
         }
@@ -201,33 +192,12 @@ impl ActionChoice {
     }
 }
 
-/// The value of what the greedy policy does in a state with Q-values `row`:
-/// the weighted mix of a blend, the best action in discrete mode, and the
-/// mean of the actions it draws from when it picks at random.
-pub fn greedy_value(params: &LearnerParams, row: &[f64; N_ACTIONS]) -> f64 {
-    match (decide_blend(&params.blend, row), params.action_mode) {
-        (BlendDecision::AllSimilarPickAny, _) => row.iter().sum::<f64>() / N_ACTIONS as f64,
-        (BlendDecision::OppositePickOne(a, b), _)
-        | (BlendDecision::OppositeBlendNext { pair: (a, b), .. }, ActionMode::Discrete) => {
-            0.5 * (row[a.index()] + row[b.index()])
-        }
-        (BlendDecision::Blend { best, .. }, ActionMode::Discrete) => row[best.0.index()],
-        (
-            BlendDecision::Blend { best, second }
-            | BlendDecision::OppositeBlendNext { best, second, .. },
-            ActionMode::Continuous,
-        ) => best.1 * row[best.0.index()] + second.1 * row[second.0.index()],
-    }
-}
-
 /// What one episode remembers between steps: the eligibility traces and the
 /// step whose reward is still being collected.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpisodeMemory {
     /// e(s, a).
     pub traces: EligibilityTraces,
-    /// e(c, a) of the coarse states, when the learner has them.
-    pub coarse_traces: EligibilityTraces,
     pending: Option<PendingStep>,
 }
 
@@ -315,12 +285,6 @@ pub struct Learner {
     pub states: StateStore,
     /// Q(s, a) of every state.
     pub q: QTable,
-    /// The decisions kept for replay. Not stored with the session: a restarted
-    /// session replays what it has seen since.
-    pub replay_memory: ReplayMemory,
-    /// The coarse level, when `params.coarse_states` asks for one. Not stored
-    /// with a session: sessions do not take the option yet.
-    pub coarse: Option<CoarseLevel>,
     /// Where the robot has been, for novelty-directed random actions. Not
     /// stored with a session: a restarted session counts afresh.
     pub visits: VisitMap,
@@ -366,10 +330,6 @@ impl Learner {
             params,
             states: StateStore::new(params.representation, n_beams),
             q: QTable::new(),
-            replay_memory: ReplayMemory::default(),
-            coarse: params
-                .coarse_states
-                .map(|coarse| CoarseLevel::new(coarse, n_beams)),
             visits: VisitMap::default(),
             transformed: Vec::with_capacity(n_beams),
         }
@@ -385,11 +345,6 @@ impl Learner {
         } else {
             self.states.lookup(&self.transformed)
         };
-        if let (Some(state), true, Some(coarse)) =
-            (matched.state, matched.is_new, self.coarse.as_mut())
-        {
-            coarse.file_new_state(state, &self.transformed);
-        }
         if let Some(state) = matched.state {
             self.q.ensure_state(state);
             if matched.is_new {
@@ -405,14 +360,9 @@ impl Learner {
         matched
     }
 
-    /// The Q-values the policy acts on in `state`: its own, plus its coarse
-    /// state's when there is a coarse level.
+    /// The Q-values the policy acts on in `state`: its row of the Q-table.
     pub fn q_row(&self, state: StateId) -> [f64; N_ACTIONS] {
-        let mut row = self.q.row(state);
-        if let Some(coarse) = &self.coarse {
-            coarse.add_to_row(state, &mut row);
-        }
-        row
+        self.q.row(state)
     }
 
     /// Chooses an action in `matched` following Section 4.2. `explore` enables
@@ -488,19 +438,6 @@ impl Learner {
         }
     }
 
-    /// Replays the remembered decisions (see [`super::replay`]); called once
-    /// an episode has had its last update.
-    pub fn replay(&mut self) {
-        let sweeps = self.params.replay.sweeps;
-        if sweeps > 0 {
-            let params = self.params;
-            self.replay_memory
-                .replay(&mut self.q, &params.sarsa, sweeps, |row| {
-                    greedy_value(&params, row)
-                });
-        }
-    }
-
     /// `choice`, or a random one among `allowed` when the shield covers
     /// chosen actions (`ShieldParams::chosen_actions`) and the choice's main
     /// component is not safe (`safe` gives the safe actions, and `allowed`
@@ -550,24 +487,10 @@ impl Learner {
         next: Option<(StateId, &ActionChoice)>,
     ) -> Option<f64> {
         let pending = memory.pending.take()?;
-        if self.params.replay.sweeps > 0 {
-            self.replay_memory.remember(
-                Transition::new(
-                    pending.state,
-                    pending.choice.first,
-                    pending.choice.second,
-                    pending.reward,
-                    self.params.sarsa.discounted_steps(pending.control_steps),
-                    next.map(|(state, _)| state),
-                ),
-                self.params.replay.capacity,
-            );
-        }
         let q_next = next.map_or(0.0, |(state, choice)| choice.q_value(&self.q_row(state)));
         let q_current = pending.choice.q_value(&self.q_row(pending.state));
         if self.params.sarsa.cut_traces_after_random_actions && pending.choice.reason.is_random() {
             memory.traces.clear();
-            memory.coarse_traces.clear();
         }
         let mut components = [(Action::Forward, 0.0); 2];
         let mut n_components = 0;
@@ -581,20 +504,8 @@ impl Learner {
             control_steps: self.params.sarsa.discounted_steps(pending.control_steps),
             reward: pending.reward,
         };
-        let mut sarsa = self.params.sarsa;
-        if let Some(coarse) = self.coarse.as_mut() {
-            // Two levels share each step: the summed value moves by alpha delta.
-            sarsa.alpha *= 0.5;
-            coarse.update(
-                &sarsa,
-                &mut memory.coarse_traces,
-                decision,
-                q_current,
-                q_next,
-            );
-        }
         Some(sarsa_lambda_update(
-            &sarsa,
+            &self.params.sarsa,
             &mut self.q,
             &mut memory.traces,
             decision,
@@ -607,8 +518,6 @@ impl Learner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::coarse::CoarseParams;
-    use crate::learn::states::StateRepresentation;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -828,7 +737,6 @@ mod tests {
         assert_eq!(choice.first.0, Action::Forward);
         assert!((choice.first.1 - 10.0 / 12.0).abs() < 1e-12);
         assert_eq!(choice.second.map(|(a, _)| a), Some(Action::Left));
-        assert!((greedy_value(&learner.params, &learner.q.row(0)) - 104.0 / 12.0).abs() < 1e-9);
         let discrete = Learner {
             params: LearnerParams {
                 action_mode: ActionMode::Discrete,
@@ -846,7 +754,6 @@ mod tests {
             picked.into_iter().collect::<Vec<_>>(),
             vec![Action::Forward.index(), Action::Backward.index()]
         );
-        assert_eq!(greedy_value(&discrete.params, &discrete.q.row(0)), 9.5);
     }
 
     /// A learner whose updates are easy to follow by hand: alpha 1, gamma
@@ -935,74 +842,5 @@ mod tests {
             !memory.continue_decision(-1.0, 0.5),
             "nothing pending after the update"
         );
-    }
-
-    #[test]
-    fn with_a_coarse_level_learning_in_one_state_moves_the_values_of_alike_states() {
-        let params = LearnerParams {
-            sarsa: SarsaParams {
-                alpha: 1.0,
-                gamma: 0.5,
-                lambda: 0.0,
-                min_trace: 1e-9,
-                replacing_traces: false,
-                cut_traces_after_random_actions: false,
-                discount_by_duration: false,
-                weighted_traces: false,
-            },
-            representation: StateRepresentation::Pearson {
-                threshold: 0.99,
-                nearest_reading_tolerance: None,
-            },
-            coarse_states: Some(CoarseParams {
-                threshold: 0.5,
-                nearest_reading_tolerance: 0.5,
-            }),
-            ..LearnerParams::default()
-        };
-        let mut learner = Learner::new(params, 4);
-        // Two fine states (r = 0.8 < 0.99) in one coarse state (0.8 >= 0.5).
-        let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
-        let s1 = state_of(&mut learner, &[1.0, 3.0, 2.0, 4.0]);
-        assert_ne!(s0, s1);
-        let coarse = learner.coarse.as_ref().expect("coarse level");
-        assert_eq!(coarse.len(), 1);
-        let backward = learner.commanded(Action::Backward);
-        let mut memory = EpisodeMemory::new();
-        memory.record_step(s0, backward, -8.0);
-        // Terminal: delta = -8; each level moves by alpha/2 * delta = -4.
-        let delta = learner.learn(&mut memory, None).expect("pending");
-        assert_eq!(delta, -8.0);
-        assert_eq!(learner.q.get(s0, Action::Backward), -4.0);
-        assert_eq!(learner.q_row(s0)[Action::Backward.index()], -8.0);
-        // s1 learned nothing itself but acts on its coarse state's -4.
-        assert_eq!(learner.q.get(s1, Action::Backward), 0.0);
-        assert_eq!(learner.q_row(s1)[Action::Backward.index()], -4.0);
-    }
-
-    #[test]
-    fn with_replay_on_the_learner_remembers_each_update_and_replays_them() {
-        let params = LearnerParams {
-            replay: ReplayParams {
-                sweeps: 1,
-                capacity: 10,
-            },
-            ..LearnerParams::default()
-        };
-        let mut learner = Learner::new(params, 4);
-        let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
-        let s1 = state_of(&mut learner, &[4.0, 1.0, 3.0, 2.0]);
-        assert_ne!(s0, s1);
-        let forward = learner.commanded(Action::Forward);
-        let mut memory = EpisodeMemory::new();
-        memory.record_step(s0, forward, -1.0);
-        learner.learn(&mut memory, Some((s1, &forward)));
-        memory.record_step(s1, forward, 100.0);
-        learner.learn(&mut memory, None);
-        assert_eq!(learner.replay_memory.len(), 2);
-        let before = learner.q.get(s0, Action::Forward);
-        learner.replay();
-        // The goal's reward, already in Q(s1, forward), reaches s0 by replay.
-        assert!(learner.q.get(s0, Action::Forward) > before);
     }
 }

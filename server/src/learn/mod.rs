@@ -6,17 +6,13 @@
 //!
 //! Read in this order: [`action`], [`similarity`] (Eqs. 3 and 4), [`states`],
 //! [`blend`] (Eq. 5), [`sarsa`] (Eqs. 6-9), [`reward`] (Eq. 10), [`teaching`],
-//! [`learner`] (choosing and updating, step by step), [`replay`] (experience
-//! replay after each episode, not in the paper), [`coarse`] (a second, coarser
-//! level of states, not in the paper), [`shield`] (random actions limited
-//! to safe ones, not in the paper).
+//! [`learner`] (choosing and updating, step by step), [`shield`] (random
+//! actions limited to safe ones, not in the paper).
 
 pub mod action;
 pub mod blend;
-pub mod coarse;
 pub mod learner;
 pub mod novelty;
-pub mod replay;
 pub mod reward;
 pub mod sarsa;
 pub mod shield;

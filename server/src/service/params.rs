@@ -26,7 +26,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 26] = [
+const SESSION_OVERRIDE_KEYS: [&str; 25] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -50,7 +50,6 @@ const SESSION_OVERRIDE_KEYS: [&str; 26] = [
     "near_wall_m",
     "commanded_reward",
     "new_state_bonus",
-    "replay_sweeps",
     "max_hold_steps",
     "laser_noise_m",
 ];
@@ -175,10 +174,6 @@ mod tests {
         let error = params(json!({"alpha": 3.0})).expect_err("alpha > 1");
         assert!(error.to_string().contains("alpha"), "{error}");
         let error = params(json!({"feedback_fraction": 0.5})).expect_err("a teacher key");
-        assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
-        // The coarse level is not stored with a session's states, so a
-        // session may not ask for one.
-        let error = params(json!({"coarse_threshold": 0.3})).expect_err("not stored");
         assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
         let set = params(json!({"discount_by_duration": true})).expect("a session key");
         assert!(set.learner.sarsa.discount_by_duration);
