@@ -12,8 +12,8 @@ use crate::learn::reward::task_reward;
 use crate::learn::shield::safe_actions;
 use crate::learn::states::StateId;
 use crate::learn::{
-    Action, ActionChoice, ChoiceReason, EpisodeMemory, Learner, LearnerParams, TeachingEvent,
-    N_ACTIONS,
+    Action, ActionChoice, ChoiceReason, EpisodeMemory, FeedbackTiming, Learner, LearnerParams,
+    TeachingEvent, N_ACTIONS,
 };
 use crate::sim::step::SensorReadings;
 use crate::sim::{sense, step_robot, Pose, RobotState, SimParams, StepReport, Velocity, World};
@@ -131,6 +131,11 @@ pub struct Episode {
     standing_command: Option<Action>,
     /// Learn mode: a commanded action and how many more steps it overrides the policy.
     override_command: Option<(Action, u32)>,
+    /// The teaching event of the command in force, which its decisions are
+    /// filed under (for "forget that").
+    command_teaching: Option<u64>,
+    /// Seconds of one control step: the episode's clock for late words.
+    control_step_s: f64,
     /// The decision being carried out: its state, its action and the control
     /// steps it has lasted.
     current_decision: Option<(StateId, ActionChoice, u32)>,
@@ -170,12 +175,20 @@ pub struct TeachingOutcome {
     pub action_applied: Option<Action>,
     /// The event ended the episode.
     pub ended_episode: bool,
+    /// "Forget that" undid an event (its reward, withdrawn, is in
+    /// `reward_applied` with the opposite sign).
+    pub forgot: bool,
 }
 
 impl Episode {
     /// The sensor readings of the last step's scan.
     pub fn readings(&self) -> &SensorReadings {
         &self.readings
+    }
+
+    /// Seconds on the episode's clock: the steps taken so far.
+    pub fn clock_s(&self) -> f64 {
+        f64::from(self.step_idx) * self.control_step_s
     }
 }
 
@@ -190,6 +203,8 @@ pub fn start_episode(sim: &SimParams, params: EpisodeParams, start: Pose) -> Epi
         totals: EpisodeTotals::default(),
         standing_command: None,
         override_command: None,
+        command_teaching: None,
+        control_step_s: f64::from(sim.control_step_s),
         current_decision: None,
         readings: SensorReadings::for_params(sim),
     }
@@ -201,40 +216,72 @@ pub fn start_episode(sim: &SimParams, params: EpisodeParams, start: Pose) -> Epi
 pub fn halt_robot(episode: &mut Episode) {
     episode.standing_command = None;
     episode.override_command = None;
+    episode.command_teaching = None;
     episode.current_decision = None;
 }
 
-/// Applies one teaching event between steps. A qualifier's reward joins the
-/// last step taken (Eq. 10); a command sets what the robot does next; "stop"
-/// ends a trace or a learning episode. Evaluation ignores rewards but obeys
-/// commands and stop, as a robot should.
-pub fn apply_teaching(episode: &mut Episode, event: &TeachingEvent) -> TeachingOutcome {
+/// Applies one teaching event between steps. A qualifier's reward is
+/// credited to the decisions it is about, by `timing` and the learner's
+/// credit rule (Eq. 10 when it is credited on arrival); a command sets what
+/// the robot does next; "stop" ends a trace or a learning episode; "forget
+/// that" undoes the last qualifier or command. Evaluation ignores rewards
+/// but obeys commands and stop, as a robot should.
+pub fn apply_teaching(
+    learner: &mut Learner,
+    episode: &mut Episode,
+    event: &TeachingEvent,
+    timing: FeedbackTiming,
+) -> TeachingOutcome {
     let mut outcome = TeachingOutcome {
         reward_applied: 0.0,
         action_applied: None,
         ended_episode: false,
+        forgot: false,
     };
-    let mut add_reward = |episode: &mut Episode, reward: f64| {
-        if episode.params.mode.learns() && episode.memory.add_user_reward(reward) {
-            episode.totals.user_reward += reward;
-            episode.totals.total_reward += reward;
-            outcome.reward_applied += reward;
-        }
-    };
+    let learns = episode.params.mode.learns();
+    let mut add_reward =
+        |learner: &mut Learner, episode: &mut Episode, reward: f64, teaching: u64| {
+            if !learns {
+                return;
+            }
+            let now_step = episode.step_idx;
+            let control_step_s = episode.control_step_s;
+            let credited = learner.credit_user_reward(
+                &mut episode.memory,
+                reward,
+                teaching,
+                timing,
+                now_step,
+                control_step_s,
+            );
+            episode.totals.user_reward += credited;
+            episode.totals.total_reward += credited;
+            outcome.reward_applied += credited;
+        };
     if episode.ended.is_some() {
         // The last step still awaits its update, so a qualifier said just after
-        // the end ("objetivo!") still counts; commands have nothing left to move.
-        if let TeachingEvent::Qualify { reward, .. } = *event {
-            add_reward(episode, reward);
-            episode.totals.feedback_events += 1;
+        // the end ("objetivo!") still counts, and so does forgetting one;
+        // commands have nothing left to move.
+        match *event {
+            TeachingEvent::Qualify { reward, .. } => {
+                let teaching = episode.memory.begin_teaching(false);
+                add_reward(learner, episode, reward, teaching);
+                episode.totals.feedback_events += 1;
+            }
+            TeachingEvent::Forget => forget(learner, episode, &mut outcome),
+            _ => {}
         }
         return outcome;
     }
     match *event {
-        TeachingEvent::Qualify { reward, .. } => add_reward(episode, reward),
+        TeachingEvent::Qualify { reward, .. } => {
+            let teaching = episode.memory.begin_teaching(false);
+            add_reward(learner, episode, reward, teaching);
+        }
         TeachingEvent::Command { action, qualifier } => {
+            let teaching = episode.memory.begin_teaching(true);
             if let Some(qualifier) = qualifier {
-                add_reward(episode, qualifier.reward());
+                add_reward(learner, episode, qualifier.reward(), teaching);
             }
             match episode.params.mode {
                 EpisodeMode::Trace => episode.standing_command = Some(action),
@@ -243,15 +290,36 @@ pub fn apply_teaching(episode: &mut Episode, event: &TeachingEvent) -> TeachingO
                         Some((action, episode.params.command_hold_steps.max(1)))
                 }
             }
+            episode.command_teaching = Some(teaching);
             outcome.action_applied = Some(action);
         }
         TeachingEvent::Stop => {
             episode.ended = Some(EpisodeEnd::TeacherStopped);
             outcome.ended_episode = true;
         }
+        TeachingEvent::Forget => forget(learner, episode, &mut outcome),
     }
     episode.totals.feedback_events += 1;
     outcome
+}
+
+/// "Forget that": the learner undoes the last teaching event; a command
+/// forgotten also stops driving the robot (a trace waits for the next one,
+/// a learning episode returns to the policy).
+fn forget(learner: &mut Learner, episode: &mut Episode, outcome: &mut TeachingOutcome) {
+    let Some(forgotten) = learner.forget_last_teaching(&mut episode.memory) else {
+        return;
+    };
+    outcome.forgot = true;
+    outcome.reward_applied -= forgotten.user_reward;
+    episode.totals.user_reward -= forgotten.user_reward;
+    episode.totals.total_reward -= forgotten.user_reward;
+    if forgotten.was_command && episode.ended.is_none() {
+        episode.standing_command = None;
+        episode.override_command = None;
+        episode.command_teaching = None;
+        episode.current_decision = None;
+    }
 }
 
 /// The actions the learner's shield shows to be safe for these readings
@@ -390,11 +458,17 @@ pub fn step_episode<R: Rng>(
             let step_discount = learner.params.sarsa.within_decision_discount();
             episode.memory.continue_decision(reward, step_discount);
         } else {
-            episode.memory.record_step(state, choice, reward);
+            let taught_by = (choice.reason == ChoiceReason::Commanded)
+                .then_some(episode.command_teaching)
+                .flatten();
+            episode
+                .memory
+                .record_step(state, choice, reward, episode.step_idx, taught_by);
         }
         if choice.reason == ChoiceReason::Commanded {
             let commanded_reward = learner.params.rewards.commanded_step;
-            episode.memory.add_user_reward(commanded_reward);
+            let taught_by = episode.command_teaching;
+            episode.memory.add_user_reward(commanded_reward, taught_by);
             episode.totals.user_reward += commanded_reward;
             episode.totals.total_reward += commanded_reward;
         }
@@ -479,6 +553,18 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    /// Applies `event` as heard just after the last step, about that step.
+    fn teach(
+        learner: &mut Learner,
+        episode: &mut Episode,
+        event: &TeachingEvent,
+    ) -> TeachingOutcome {
+        let timing = FeedbackTiming::About {
+            moment_s: episode.clock_s() - 0.5 * episode.control_step_s,
+        };
+        apply_teaching(learner, episode, event, timing)
+    }
+
     fn corridor() -> World {
         // A corridor 2 m wide, closed at both ends; the goal 3 m ahead of the start.
         World::new(
@@ -527,7 +613,8 @@ mod tests {
             step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
         assert_eq!(idle.choice, None);
         assert_eq!(idle.pose_after, world.start);
-        apply_teaching(
+        teach(
+            &mut learner,
             &mut episode,
             &TeachingEvent::Command {
                 action: Action::Forward,
@@ -561,7 +648,7 @@ mod tests {
             action: Action::Forward,
             qualifier: None,
         };
-        apply_teaching(&mut episode, &forward);
+        teach(&mut learner, &mut episode, &forward);
         for _ in 0..3 {
             step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
         }
@@ -572,7 +659,7 @@ mod tests {
         assert_eq!(halted.choice, None, "no command is carried out");
         assert_eq!(halted.pose_after, pose, "the robot stands still");
         assert_eq!(episode.ended, None, "halting does not end the trace");
-        apply_teaching(&mut episode, &forward);
+        teach(&mut learner, &mut episode, &forward);
         let moving =
             step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
         assert_eq!(moving.choice.map(|c| c.first.0), Some(Action::Forward));
@@ -584,7 +671,8 @@ mod tests {
         let (sim, world, mut learner, mut rng, mut episode) =
             corridor_episode(EpisodeMode::Learn, LearnerParams::default(), 2);
         // Nothing to reward before the first step.
-        let early = apply_teaching(
+        let early = teach(
+            &mut learner,
             &mut episode,
             &TeachingEvent::Qualify {
                 qualifier: Qualifier::Good,
@@ -593,7 +681,8 @@ mod tests {
         );
         assert_eq!(early.reward_applied, 0.0);
         step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).expect("running");
-        let outcome = apply_teaching(
+        let outcome = teach(
+            &mut learner,
             &mut episode,
             &TeachingEvent::Command {
                 action: Action::Left,
@@ -608,7 +697,7 @@ mod tests {
             record.choice.map(|c| (c.first.0, c.reason)),
             Some((Action::Left, crate::learn::ChoiceReason::Commanded))
         );
-        assert!(apply_teaching(&mut episode, &TeachingEvent::Stop).ended_episode);
+        assert!(teach(&mut learner, &mut episode, &TeachingEvent::Stop).ended_episode);
         assert_eq!(episode.ended, Some(EpisodeEnd::TeacherStopped));
         assert!(step_episode(&sim, &world, &mut learner, &mut episode, &mut rng).is_none());
         assert_eq!(episode.totals.feedback_events, 3);

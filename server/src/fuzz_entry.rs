@@ -424,6 +424,7 @@ fn check_teaching_events(heard: &Interpretation, events: &[TeachingEvent], with_
                 assert_eq!(Some(reward), heard.reward, "{events:?}");
                 qualifies += 1;
             }
+            TeachingEvent::Forget => assert!(is_last, "{events:?}"),
             TeachingEvent::Command { action, qualifier } => {
                 assert!(is_last, "{events:?}");
                 assert_eq!(

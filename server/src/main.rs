@@ -10,7 +10,7 @@ use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 
 use teachbot::experiment::overrides::{apply_override, OVERRIDE_KEYS};
-use teachbot::experiment::spec::action_mode_from_name;
+use teachbot::experiment::spec::{action_mode_from_name, TeacherKind};
 use teachbot::experiment::speech_report::{markdown, measure_language};
 use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
@@ -102,6 +102,11 @@ enum Command {
         /// Initial traces in rl-t-f.
         #[arg(long)]
         traces: Option<u32>,
+        /// The simulated teacher: human (a person's pace: a word every few
+        /// seconds, arriving about 0.9 s late) or oracle (judges half of all
+        /// steps, heard at once).
+        #[arg(long, default_value = "human")]
+        teacher: String,
         /// Worker threads (0: one per core).
         #[arg(long, default_value_t = 0)]
         jobs: usize,
@@ -254,6 +259,7 @@ fn main() -> anyhow::Result<()> {
             out,
             max_episodes,
             traces,
+            teacher,
             jobs,
             overrides,
             teacher_voice,
@@ -296,6 +302,8 @@ fn main() -> anyhow::Result<()> {
             if let Some(traces) = traces {
                 spec.schedule.n_traces = traces;
             }
+            spec.teacher_kind = TeacherKind::from_name(&teacher)
+                .with_context(|| format!("unknown teacher {teacher:?}; use human or oracle"))?;
             let teacher_voice = match &teacher_voice {
                 Some(language) => {
                     // A real recognizer makes the mistakes now.

@@ -127,6 +127,8 @@ pub fn event_meanings(event: &TeachingEvent) -> Vec<Meaning> {
             .collect(),
         TeachingEvent::Qualify { qualifier, .. } => vec![Meaning::Qualifier(qualifier)],
         TeachingEvent::Stop => vec![Meaning::Command(CommandWord::Stop)],
+        // The simulated teacher never takes its words back.
+        TeachingEvent::Forget => Vec::new(),
     }
 }
 

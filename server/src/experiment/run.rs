@@ -7,16 +7,18 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::channel::{RecognitionTally, TeacherChannel};
-use super::spec::{action_mode_name, TeachingMode, TrainingSchedule};
+use super::spec::{action_mode_name, TeacherKind, TeachingMode, TrainingSchedule};
 use crate::episode::{
     apply_teaching, finish_episode, start_episode, step_episode, EpisodeEnd, EpisodeMode,
     EpisodeParams,
 };
 use crate::interpret::Phase;
-use crate::learn::{ActionMode, Learner, LearnerParams};
+use crate::learn::credit::FeedbackTiming;
+use crate::learn::{ActionMode, Learner, LearnerParams, TeachingEvent};
 use crate::sim::{Pose, SimParams, World};
 use crate::teacher::{
-    learning_feedback, trace_utterance, Route, TeacherMemory, TeacherObservation, TeacherParams,
+    learning_feedback, trace_utterance, HumanTeacher, Route, TeacherMemory, TeacherObservation,
+    TeacherParams,
 };
 
 /// Everything one run needs.
@@ -38,6 +40,8 @@ pub struct RunSpec<'a> {
     pub learner: &'a LearnerParams,
     /// Teacher tunables.
     pub teacher: &'a TeacherParams,
+    /// A person's pace or the oracle's.
+    pub teacher_kind: &'a TeacherKind,
     /// Limits and the definition of "learned".
     pub schedule: &'a TrainingSchedule,
 }
@@ -62,6 +66,10 @@ pub struct EpisodeFigures {
     /// How the evaluations after this episode ended: the failing one, or the
     /// last if all passed (`None` when none ran, between traces).
     pub evaluation_end: Option<EpisodeEnd>,
+    /// Utterances the teacher said during a learning episode (0 in traces).
+    pub utterances: u32,
+    /// Sum of their delays from the moment judged to their arrival, seconds.
+    pub feedback_delay_sum_s: f64,
 }
 
 /// The outcome of one run.
@@ -156,18 +164,32 @@ fn run_training_episode(
     let mut episode = start_episode(spec.sim, params, start);
     let mut teacher_memory = TeacherMemory::starting_at(spec.route, &start);
     let gives_feedback = spec.mode.has_feedback() && !is_trace;
+    let control_step_s = f64::from(spec.sim.control_step_s);
+    let (mut human, trace_teacher) = match spec.teacher_kind {
+        TeacherKind::Human(human) => (
+            Some(HumanTeacher::new(*human)),
+            human.pace_traces(spec.teacher, control_step_s),
+        ),
+        TeacherKind::Oracle => (None, *spec.teacher),
+    };
+    let mut oracle_utterances = 0;
     loop {
         if is_trace {
             if let Some(event) = trace_utterance(
-                spec.teacher,
+                &trace_teacher,
                 spec.route,
                 &mut teacher_memory,
                 &episode.robot.pose,
                 episode.step_idx,
                 rng,
             ) {
+                // A command acts when it is heard; the robot has not moved
+                // since it was said.
+                let timing = FeedbackTiming::About {
+                    moment_s: episode.step_idx as f64 * control_step_s,
+                };
                 for heard in channel.hear(&event, Phase::Trace, rng) {
-                    apply_teaching(&mut episode, &heard);
+                    apply_teaching(learner, &mut episode, &heard, timing);
                 }
             }
         }
@@ -181,15 +203,39 @@ fn run_training_episode(
                 report: record.report,
                 step_idx: record.step_idx,
             };
-            if let Some(event) = learning_feedback(
-                spec.teacher,
-                spec.route,
-                &mut teacher_memory,
-                &observation,
-                rng,
-            ) {
-                for heard in channel.hear(&event, Phase::Learn, rng) {
-                    apply_teaching(&mut episode, &heard);
+            let now_s = episode.step_idx as f64 * control_step_s;
+            match human.as_mut() {
+                Some(human) => {
+                    human.watch(
+                        spec.teacher,
+                        spec.route,
+                        &mut teacher_memory,
+                        &observation,
+                        now_s,
+                        rng,
+                    );
+                    for word in human.arrived(now_s) {
+                        let timing = FeedbackTiming::Heard {
+                            heard_at_s: word.arrives_at_s,
+                        };
+                        deliver(learner, &mut episode, channel, &word.event, timing, rng);
+                    }
+                }
+                None => {
+                    if let Some(event) = learning_feedback(
+                        spec.teacher,
+                        spec.route,
+                        &mut teacher_memory,
+                        &observation,
+                        rng,
+                    ) {
+                        oracle_utterances += 1;
+                        // The oracle judges the step just taken and is heard at once.
+                        let timing = FeedbackTiming::About {
+                            moment_s: now_s - 0.5 * control_step_s,
+                        };
+                        deliver(learner, &mut episode, channel, &event, timing, rng);
+                    }
                 }
             }
         }
@@ -197,6 +243,20 @@ fn run_training_episode(
             break;
         }
     }
+    let (utterances, feedback_delay_sum_s) = match human.as_mut() {
+        Some(human) => {
+            // The words about the last moments arrive after the end; the
+            // learner waits for them before its last update.
+            for word in human.still_in_flight() {
+                let timing = FeedbackTiming::Heard {
+                    heard_at_s: word.arrives_at_s,
+                };
+                deliver(learner, &mut episode, channel, &word.event, timing, rng);
+            }
+            (human.utterances, human.delay_sum_s)
+        }
+        None => (oracle_utterances, 0.0),
+    };
     finish_episode(spec.sim, spec.world, learner, &mut episode, rng);
     EpisodeFigures {
         is_trace,
@@ -207,6 +267,23 @@ fn run_training_episode(
         states_after: learner.states.len(),
         feedback_events: episode.totals.feedback_events,
         evaluation_end: None,
+        utterances,
+        feedback_delay_sum_s,
+    }
+}
+
+/// Applies what the robot hears of a word said during learning, with the
+/// timing its source knows.
+fn deliver(
+    learner: &mut Learner,
+    episode: &mut crate::episode::Episode,
+    channel: &mut dyn TeacherChannel,
+    said: &TeachingEvent,
+    timing: FeedbackTiming,
+    rng: &mut ChaCha8Rng,
+) {
+    for heard in channel.hear(said, Phase::Learn, rng) {
+        apply_teaching(learner, episode, &heard, timing);
     }
 }
 
@@ -343,6 +420,7 @@ mod tests {
                 sim: &spec.sim,
                 learner: spec.learner_for(mode),
                 teacher: &spec.teacher,
+                teacher_kind: &spec.teacher_kind,
                 schedule: &spec.schedule_for(mode),
             },
             &mut PerfectChannel,

@@ -14,7 +14,7 @@ use super::channel::{PerfectChannel, RecognitionTally, TeacherChannel};
 use super::plots::{draw_curves, draw_trajectories, CurveSeries, TrajectoryLine, TrajectoryPanel};
 use super::run::{run_one, RunOutcome, RunSpec};
 use super::spec::{action_mode_name, ExperimentSpec, TeachingMode};
-use super::summary::{run_row, summarize, SummaryFile, TeacherVoiceSummary};
+use super::summary::{run_row, summarize, SummaryFile, TeacherSummary, TeacherVoiceSummary};
 use super::table::render_table2;
 use super::voice_channel::TeacherVoice;
 use crate::teacher::{plan_route, Route};
@@ -227,6 +227,7 @@ pub fn run_experiment(
                         sim: &spec.sim,
                         learner: spec.learner_for(job.mode),
                         teacher: &spec.teacher,
+                        teacher_kind: &spec.teacher_kind,
                         schedule: &schedule,
                     },
                     channel,
@@ -274,7 +275,13 @@ pub fn run_experiment(
                         o.world == world.name && o.mode == mode && o.action_mode == action_mode
                     })
                     .collect();
-                summary_rows.push(summarize(&world.name, mode, action_mode, &group));
+                summary_rows.push(summarize(
+                    &world.name,
+                    mode,
+                    action_mode,
+                    spec.learner_name(),
+                    &group,
+                ));
             }
         }
     }
@@ -283,6 +290,7 @@ pub fn run_experiment(
         summary: summary_rows,
         sim_steps_per_second: total_steps as f64 / elapsed_s.max(1e-9),
         learned_definition: learned_definition(spec),
+        teacher: TeacherSummary::new(&spec.teacher_kind, &spec.teacher),
         teacher_voice: teacher_voice.map(|voice| {
             let mut tally = RecognitionTally::default();
             for (outcome, _) in &results {

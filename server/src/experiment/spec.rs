@@ -7,7 +7,7 @@ use crate::learn::shield::ShieldParams;
 use crate::learn::states::StateRepresentation;
 use crate::learn::{ActionMode, LearnerParams};
 use crate::sim::{SimParams, World};
-use crate::teacher::TeacherParams;
+use crate::teacher::{HumanParams, TeacherParams};
 
 /// How the teacher takes part: the paper's three columns of Table 2.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -55,6 +55,42 @@ impl TeachingMode {
     /// Whether the teacher gives initial traces.
     pub fn has_traces(self) -> bool {
         matches!(self, TeachingMode::RlTF)
+    }
+}
+
+/// Who teaches in the experiment's runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TeacherKind {
+    /// A person's pace: a word every few seconds about what a person can
+    /// see, arriving late (`teacher/human.rs`). The default.
+    Human(HumanParams),
+    /// The ideal teacher: it judges half of all steps against centimetres of
+    /// progress and its words land on the step they are about.
+    Oracle,
+}
+
+impl Default for TeacherKind {
+    fn default() -> Self {
+        TeacherKind::Human(HumanParams::default())
+    }
+}
+
+impl TeacherKind {
+    /// The command-line name: `human` or `oracle`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            TeacherKind::Human(_) => "human",
+            TeacherKind::Oracle => "oracle",
+        }
+    }
+
+    /// Parses a command-line name, with the default parameters.
+    pub fn from_name(name: &str) -> Option<TeacherKind> {
+        match name {
+            "human" => Some(TeacherKind::default()),
+            "oracle" => Some(TeacherKind::Oracle),
+            _ => None,
+        }
     }
 }
 
@@ -189,6 +225,8 @@ pub struct ExperimentSpec {
     pub alone: Option<AloneProfile>,
     /// The simulated teacher.
     pub teacher: TeacherParams,
+    /// Its pace: a person's or the oracle's.
+    pub teacher_kind: TeacherKind,
     /// Episode limits and the definition of "learned".
     pub schedule: TrainingSchedule,
     /// Worker threads; 0 means one per core.
@@ -215,9 +253,15 @@ impl ExperimentSpec {
             learner: LearnerParams::default(),
             alone: Some(AloneProfile::default()),
             teacher: TeacherParams::default(),
+            teacher_kind: TeacherKind::default(),
             schedule: TrainingSchedule::default(),
             jobs: 0,
         }
+    }
+
+    /// The name of the learner's profile, for the summary's rows.
+    pub fn learner_name(&self) -> &'static str {
+        "teachbot"
     }
 
     /// The learner a run of `mode` uses.

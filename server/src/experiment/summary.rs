@@ -5,9 +5,10 @@ use serde::Serialize;
 
 use super::channel::RecognitionTally;
 use super::run::RunOutcome;
-use super::spec::{action_mode_name, TeachingMode};
+use super::spec::{action_mode_name, TeacherKind, TeachingMode};
 use crate::episode::EpisodeEnd;
 use crate::learn::ActionMode;
+use crate::teacher::TeacherParams;
 
 /// One run, as written to summary.json.
 #[derive(Clone, Debug, Serialize)]
@@ -71,6 +72,64 @@ pub struct SummaryRow {
     pub learning_goal_fraction: f64,
     /// Share of all learning episodes that ended in a collision.
     pub learning_collision_fraction: f64,
+    /// The learner's profile (`teachbot` or `paper`).
+    pub learner: String,
+    /// The teacher's utterances per simulated minute of learning episodes
+    /// (traces excluded), mean over the row's runs (0 without feedback).
+    pub utterances_per_minute: f64,
+    /// Mean delay from the moment judged to the word's arrival at the
+    /// learner, seconds, over the row's utterances (null if none).
+    pub feedback_delay_s_mean: Option<f64>,
+}
+
+/// The simulated teacher of an experiment, as written to summary.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct TeacherSummary {
+    /// `human` or `oracle`.
+    pub kind: String,
+    /// Human: utterances a minute while there is something to say.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub utterances_per_minute: Option<f64>,
+    /// Human: fewest seconds between two words.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_gap_s: Option<f64>,
+    /// Human: median delay from the moment judged to the word's arrival, seconds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delay_median_s: Option<f64>,
+    /// Human: standard deviation of the delay's logarithm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delay_log_sigma: Option<f64>,
+    /// Human: share of moments worth a word that pass unremarked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub miss_rate: Option<f64>,
+    /// Oracle: share of learning steps judged aloud.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub feedback_fraction: Option<f64>,
+    /// Share of commands heard as another action.
+    pub wrong_command_rate: f64,
+    /// Share of qualifiers flipped to their opposite.
+    pub wrong_qualifier_rate: f64,
+}
+
+impl TeacherSummary {
+    /// The summary of a teacher of `kind` with `params`.
+    pub fn new(kind: &TeacherKind, params: &TeacherParams) -> TeacherSummary {
+        let human = match kind {
+            TeacherKind::Human(human) => Some(human),
+            TeacherKind::Oracle => None,
+        };
+        TeacherSummary {
+            kind: kind.name().to_string(),
+            utterances_per_minute: human.map(|h| h.utterances_per_minute),
+            min_gap_s: human.map(|h| h.min_gap_s),
+            delay_median_s: human.map(|h| h.delay.median_s),
+            delay_log_sigma: human.map(|h| h.delay.log_sigma),
+            miss_rate: human.map(|h| h.miss_rate),
+            feedback_fraction: human.is_none().then_some(params.feedback_fraction),
+            wrong_command_rate: params.wrong_command_rate,
+            wrong_qualifier_rate: params.wrong_qualifier_rate,
+        }
+    }
 }
 
 /// The whole summary.json.
@@ -84,6 +143,8 @@ pub struct SummaryFile {
     pub sim_steps_per_second: f64,
     /// The definition of "learned" used for every mode.
     pub learned_definition: String,
+    /// The simulated teacher.
+    pub teacher: TeacherSummary,
     /// The teacher's real voice, when it spoke (`--teacher-voice`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub teacher_voice: Option<TeacherVoiceSummary>,
@@ -188,8 +249,28 @@ pub fn summarize(
     world: &str,
     mode: TeachingMode,
     action_mode: ActionMode,
+    learner: &str,
     outcomes: &[&RunOutcome],
 ) -> SummaryRow {
+    let learning = |o: &&RunOutcome| {
+        o.episode_figures.iter().filter(|f| !f.is_trace).fold(
+            (0u32, 0.0, 0.0),
+            |(n, seconds, delay), f| {
+                (
+                    n + f.utterances,
+                    seconds + f.sim_seconds,
+                    delay + f.feedback_delay_sum_s,
+                )
+            },
+        )
+    };
+    let per_run: Vec<(u32, f64, f64)> = outcomes.iter().map(learning).collect();
+    let rates: Vec<f64> = per_run
+        .iter()
+        .map(|&(n, seconds, _)| f64::from(n) / (seconds / 60.0).max(1e-9))
+        .collect();
+    let utterances: u32 = per_run.iter().map(|r| r.0).sum();
+    let delay_sum_s: f64 = per_run.iter().map(|r| r.2).sum();
     let episodes: Vec<f64> = outcomes.iter().map(|o| o.episodes as f64).collect();
     let minutes: Vec<f64> = outcomes.iter().map(|o| o.sim_minutes).collect();
     let states: Vec<f64> = outcomes.iter().map(|o| o.states as f64).collect();
@@ -225,6 +306,9 @@ pub fn summarize(
         states_mean: mean_and_std(&states).0,
         learning_goal_fraction: share_ending(EpisodeEnd::ReachedGoal),
         learning_collision_fraction: share_ending(EpisodeEnd::Collided),
+        learner: learner.to_string(),
+        utterances_per_minute: mean_and_std(&rates).0,
+        feedback_delay_s_mean: (utterances > 0).then(|| delay_sum_s / f64::from(utterances)),
     }
 }
 
@@ -243,6 +327,8 @@ mod tests {
             states_after: 1,
             feedback_events: 0,
             evaluation_end: None,
+            utterances: 0,
+            feedback_delay_sum_s: 0.0,
         }
     }
 
@@ -277,6 +363,7 @@ mod tests {
             "t1",
             TeachingMode::RlTF,
             ActionMode::Continuous,
+            "teachbot",
             &[&outcome],
         );
         assert!((summary.learning_goal_fraction - 0.25).abs() < 1e-12);

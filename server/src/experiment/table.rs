@@ -104,6 +104,9 @@ mod tests {
             states_mean: 30.0,
             learning_goal_fraction: 0.25,
             learning_collision_fraction: 0.5,
+            learner: "teachbot".into(),
+            utterances_per_minute: 12.0,
+            feedback_delay_s_mean: Some(0.9),
         };
         let text = render_table2(&[row], &[TeachingMode::Rl]);
         assert!(text.contains("4.5 (13.0) 80%"), "{text}");

@@ -2,15 +2,20 @@
 //! (random in a new state, otherwise Eq. 5's blend), and learn from the reward
 //! with the modified SARSA(lambda).
 
+use std::collections::VecDeque;
+
 use rand::Rng;
 
 use super::action::{Action, ActionVelocities, N_ACTIONS};
 #[cfg(test)]
 use super::blend::OppositeRule;
 use super::blend::{blend_velocity, decide_blend, BlendDecision, BlendParams};
+use super::credit::{credit_shares, CreditRule, FeedbackTiming};
 use super::novelty::{NoveltyParams, VisitMap};
 use super::reward::RewardParams;
-use super::sarsa::{sarsa_lambda_update, DecisionOutcome, EligibilityTraces, QTable, SarsaParams};
+use super::sarsa::{
+    sarsa_lambda_update, trace_increment, DecisionOutcome, EligibilityTraces, QTable, SarsaParams,
+};
 use super::shield::ShieldParams;
 use super::states::{StateId, StateMatch, StateRepresentation, StateStore};
 use crate::sim::Velocity;
@@ -84,6 +89,10 @@ pub struct LearnerParams {
     /// Random actions prefer the direction the robot's odometry has visited
     /// least (`None`, the default: no preference). See [`super::novelty`].
     pub novelty: Option<NoveltyParams>,
+    /// Which decisions a teacher's reward is credited to: over the recent
+    /// ones by the teacher's delay (the default, after TAMER), or the one
+    /// running when it arrives (the paper's Eq. 10). See [`super::credit`].
+    pub credit: CreditRule,
 }
 
 impl Default for LearnerParams {
@@ -101,6 +110,7 @@ impl Default for LearnerParams {
             scan_transform: ScanTransform::Raw,
             shield: Some(ShieldParams::default()),
             novelty: None,
+            credit: CreditRule::default(),
         }
     }
 }
@@ -192,25 +202,77 @@ impl ActionChoice {
     }
 }
 
-/// What one episode remembers between steps: the eligibility traces and the
-/// step whose reward is still being collected.
+/// What one episode remembers between steps: the eligibility traces, the
+/// decision whose reward is still being collected, the decisions a late word
+/// may still be about, and what each recent teaching event changed.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpisodeMemory {
     /// e(s, a).
     pub traces: EligibilityTraces,
     pending: Option<PendingStep>,
+    /// The decisions already updated, oldest first, as long as a late word
+    /// may be about them.
+    recent: VecDeque<DecisionRecord>,
+    /// What the last teaching events changed, oldest first, for "forget that".
+    teachings: Vec<TeachingRecord>,
+    next_teaching_id: u64,
 }
+
+/// How many teaching events "forget that" can walk back, one at a time.
+/// Eight: more than a person remembers saying.
+const TEACHINGS_KEPT: usize = 8;
+
+/// How many updated decisions are kept for late words. Decisions last 0.25
+/// to 2 s, so sixteen cover at least 4 s, past the longest delay credited.
+const DECISIONS_KEPT: usize = 16;
 
 /// A decision that was taken and is waiting for its update: it may go on for
 /// more control steps, and its reward may still grow as the teacher's
 /// qualifiers arrive (Eq. 10).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 struct PendingStep {
     state: StateId,
     choice: ActionChoice,
     reward: f64,
     /// Control steps the decision has lasted so far (k of gamma^k).
     control_steps: u32,
+    /// The control step of the episode it began on.
+    start_step: u32,
+    /// The command that made it, if the teacher commanded it.
+    taught_by: Option<u64>,
+    /// The user rewards teaching events added to it: (event, amount).
+    user_rewards: Vec<(u64, f64)>,
+}
+
+/// A decision kept after its update, for the late words about it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct DecisionRecord {
+    state: StateId,
+    choice: ActionChoice,
+    start_step: u32,
+    control_steps: u32,
+    taught_by: Option<u64>,
+}
+
+/// What one teaching event changed, so that "forget that" can undo it.
+#[derive(Clone, Debug, PartialEq)]
+struct TeachingRecord {
+    id: u64,
+    /// Every change it made to Q: (state, action, amount added).
+    q_changes: Vec<(StateId, Action, f64)>,
+    /// Whether it was a command (its decisions are undone with it).
+    is_command: bool,
+    /// The user reward it gave, for the episode's totals.
+    user_reward: f64,
+}
+
+/// What "forget that" undid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Forgotten {
+    /// Whether the event forgotten was a command.
+    pub was_command: bool,
+    /// The user reward it had given, now withdrawn.
+    pub user_reward: f64,
 }
 
 impl EpisodeMemory {
@@ -219,26 +281,64 @@ impl EpisodeMemory {
         EpisodeMemory::default()
     }
 
-    /// Records the step just taken in `state` with `choice` and its task reward.
-    pub fn record_step(&mut self, state: StateId, choice: ActionChoice, task_reward: f64) {
+    /// Records the decision just taken at control step `step_idx` in `state`
+    /// with `choice` and its task reward; `taught_by` is the command that
+    /// made it (from [`EpisodeMemory::begin_teaching`]), if any.
+    pub fn record_step(
+        &mut self,
+        state: StateId,
+        choice: ActionChoice,
+        task_reward: f64,
+        step_idx: u32,
+        taught_by: Option<u64>,
+    ) {
         self.pending = Some(PendingStep {
             state,
             choice,
             reward: task_reward,
             control_steps: 1,
+            start_step: step_idx,
+            taught_by,
+            user_rewards: Vec::new(),
         });
     }
 
-    /// Adds a user reward R_U to the last step taken (Eq. 10); returns false if
-    /// no step is waiting for its update.
-    pub fn add_user_reward(&mut self, user_reward: f64) -> bool {
-        match self.pending.as_mut() {
-            Some(step) => {
-                step.reward = super::reward::total_reward_eq10(step.reward, user_reward);
-                true
-            }
-            None => false,
+    /// Starts the record of a teaching event (a qualifier or a command) and
+    /// returns its id; the rewards and Q changes it causes are filed under it.
+    pub fn begin_teaching(&mut self, is_command: bool) -> u64 {
+        let id = self.next_teaching_id;
+        self.next_teaching_id += 1;
+        if self.teachings.len() == TEACHINGS_KEPT {
+            self.teachings.remove(0);
         }
+        self.teachings.push(TeachingRecord {
+            id,
+            q_changes: Vec::new(),
+            is_command,
+            user_reward: 0.0,
+        });
+        id
+    }
+
+    fn teaching_mut(&mut self, id: u64) -> Option<&mut TeachingRecord> {
+        self.teachings.iter_mut().find(|record| record.id == id)
+    }
+
+    /// Adds a user reward R_U to the last step taken (Eq. 10), filed under
+    /// the teaching event `teaching`; returns false if no step is waiting for
+    /// its update.
+    pub fn add_user_reward(&mut self, user_reward: f64, teaching: Option<u64>) -> bool {
+        let Some(step) = self.pending.as_mut() else {
+            return false;
+        };
+        step.reward = super::reward::total_reward_eq10(step.reward, user_reward);
+        if let Some(id) = teaching {
+            step.user_rewards.push((id, user_reward));
+            if let Some(record) = self.teaching_mut(id) {
+                record.user_reward += user_reward;
+            }
+        }
+        true
     }
 
     /// One more control step of the decision still being carried out: its
@@ -272,6 +372,11 @@ impl EpisodeMemory {
     /// Whether a step is waiting for its update.
     pub fn has_pending_step(&self) -> bool {
         self.pending.is_some()
+    }
+
+    /// Whether a teaching event is left for "forget that" to undo.
+    pub fn has_teaching_to_forget(&self) -> bool {
+        !self.teachings.is_empty()
     }
 }
 
@@ -504,14 +609,172 @@ impl Learner {
             control_steps: self.params.sarsa.discounted_steps(pending.control_steps),
             reward: pending.reward,
         };
-        Some(sarsa_lambda_update(
+        let delta = sarsa_lambda_update(
             &self.params.sarsa,
             &mut self.q,
             &mut memory.traces,
             decision,
             q_current,
             q_next,
-        ))
+        );
+        // Eq. 6 is linear in the reward: a user reward r of this decision
+        // moved every traced pair by alpha r e(s, a). Each teaching event
+        // files its own part, and a command the rest of the update.
+        let alpha = self.params.sarsa.alpha;
+        let mut filed_reward = 0.0;
+        for &(id, reward) in &pending.user_rewards {
+            let Some(record) = memory.teachings.iter_mut().find(|r| r.id == id) else {
+                continue;
+            };
+            if pending.taught_by == Some(id) {
+                continue;
+            }
+            filed_reward += reward;
+            for &(state, action, e) in memory.traces.entries() {
+                record.q_changes.push((state, action, alpha * reward * e));
+            }
+        }
+        if let Some(record) = pending
+            .taught_by
+            .and_then(|id| memory.teachings.iter_mut().find(|r| r.id == id))
+        {
+            for &(state, action, e) in memory.traces.entries() {
+                record
+                    .q_changes
+                    .push((state, action, alpha * (delta - filed_reward) * e));
+            }
+        }
+        if memory.recent.len() == DECISIONS_KEPT {
+            memory.recent.pop_front();
+        }
+        memory.recent.push_back(DecisionRecord {
+            state: pending.state,
+            choice: pending.choice,
+            start_step: pending.start_step,
+            control_steps: pending.control_steps,
+            taught_by: pending.taught_by,
+        });
+        Some(delta)
+    }
+
+    /// Credits a user reward R_U (Eq. 10) given by teaching event `teaching`
+    /// to the decisions it is about, as the learner's [`CreditRule`] says:
+    /// the share of the decision still pending joins its reward, and a
+    /// decision already updated gets its share straight into Q, alpha times
+    /// the share for each of its components (by their trace increment, as
+    /// Eq. 8 would have raised them). `now_step` is the control step the
+    /// episode is at and `control_step_s` its length. Returns the reward
+    /// credited: 0 when no decision has been taken yet.
+    pub fn credit_user_reward(
+        &mut self,
+        memory: &mut EpisodeMemory,
+        user_reward: f64,
+        teaching: u64,
+        timing: FeedbackTiming,
+        now_step: u32,
+        control_step_s: f64,
+    ) -> f64 {
+        let seconds = |step: u32| f64::from(step) * control_step_s;
+        let mut intervals: Vec<(f64, f64)> = memory
+            .recent
+            .iter()
+            .map(|d| {
+                (
+                    seconds(d.start_step),
+                    seconds(d.start_step + d.control_steps),
+                )
+            })
+            .collect();
+        if let Some(pending) = &memory.pending {
+            intervals.push((
+                seconds(pending.start_step),
+                seconds(now_step.max(pending.start_step + 1)),
+            ));
+        }
+        if intervals.is_empty() {
+            return 0.0;
+        }
+        let shares = credit_shares(&self.params.credit, timing, &intervals);
+        let alpha = self.params.sarsa.alpha;
+        let sarsa = self.params.sarsa;
+        let mut changes = Vec::new();
+        for (decision, &share) in memory.recent.iter().zip(&shares) {
+            if share <= 0.0 {
+                continue;
+            }
+            for (action, weight) in decision.choice.weighted_components() {
+                let amount = alpha * share * user_reward * trace_increment(&sarsa, weight);
+                let value = self.q.get(decision.state, action) + amount;
+                self.q.set(decision.state, action, value);
+                changes.push((decision.state, action, amount));
+            }
+        }
+        let pending_share = if memory.pending.is_some() {
+            shares.last().copied().unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        if let Some(record) = memory.teaching_mut(teaching) {
+            record.q_changes.extend(changes);
+            record.user_reward += user_reward * (1.0 - pending_share);
+        }
+        if pending_share > 0.0 {
+            memory.add_user_reward(pending_share * user_reward, Some(teaching));
+        }
+        user_reward
+    }
+
+    /// "Forget that": undoes the last teaching event of the episode still
+    /// kept (see [`TEACHINGS_KEPT`]; saying it again walks further back).
+    ///
+    /// The rule: every change the event made to Q is subtracted (its rewards
+    /// credited straight into Q and its share of the updates that carried
+    /// them, alpha r e(s, a)), and its reward still waiting in the pending
+    /// decision is withdrawn. A command takes with it the decisions it made:
+    /// their updates are subtracted whole, their traces dropped, and its
+    /// decision still pending is dropped without an update. Later updates
+    /// that bootstrapped on the values it changed are not replayed: a
+    /// "forget" said at once undoes the mistake exactly, one said seconds
+    /// later nearly. Returns `None` when there is nothing left to forget.
+    pub fn forget_last_teaching(&mut self, memory: &mut EpisodeMemory) -> Option<Forgotten> {
+        let record = memory.teachings.pop()?;
+        for &(state, action, amount) in record.q_changes.iter().rev() {
+            let value = self.q.get(state, action) - amount;
+            self.q.set(state, action, value);
+        }
+        if let Some(pending) = memory.pending.as_mut() {
+            let own: f64 = pending
+                .user_rewards
+                .iter()
+                .filter(|(id, _)| *id == record.id)
+                .map(|(_, reward)| reward)
+                .sum();
+            pending.reward -= own;
+            pending.user_rewards.retain(|(id, _)| *id != record.id);
+        }
+        if record.is_command {
+            if memory
+                .pending
+                .as_ref()
+                .is_some_and(|pending| pending.taught_by == Some(record.id))
+            {
+                memory.pending = None;
+            }
+            for decision in memory
+                .recent
+                .iter()
+                .filter(|d| d.taught_by == Some(record.id))
+            {
+                for action in decision.choice.components() {
+                    memory.traces.remove(decision.state, action);
+                }
+            }
+            memory.recent.retain(|d| d.taught_by != Some(record.id));
+        }
+        Some(Forgotten {
+            was_command: record.is_command,
+            user_reward: record.user_reward,
+        })
     }
 }
 
@@ -781,14 +1044,14 @@ mod tests {
         let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
         let forward = learner.commanded(Action::Forward);
         let mut memory = EpisodeMemory::new();
-        memory.record_step(s0, forward, -1.0);
-        assert!(memory.add_user_reward(10.0));
+        memory.record_step(s0, forward, -1.0, 0, None);
+        assert!(memory.add_user_reward(10.0, None));
         // Terminal: delta = (-1 + 10) + 0 - 0 = 9; alpha 1, e = 1: Q = 9.
         let delta = learner.learn(&mut memory, None).expect("pending step");
         assert!((delta - 9.0).abs() < 1e-12);
         assert!((learner.q.get(s0, Action::Forward) - 9.0).abs() < 1e-12);
         assert!(!memory.has_pending_step());
-        assert!(!memory.add_user_reward(5.0));
+        assert!(!memory.add_user_reward(5.0, None));
     }
 
     #[test]
@@ -812,7 +1075,7 @@ mod tests {
                 reason: ChoiceReason::Blend,
             };
             let mut memory = EpisodeMemory::new();
-            memory.record_step(s0, blend, 8.0);
+            memory.record_step(s0, blend, 8.0, 0, None);
             let delta = learner.learn(&mut memory, None).expect("pending step");
             assert!((delta - 8.0).abs() < 1e-12);
             assert!((learner.q.get(s0, Action::Forward) - expected.0).abs() < 1e-12);
@@ -828,7 +1091,7 @@ mod tests {
         learner.q.set(s1, Action::Forward, 8.0);
         let forward = learner.commanded(Action::Forward);
         let mut memory = EpisodeMemory::new();
-        memory.record_step(s0, forward, -1.0);
+        memory.record_step(s0, forward, -1.0, 0, None);
         assert!(memory.continue_decision(-1.0, 0.5));
         assert!(memory.continue_decision(-1.0, 0.5));
         // Three steps: reward -1 - 0.5 - 0.25 = -1.75; next valued 0.5^3 * 8 = 1.

@@ -6,11 +6,13 @@
 //!
 //! Read in this order: [`action`], [`similarity`] (Eqs. 3 and 4), [`states`],
 //! [`blend`] (Eq. 5), [`sarsa`] (Eqs. 6-9), [`reward`] (Eq. 10), [`teaching`],
+//! [`credit`] (which decisions a late word is about, after TAMER),
 //! [`learner`] (choosing and updating, step by step), [`shield`] (random
 //! actions limited to safe ones, not in the paper).
 
 pub mod action;
 pub mod blend;
+pub mod credit;
 pub mod learner;
 pub mod novelty;
 pub mod reward;
@@ -21,7 +23,10 @@ pub mod states;
 pub mod teaching;
 
 pub use action::{Action, ActionVelocities, N_ACTIONS};
-pub use learner::{ActionChoice, ActionMode, ChoiceReason, EpisodeMemory, Learner, LearnerParams};
+pub use credit::{CreditRule, DelayDistribution, FeedbackTiming};
+pub use learner::{
+    ActionChoice, ActionMode, ChoiceReason, EpisodeMemory, Forgotten, Learner, LearnerParams,
+};
 pub use reward::RewardParams;
 
-pub use teaching::{Qualifier, TeachingEvent, TimedTeachingEvent};
+pub use teaching::{Qualifier, TeachingEvent};

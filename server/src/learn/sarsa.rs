@@ -153,6 +153,16 @@ impl EligibilityTraces {
             .map_or(0.0, |&(_, _, e)| e)
     }
 
+    /// Every pair with a trace: (state, action, e).
+    pub fn entries(&self) -> &[(StateId, Action, f64)] {
+        &self.entries
+    }
+
+    /// Drops the trace of one pair.
+    pub fn remove(&mut self, state: StateId, action: Action) {
+        self.entries.retain(|&(s, a, _)| s != state || a != action);
+    }
+
     /// Forgets every trace.
     pub fn clear(&mut self) {
         self.entries.clear();

@@ -2,9 +2,8 @@
 //! interpreted (the speech interpreter turns words into these).
 //!
 //! Feedback is designed to arrive late and sometimes wrong (TAMER, COACH, policy
-//! shaping): every event names the step it is about, so a later credit-assignment
-//! rule can spread or discount it without changing this type. Today the learner
-//! applies each reward to the step it arrives on, as the paper does (Eq. 10).
+//! shaping): the learner credits a reward to the decisions it is about by its
+//! timing ([`super::credit`]), and "forget that" undoes the last event.
 
 use super::action::Action;
 
@@ -75,16 +74,8 @@ pub enum TeachingEvent {
     },
     /// "fin"/"para": stop; ends a trace.
     Stop,
-}
-
-/// A teaching event stamped with the step it was given on and the step it is
-/// about (equal today; a delayed-feedback model may set `about_step` earlier).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TimedTeachingEvent {
-    /// The event itself.
-    pub event: TeachingEvent,
-    /// Step number of the episode at which it arrived.
-    pub given_at_step: u32,
-    /// Step number the teacher meant.
-    pub about_step: u32,
+    /// "olvida eso" / "forget that": undo the last teaching event (its
+    /// reward, or the command and what was learned from it; the rule is
+    /// [`super::Learner::forget_last_teaching`]'s).
+    Forget,
 }

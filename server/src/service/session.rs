@@ -31,7 +31,7 @@ use crate::interpret::{
     interpret, interpret_heard, CommandWord, HeardWord, Interpretation, InterpretationKind, Phase,
     Vocabulary,
 };
-use crate::learn::{Action, Learner, TeachingEvent};
+use crate::learn::{Action, FeedbackTiming, Learner, TeachingEvent};
 use crate::service::clock::{now_rfc3339, unix_ms_now};
 use crate::service::convert::{end_reason_name, state_rows, state_wires, step_row, step_wire};
 use crate::service::error::ApiError;
@@ -532,7 +532,15 @@ impl SessionTask {
                 let result = match self.running.as_mut() {
                     None => Err(ApiError::Conflict("no episode is running".into())),
                     Some(running) => {
-                        apply_teaching(&mut running.episode, &TeachingEvent::Stop);
+                        let now = FeedbackTiming::About {
+                            moment_s: running.episode.clock_s(),
+                        };
+                        apply_teaching(
+                            &mut self.learner,
+                            &mut running.episode,
+                            &TeachingEvent::Stop,
+                            now,
+                        );
                         self.end_episode().await
                     }
                 };
@@ -850,7 +858,15 @@ impl SessionTask {
         };
         self.metrics.count_episode_end();
         if running.episode.ended.is_none() {
-            apply_teaching(&mut running.episode, &TeachingEvent::Stop);
+            let now = FeedbackTiming::About {
+                moment_s: running.episode.clock_s(),
+            };
+            apply_teaching(
+                &mut self.learner,
+                &mut running.episode,
+                &TeachingEvent::Stop,
+                now,
+            );
         }
         finish_episode(
             &self.params.sim,
@@ -982,7 +998,12 @@ impl SessionTask {
         let step_idx = self.running.as_ref().map(|r| i64::from(r.episode.step_idx));
         if let Some(running) = self.running.as_mut() {
             for event in &interpretation.events {
-                let outcome = apply_teaching(&mut running.episode, event);
+                // Heard now; the credit rule places the moment it is about.
+                let timing = FeedbackTiming::Heard {
+                    heard_at_s: running.episode.clock_s(),
+                };
+                let outcome =
+                    apply_teaching(&mut self.learner, &mut running.episode, event, timing);
                 if let Some(row) = running.pending_row.as_mut() {
                     row.user_reward += outcome.reward_applied;
                 }

@@ -83,7 +83,7 @@ pub fn run_trace(
                 current = Some(action);
                 n_commands += 1;
             }
-            Some(TeachingEvent::Qualify { .. }) | None => {}
+            Some(TeachingEvent::Qualify { .. } | TeachingEvent::Forget) | None => {}
         }
         let velocity = current
             .map(|action| velocities.of(action))

@@ -9,6 +9,8 @@
 //!   "excellent", "terrible", "goal") from the progress it sees along its
 //!   route and the robot's clearance, and commands an action when the robot is
 //!   stuck;
+//! - [`human`] paces it as a person: a word every few seconds about what a
+//!   person can see, arriving 0.5 to 1.6 s late;
 //! - it makes mistakes at configurable rates: a command heard as another
 //!   action, a qualifier heard or said as its opposite.
 //!
@@ -22,6 +24,7 @@
 
 pub mod clearance_grid;
 pub mod controller;
+pub mod human;
 pub mod memory;
 pub mod mistakes;
 pub mod params;
@@ -35,6 +38,7 @@ mod fixtures;
 pub use controller::{
     heading_error_rad, lookahead_point, steering_action, trace_controller_action,
 };
+pub use human::{HumanParams, HumanTeacher, WordInFlight};
 pub use memory::TeacherMemory;
 pub use params::TeacherParams;
 pub use planner::{plan_route, PlanError};
