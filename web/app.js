@@ -182,6 +182,22 @@ async function loadVocabulary(language) {
     button.addEventListener('click', () => sendLive({ type: 'qualifier', word }));
     qualifiers.append(button);
   }
+  // "forget that" takes the last word back: sent as the words themselves,
+  // as if typed, so it is interpreted like any utterance.
+  const forget = phraseFor('forget');
+  if (forget) {
+    const button = document.createElement('button');
+    button.textContent = `↶ ${forget}`;
+    button.id = 'forget';
+    button.title = 'take back the last command or qualifier (F)';
+    button.addEventListener('click', sayForget);
+    qualifiers.append(button);
+  }
+}
+
+function sayForget() {
+  const forget = phraseFor('forget');
+  if (forget) sendLive({ type: 'transcript', text: forget });
 }
 
 function phraseFor(meaning) {
@@ -251,7 +267,7 @@ function onLiveMessage(message) {
       scheduleQValues(message.state_id);
       break;
     case 'interpretation':
-      addHeard(describeInterpretation(message), message.kind === 'unknown' || message.kind === 'uncertain' ? message.kind : '');
+      addHeard(describeInterpretation(message), ['unknown', 'uncertain', 'forget'].includes(message.kind) ? message.kind : '');
       break;
     case 'episode_started':
       page.lastTrail = page.trail;
@@ -277,8 +293,15 @@ function describeInterpretation(i) {
   // guessed and ask again, rather than act on a mishearing.
   if (i.kind === 'uncertain') {
     const guess = i.guess || {};
-    const meant = guess.action || guess.qualifier || i.words.join(' ');
+    const meant = guess.action || guess.qualifier || (guess.kind === 'forget' ? 'forget' : i.words.join(' '));
     return `heard “${meant}”? not applied, say it again`;
+  }
+  // "forget that" undoes the last word; with nothing to undo (and no
+  // command after it) nothing happens, and the list says so.
+  if (i.kind === 'forget') {
+    const did = i.action ? `forget, then ${i.action}` : 'forget the last word';
+    const nothing = i.action ? ' (not applied)' : ' (nothing to forget)';
+    return `“${i.text}” → ${did}${i.applied ? '' : nothing}`;
   }
   const what = [];
   if (i.qualifier) what.push(`${i.qualifier}${i.reward != null ? ` ${i.reward > 0 ? '+' : ''}${i.reward}` : ''}`);
@@ -664,6 +687,7 @@ function wire() {
     if (keys[event.key]) { event.preventDefault(); sendLive({ type: 'command', action: keys[event.key] }); }
     if (event.key === 'g' && phraseFor('good')) sendLive({ type: 'qualifier', word: phraseFor('good') });
     if (event.key === 'b' && phraseFor('bad')) sendLive({ type: 'qualifier', word: phraseFor('bad') });
+    if (event.key === 'f' || event.key === 'F') sayForget();
     if (event.key === ' ') { event.preventDefault(); startTalking(); }
   });
   document.addEventListener('keyup', (event) => {

@@ -54,6 +54,10 @@ MEANINGS = [
     "good", "bad", "excellent", "terrible", "goal",
 ]
 COMMANDS = {"forward", "backward", "left", "right", "stop"}
+# Meanings a vocabulary may hold beyond those the corpora measure: "forget"
+# ("forget that") has no embedded lines, and a non-command line must not hold
+# it any more than another phrase.
+VOCABULARY_MEANINGS = MEANINGS + ["forget"]
 
 MIN_NON_COMMAND = 220
 MIN_EMBEDDED = 120
@@ -156,7 +160,7 @@ class Vocabulary:
         self.phrases = {}
         for entry in data["entry"]:
             meaning = entry["meaning"].strip()
-            if meaning not in MEANINGS:
+            if meaning not in VOCABULARY_MEANINGS:
                 raise ValueError(f"{path}: unknown meaning {meaning!r}")
             for phrase in entry["phrases"]:
                 words = tuple(normalize(phrase).split())
@@ -204,7 +208,7 @@ def negation_effect(meaning):
         return "bad"
     if meaning == "goal":
         return "dropped"
-    return None  # commands, bad, terrible: never negated
+    return None  # commands, bad, terrible, forget: never negated
 
 
 def negation_before(vocab, clause, qualifier_start, previous):
@@ -213,7 +217,7 @@ def negation_before(vocab, clause, qualifier_start, previous):
         is_negation = clause[idx] in vocab.negations
         if previous is not None and idx < previous.end:
             ends_in_negation = is_negation and idx + 1 == previous.end
-            is_qualifier = previous.meaning not in COMMANDS
+            is_qualifier = previous.meaning not in COMMANDS and previous.meaning != "forget"
             if ends_in_negation and is_qualifier:
                 return previous.start, True
             return None

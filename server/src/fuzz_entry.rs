@@ -338,6 +338,10 @@ fn check_every_phrase_is_heard_alone(vocabulary: &Vocabulary) {
                 assert_eq!(heard.qualifier, Some(qualifier), "phrase {phrase:?}");
                 assert_eq!(heard.reward, phrase.reward, "phrase {phrase:?}");
             }
+            Meaning::Forget => {
+                assert_eq!(heard.kind, InterpretationKind::Forget, "phrase {phrase:?}");
+                assert_eq!(heard.events, [TeachingEvent::Forget], "phrase {phrase:?}");
+            }
         }
     }
 }
@@ -373,7 +377,16 @@ fn check_interpretations(vocabulary: &Vocabulary, text: &str) {
         );
     }
     let heard = &learn;
+    // "forget that" judges nothing: its utterance has no qualifier.
+    let forget_said = heard.words.iter().any(|words| {
+        vocabulary
+            .phrases()
+            .iter()
+            .any(|phrase| phrase.meaning == Meaning::Forget && phrase.text == *words)
+    });
+    assert!(!forget_said || heard.qualifier.is_none(), "{text:?}");
     let expected_kind = match (heard.action, heard.qualifier) {
+        _ if forget_said => InterpretationKind::Forget,
         (Some(_), _) => InterpretationKind::Command,
         (None, Some(_)) => InterpretationKind::Qualifier,
         (None, None) => InterpretationKind::Unknown,
@@ -412,9 +425,11 @@ fn check_interpretations(vocabulary: &Vocabulary, text: &str) {
 }
 
 /// The events of a phase that teaches (`with_rewards`) or evaluates: at most
-/// one reward, then at most one command, which comes last.
+/// one forget, which comes first and only in an utterance of kind forget,
+/// then at most one reward, then at most one command, which comes last.
 fn check_teaching_events(heard: &Interpretation, events: &[TeachingEvent], with_rewards: bool) {
     let mut qualifies = 0;
+    let mut forgets = 0;
     for (event_idx, event) in events.iter().enumerate() {
         let is_last = event_idx + 1 == events.len();
         match *event {
@@ -424,7 +439,11 @@ fn check_teaching_events(heard: &Interpretation, events: &[TeachingEvent], with_
                 assert_eq!(Some(reward), heard.reward, "{events:?}");
                 qualifies += 1;
             }
-            TeachingEvent::Forget => assert!(is_last, "{events:?}"),
+            TeachingEvent::Forget => {
+                assert_eq!(event_idx, 0, "{events:?}");
+                assert_eq!(heard.kind, InterpretationKind::Forget, "{events:?}");
+                forgets += 1;
+            }
             TeachingEvent::Command { action, qualifier } => {
                 assert!(is_last, "{events:?}");
                 assert_eq!(
@@ -446,7 +465,7 @@ fn check_teaching_events(heard: &Interpretation, events: &[TeachingEvent], with_
         }
     }
     assert!(qualifies <= 1, "{events:?}");
-    let commands = events.len() - qualifies;
+    let commands = events.len() - qualifies - forgets;
     assert_eq!(commands, usize::from(heard.action.is_some()), "{events:?}");
     if with_rewards && heard.qualifier.is_some() {
         let rewarded = qualifies == 1

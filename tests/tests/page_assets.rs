@@ -66,6 +66,7 @@ async fn a_vocabulary_lists_every_meaning_with_its_phrases_and_rewards() {
             "bad",
             "terrible",
             "goal",
+            "forget",
         ] {
             assert!(meanings.contains(&meaning), "{language} lacks {meaning}");
         }

@@ -138,6 +138,33 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         heard.as_str().is_some_and(|t| t.contains("left")),
         "{heard}"
     );
+    // F (the "forget that" button's shortcut) takes the command back: the
+    // heard list says so, and the trace waits for the next command.
+    let forget_label = browser
+        .execute(
+            "return document.getElementById('forget').textContent;",
+            json!([]),
+        )
+        .await
+        .expect("label");
+    assert_eq!(forget_label, "↶ olvida eso", "{forget_label}");
+    browser.press_key("f").await.expect("F");
+    browser
+        .wait_until(
+            "the forget in the heard list",
+            "return [...document.querySelectorAll('#heard li.forget')].some((li) => li.textContent.includes('olvida eso') && !li.textContent.includes('nothing'));",
+            WAIT,
+        )
+        .await
+        .expect("the page shows the forget");
+    browser
+        .wait_until(
+            "the robot waiting",
+            "const t = document.getElementById('robot-info').textContent; return t !== '' && !['forward', 'backward', 'left', 'right'].some((a) => t.includes(a));",
+            WAIT,
+        )
+        .await
+        .expect("the forgotten command no longer drives the robot");
     browser.click("#stop").await.expect("stop");
     browser
         .wait_until(

@@ -28,8 +28,12 @@ fn vocabulary_phrases(language: &str) -> Vec<(String, String)> {
     phrases
 }
 
-/// The meaning an interpretation found: the command's action or the qualifier.
+/// The meaning an interpretation found: "forget" (alone), the command's
+/// action or the qualifier.
 fn heard_meaning(interpretation: &Value) -> Option<String> {
+    if interpretation["kind"] == "forget" && interpretation["action"].is_null() {
+        return Some("forget".to_string());
+    }
     interpretation["action"]
         .as_str()
         .or_else(|| interpretation["qualifier"].as_str())

@@ -128,7 +128,7 @@ pub fn event_meanings(event: &TeachingEvent) -> Vec<Meaning> {
         TeachingEvent::Qualify { qualifier, .. } => vec![Meaning::Qualifier(qualifier)],
         TeachingEvent::Stop => vec![Meaning::Command(CommandWord::Stop)],
         // The simulated teacher never takes its words back.
-        TeachingEvent::Forget => Vec::new(),
+        TeachingEvent::Forget => vec![Meaning::Forget],
     }
 }
 

@@ -13,9 +13,9 @@
 //!
 //! An utterance is understood when what the session would apply (after the
 //! confidence gate of the listen mode) is exactly what the interpreter finds
-//! in its written text: the same command and the same qualifier, nothing
-//! more. A false teaching event is a command or qualifier applied from a
-//! non-command sentence. Both listen modes are scored on the same decoding:
+//! in its written text: the same command, the same qualifier and "forget
+//! that" or not, nothing more. A false teaching event is a command, a
+//! qualifier or a "forget that" applied from a non-command sentence. Both listen modes are scored on the same decoding:
 //! they differ only in the confidence the words of interest need.
 //!
 //! IO edge: runs espeak-ng and sox, and times the decoders.
@@ -100,8 +100,9 @@ fn corpus_lines(text: &str) -> impl Iterator<Item = &str> {
         .filter(|line| !line.is_empty() && !line.starts_with('#'))
 }
 
-/// What an utterance teaches: its last command and last qualifier.
-type Taught = (Option<CommandWord>, Option<Qualifier>);
+/// What an utterance teaches: its last command, its last qualifier, and
+/// whether it says "forget that".
+type Taught = (Option<CommandWord>, Option<Qualifier>, bool);
 
 /// Counts of one corpus in one listen mode.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -234,7 +235,7 @@ fn applied(
     finals: &[FinalResult],
     min_confidence: f64,
 ) -> (Taught, usize, bool) {
-    let mut taught: Taught = (None, None);
+    let mut taught: Taught = (None, None, false);
     let mut n_events = 0;
     let mut uncertain = false;
     for result in finals {
@@ -246,8 +247,15 @@ fn applied(
             min_confidence,
         );
         uncertain |= heard.kind == InterpretationKind::Uncertain;
-        n_events += usize::from(heard.action.is_some()) + usize::from(heard.qualifier.is_some());
-        taught = (heard.action.or(taught.0), heard.qualifier.or(taught.1));
+        let forgets = heard.kind == InterpretationKind::Forget;
+        n_events += usize::from(heard.action.is_some())
+            + usize::from(heard.qualifier.is_some())
+            + usize::from(forgets);
+        taught = (
+            heard.action.or(taught.0),
+            heard.qualifier.or(taught.1),
+            forgets || taught.2,
+        );
     }
     (taught, n_events, uncertain)
 }
@@ -261,8 +269,14 @@ fn score(
     scores: &mut [CorpusScore; 2],
 ) {
     let written = interpret(vocabulary, text, Phase::Learn);
-    let expected: Taught = (written.action, written.qualifier);
-    let n_expected = usize::from(expected.0.is_some()) + usize::from(expected.1.is_some());
+    let expected: Taught = (
+        written.action,
+        written.qualifier,
+        written.kind == InterpretationKind::Forget,
+    );
+    let n_expected = usize::from(expected.0.is_some())
+        + usize::from(expected.1.is_some())
+        + usize::from(expected.2);
     for (mode_idx, mode) in MODES.into_iter().enumerate() {
         let (taught, n_events, uncertain) =
             applied(vocabulary, &decoded.finals, engine.min_confidence(mode));

@@ -530,3 +530,119 @@ fn a_correction_between_two_commands_makes_the_later_win_without_judging_the_rob
         (left, Some(Qualifier::Bad))
     );
 }
+
+fn korean() -> Vocabulary {
+    Vocabulary::builtin("ko").expect("Korean is built in")
+}
+
+/// The kind and events of `text` in a learning episode.
+fn kind_and_events(
+    vocabulary: &Vocabulary,
+    text: &str,
+) -> (InterpretationKind, Vec<TeachingEvent>) {
+    let heard = interpret(vocabulary, text, Phase::Learn);
+    (heard.kind, heard.events)
+}
+
+#[test]
+fn every_forget_phrase_of_every_language_undoes_the_last_event() {
+    let forget = (InterpretationKind::Forget, vec![TeachingEvent::Forget]);
+    for (vocabulary, phrases, n_listed) in [
+        (
+            english(),
+            &["Forget that", "forget it", "Undo that.", "scratch that"][..],
+            4,
+        ),
+        (
+            spanish(),
+            &["Olvida eso", "olvídalo", "olvidalo", "Deshaz eso"][..],
+            3,
+        ),
+        (korean(), &["잊어버려"][..], 1),
+    ] {
+        for phrase in phrases {
+            assert_eq!(
+                kind_and_events(&vocabulary, phrase),
+                forget,
+                "{}: {phrase:?}",
+                vocabulary.language()
+            );
+        }
+        let listed = vocabulary
+            .phrases()
+            .iter()
+            .filter(|phrase| phrase.meaning == Meaning::Forget)
+            .count();
+        assert_eq!(listed, n_listed, "{}", vocabulary.language());
+    }
+}
+
+#[test]
+fn olvida_eso_inside_a_sentence_is_found_and_a_command_after_it_follows() {
+    let spanish = spanish();
+    let forget = (InterpretationKind::Forget, vec![TeachingEvent::Forget]);
+    assert_eq!(kind_and_events(&spanish, "vale, olvida eso"), forget);
+    assert_eq!(kind_and_events(&spanish, "no, no, olvídalo"), forget);
+    assert_eq!(
+        kind_and_events(&spanish, "olvida eso y gira a la izquierda"),
+        (
+            InterpretationKind::Forget,
+            vec![
+                TeachingEvent::Forget,
+                TeachingEvent::Command {
+                    action: Action::Left,
+                    qualifier: None
+                }
+            ]
+        )
+    );
+    // A command said just before is what it takes back.
+    assert_eq!(
+        kind_and_events(&spanish, "a la derecha... olvídalo"),
+        (InterpretationKind::Forget, Vec::new())
+    );
+}
+
+#[test]
+fn forget_that_in_english_and_korean_follows_the_same_rules() {
+    let english = english();
+    let forget = (InterpretationKind::Forget, vec![TeachingEvent::Forget]);
+    assert_eq!(kind_and_events(&english, "no no no, forget that"), forget);
+    assert_eq!(
+        kind_and_events(&english, "scratch that, turn right"),
+        (
+            InterpretationKind::Forget,
+            vec![
+                TeachingEvent::Forget,
+                TeachingEvent::Command {
+                    action: Action::Right,
+                    qualifier: None
+                }
+            ]
+        )
+    );
+    assert_eq!(
+        kind_and_events(&english, "turn left... forget it"),
+        (InterpretationKind::Forget, Vec::new())
+    );
+    // "don't forget" means nothing.
+    assert_eq!(
+        kind_and_events(&english, "don't forget that"),
+        (InterpretationKind::Unknown, Vec::new())
+    );
+    let korean = korean();
+    assert_eq!(kind_and_events(&korean, "아니야, 잊어버려"), forget);
+    assert_eq!(
+        kind_and_events(&korean, "잊어버려, 왼쪽"),
+        (
+            InterpretationKind::Forget,
+            vec![
+                TeachingEvent::Forget,
+                TeachingEvent::Command {
+                    action: Action::Left,
+                    qualifier: None
+                }
+            ]
+        )
+    );
+}

@@ -1,9 +1,10 @@
 //! One utterance interpreted in the light of the learning phase: what was said
-//! (a command, a qualifier, both, or nothing) and what the episode should apply.
+//! (a command, a qualifier, both, "forget that", or nothing) and what the
+//! episode should apply.
 
 use crate::learn::{Qualifier, TeachingEvent};
 
-use super::matching::find_phrases;
+use super::matching::{find_phrases, FoundPhrase};
 use super::meaning::{CommandWord, Meaning};
 use super::normalize::normalize;
 use super::vocabulary::Vocabulary;
@@ -49,6 +50,9 @@ pub enum InterpretationKind {
     Command,
     /// Only a qualifier was said.
     Qualifier,
+    /// "forget that" was said: the teacher takes back their last word,
+    /// perhaps before a new command ([`interpret`] has the rules).
+    Forget,
     /// No word of interest was found.
     Unknown,
     /// Words of interest were heard, but the recognizer was not sure enough
@@ -58,12 +62,22 @@ pub enum InterpretationKind {
 }
 
 impl InterpretationKind {
+    /// Every kind, in the order the wire documents them.
+    pub const ALL: [InterpretationKind; 5] = [
+        InterpretationKind::Command,
+        InterpretationKind::Qualifier,
+        InterpretationKind::Forget,
+        InterpretationKind::Unknown,
+        InterpretationKind::Uncertain,
+    ];
+
     /// Lower-case name, as used on the wire: `"command"`, `"qualifier"`,
-    /// `"unknown"`, `"uncertain"`.
+    /// `"forget"`, `"unknown"`, `"uncertain"`.
     pub fn name(self) -> &'static str {
         match self {
             InterpretationKind::Command => "command",
             InterpretationKind::Qualifier => "qualifier",
+            InterpretationKind::Forget => "forget",
             InterpretationKind::Unknown => "unknown",
             InterpretationKind::Uncertain => "uncertain",
         }
@@ -73,15 +87,17 @@ impl InterpretationKind {
 /// One utterance, interpreted.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Interpretation {
-    /// Command, qualifier or unknown.
+    /// Command, qualifier, forget or unknown.
     pub kind: InterpretationKind,
     /// Every phrase found, normalized, in the order spoken, including any that a
     /// later one overrides; a negated qualifier appears with its negation
     /// ("no esta bien").
     pub words: Vec<String>,
-    /// The command understood: the last one said.
+    /// The command understood: the last one said (after "forget that",
+    /// the one said after it, if any).
     pub action: Option<CommandWord>,
-    /// The qualifier understood: the last one said.
+    /// The qualifier understood: the last one said; `None` in an utterance
+    /// that says "forget that", which judges nothing.
     pub qualifier: Option<Qualifier>,
     /// The reward R_U of `qualifier`, from the vocabulary.
     pub reward: Option<f64>,
@@ -95,7 +111,7 @@ pub struct Interpretation {
 /// What an uncertain utterance would have meant.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Guess {
-    /// Command or qualifier.
+    /// Command, qualifier or forget.
     pub kind: InterpretationKind,
     /// The command it would have been.
     pub action: Option<CommandWord>,
@@ -178,7 +194,17 @@ pub fn interpret_heard(
 /// - One utterance yields at most one command and at most one qualifier. If
 ///   several commands are said the last wins ("izquierda... no, derecha" is
 ///   right: the teacher corrected themselves); likewise for qualifiers.
-/// - Kind is [`InterpretationKind::Command`] when there is a command (stop
+/// - "forget that" takes the teacher's last word back. Said after a command
+///   of the same utterance ("go left... forget that"), it takes back that
+///   command, which is dropped, and nothing earlier is undone. Otherwise
+///   ("forget that", "no, forget that", "forget that, go left") it undoes the
+///   last teaching event already applied: a [`TeachingEvent::Forget`], which
+///   comes first, before the command said after it. Qualifiers in an
+///   utterance that says "forget that" are dropped (a retraction is not a
+///   judgement: "no, forget that" must not punish the robot), and saying it
+///   twice in a row is said once: one utterance undoes at most one event.
+/// - Kind is [`InterpretationKind::Forget`] when "forget that" was said,
+///   else [`InterpretationKind::Command`] when there is a command (stop
 ///   included), [`InterpretationKind::Qualifier`] when there is only a
 ///   qualifier, [`InterpretationKind::Unknown`] when nothing was found.
 /// - In [`Phase::Trace`] and [`Phase::Learn`] the events are: for an action,
@@ -190,39 +216,105 @@ pub fn interpret_heard(
 ///   qualifier goes out as a `Qualify` with its reward, just before a `Command`
 ///   without qualifier.
 /// - In [`Phase::Evaluate`] only the command goes out (`Command` without
-///   qualifier, or `Stop`): nothing is learned, but the robot still obeys.
+///   qualifier, or `Stop`), after a `Forget` if one was said: nothing is
+///   learned, but the robot still obeys, and a command it was given can be
+///   taken back (the episode then returns to its policy).
 /// - In [`Phase::Idle`] everything above is reported but there are no events.
 pub fn interpret(vocabulary: &Vocabulary, text: &str, phase: Phase) -> Interpretation {
     let found = find_phrases(vocabulary, text);
-    let action = found.iter().rev().find_map(|phrase| match phrase.meaning {
-        Meaning::Command(command) => Some(command),
-        Meaning::Qualifier(_) => None,
-    });
-    let judged = found.iter().rev().find_map(|phrase| match phrase.meaning {
-        Meaning::Qualifier(qualifier) => {
-            Some((qualifier, phrase.reward.unwrap_or(qualifier.reward())))
-        }
-        Meaning::Command(_) => None,
-    });
-    let kind = match (action, judged) {
-        (Some(_), _) => InterpretationKind::Command,
-        (None, Some(_)) => InterpretationKind::Qualifier,
-        (None, None) => InterpretationKind::Unknown,
+    let said = weigh_phrases(&found);
+    let kind = match (said.forget_said, said.action, said.judged) {
+        (true, _, _) => InterpretationKind::Forget,
+        (false, Some(_), _) => InterpretationKind::Command,
+        (false, None, Some(_)) => InterpretationKind::Qualifier,
+        (false, None, None) => InterpretationKind::Unknown,
     };
+    let forget = said.forgets_earlier.then_some(TeachingEvent::Forget);
     let events = match phase {
-        Phase::Trace | Phase::Learn => teaching_events(action, judged),
-        // Evaluation learns nothing, but a robot obeys "stop" and a command.
-        Phase::Evaluate => teaching_events(action, None),
+        Phase::Trace | Phase::Learn => forget
+            .into_iter()
+            .chain(teaching_events(said.action, said.judged))
+            .collect(),
+        // Evaluation learns nothing, but a robot obeys "stop" and a command,
+        // and a command can be taken back.
+        Phase::Evaluate => forget
+            .into_iter()
+            .chain(teaching_events(said.action, None))
+            .collect(),
         Phase::Idle => Vec::new(),
     };
     Interpretation {
         kind,
         words: found.into_iter().map(|phrase| phrase.words).collect(),
-        action,
-        qualifier: judged.map(|(qualifier, _)| qualifier),
-        reward: judged.map(|(_, reward)| reward),
+        action: said.action,
+        qualifier: said.judged.map(|(qualifier, _)| qualifier),
+        reward: said.judged.map(|(_, reward)| reward),
         events,
         guess: None,
+    }
+}
+
+/// What an utterance's phrases come to, by [`interpret`]'s rules.
+struct Said {
+    /// The command that stands.
+    action: Option<CommandWord>,
+    /// The qualifier that stands, with its reward.
+    judged: Option<(Qualifier, f64)>,
+    /// A "forget that" phrase was said.
+    forget_said: bool,
+    /// It takes back an event already applied (not a command of its own
+    /// utterance).
+    forgets_earlier: bool,
+}
+
+/// Weighs the phrases found, in the order spoken: the last command and the
+/// last qualifier, unless "forget that" was said; then the command said
+/// before it is taken back, or else an earlier event, and no qualifier stands.
+fn weigh_phrases(found: &[FoundPhrase]) -> Said {
+    let forget_said = found.iter().any(|phrase| phrase.meaning == Meaning::Forget);
+    if !forget_said {
+        let action = found.iter().rev().find_map(|phrase| match phrase.meaning {
+            Meaning::Command(command) => Some(command),
+            Meaning::Qualifier(_) | Meaning::Forget => None,
+        });
+        let judged = found.iter().rev().find_map(|phrase| match phrase.meaning {
+            Meaning::Qualifier(qualifier) => {
+                Some((qualifier, phrase.reward.unwrap_or(qualifier.reward())))
+            }
+            Meaning::Command(_) | Meaning::Forget => None,
+        });
+        return Said {
+            action,
+            judged,
+            forget_said,
+            forgets_earlier: false,
+        };
+    }
+    let mut action = None;
+    let mut forgets_earlier = false;
+    let mut last_was_forget = false;
+    for phrase in found {
+        match phrase.meaning {
+            Meaning::Command(command) => {
+                action = Some(command);
+                last_was_forget = false;
+            }
+            // "forget that, forget it" is said once.
+            Meaning::Forget if last_was_forget => {}
+            Meaning::Forget => {
+                if action.take().is_none() {
+                    forgets_earlier = true;
+                }
+                last_was_forget = true;
+            }
+            Meaning::Qualifier(_) => {}
+        }
+    }
+    Said {
+        action,
+        judged: None,
+        forget_said,
+        forgets_earlier,
     }
 }
 
@@ -292,6 +384,9 @@ mod tests {
             [[entry]]
             meaning = "goal"
             phrases = ["objetivo"]
+            [[entry]]
+            meaning = "forget"
+            phrases = ["olvida eso", "olvídalo"]
             "#,
         )
         .expect("valid vocabulary")
@@ -462,6 +557,112 @@ mod tests {
         );
     }
 
+    const LEFT: TeachingEvent = TeachingEvent::Command {
+        action: Action::Left,
+        qualifier: None,
+    };
+
+    #[test]
+    fn forget_alone_is_one_forget_event_that_judges_nothing() {
+        for phase in [Phase::Trace, Phase::Learn] {
+            let heard = interpret(&vocabulary(), "¡Olvídalo!", phase);
+            assert_eq!(heard.kind, InterpretationKind::Forget);
+            assert_eq!(heard.words, ["olvidalo"]);
+            assert_eq!(
+                (heard.action, heard.qualifier, heard.reward),
+                (None, None, None)
+            );
+            assert_eq!(heard.events, [TeachingEvent::Forget]);
+        }
+    }
+
+    #[test]
+    fn a_qualifier_said_with_forget_is_dropped_so_no_forget_that_does_not_punish() {
+        for text in [
+            "no, olvida eso",
+            "olvida eso, bien",
+            "mal... olvídalo, genial",
+        ] {
+            let heard = interpret(&vocabulary(), text, Phase::Learn);
+            assert_eq!(heard.kind, InterpretationKind::Forget, "{text:?}");
+            assert_eq!((heard.qualifier, heard.reward), (None, None), "{text:?}");
+            assert_eq!(heard.events, [TeachingEvent::Forget], "{text:?}");
+        }
+        // The words are still reported as heard.
+        let heard = interpret(&vocabulary(), "no, olvida eso", Phase::Learn);
+        assert_eq!(heard.words, ["no", "olvida eso"]);
+    }
+
+    #[test]
+    fn a_command_after_forget_applies_after_it() {
+        let heard = interpret(&vocabulary(), "olvida eso, a la izquierda", Phase::Trace);
+        assert_eq!(heard.kind, InterpretationKind::Forget);
+        assert_eq!(heard.action, Some(CommandWord::Action(Action::Left)));
+        assert_eq!(heard.events, [TeachingEvent::Forget, LEFT]);
+        let heard = interpret(&vocabulary(), "olvida eso, bien, fin", Phase::Learn);
+        assert_eq!(heard.action, Some(CommandWord::Stop));
+        assert_eq!(heard.events, [TeachingEvent::Forget, TeachingEvent::Stop]);
+    }
+
+    #[test]
+    fn forget_after_a_command_of_its_utterance_takes_back_that_command_only() {
+        // Nothing earlier is undone, and the command is not applied.
+        let heard = interpret(&vocabulary(), "derecha... no, olvídalo", Phase::Trace);
+        assert_eq!(heard.kind, InterpretationKind::Forget);
+        assert_eq!(heard.action, None);
+        assert!(heard.events.is_empty(), "{:?}", heard.events);
+        // A command after the retraction still goes out, alone.
+        let heard = interpret(
+            &vocabulary(),
+            "derecha, olvida eso, izquierda",
+            Phase::Trace,
+        );
+        assert_eq!(heard.action, Some(CommandWord::Action(Action::Left)));
+        assert_eq!(heard.events, [LEFT]);
+        // A forget before the command and one after: the first undoes an
+        // earlier event, the second takes the command back.
+        let heard = interpret(
+            &vocabulary(),
+            "olvida eso, izquierda, olvídalo",
+            Phase::Trace,
+        );
+        assert_eq!(heard.action, None);
+        assert_eq!(heard.events, [TeachingEvent::Forget]);
+    }
+
+    #[test]
+    fn forget_said_twice_in_a_row_undoes_one_event() {
+        let heard = interpret(&vocabulary(), "olvida eso, olvídalo", Phase::Learn);
+        assert_eq!(heard.words, ["olvida eso", "olvidalo"]);
+        assert_eq!(heard.events, [TeachingEvent::Forget]);
+        let heard = interpret(&vocabulary(), "olvida eso, no, olvida eso", Phase::Learn);
+        assert_eq!(heard.events, [TeachingEvent::Forget]);
+    }
+
+    #[test]
+    fn an_evaluated_robot_can_forget_a_command_and_an_idle_one_applies_nothing() {
+        let heard = interpret(&vocabulary(), "bien, olvida eso", Phase::Evaluate);
+        assert_eq!(heard.kind, InterpretationKind::Forget);
+        assert_eq!(heard.events, [TeachingEvent::Forget]);
+        let heard = interpret(&vocabulary(), "olvida eso, izquierda", Phase::Evaluate);
+        assert_eq!(heard.events, [TeachingEvent::Forget, LEFT]);
+        let heard = interpret(&vocabulary(), "olvida eso, izquierda", Phase::Idle);
+        assert_eq!(heard.kind, InterpretationKind::Forget);
+        assert_eq!(heard.action, Some(CommandWord::Action(Action::Left)));
+        assert!(heard.events.is_empty());
+    }
+
+    #[test]
+    fn a_forget_heard_below_the_threshold_is_uncertain_and_undoes_nothing() {
+        let words = heard(&[("olvida", 0.3), ("eso", 0.9)]);
+        let heard = interpret_heard(&vocabulary(), "olvida eso", &words, Phase::Learn, 0.5);
+        assert_eq!(heard.kind, InterpretationKind::Uncertain);
+        assert!(heard.events.is_empty());
+        let guess = heard.guess.expect("a guess");
+        assert_eq!(guess.kind, InterpretationKind::Forget);
+        assert_eq!(guess.confidence, 0.3);
+    }
+
     #[test]
     fn nothing_of_interest_is_unknown_with_no_events() {
         let heard = interpret(&vocabulary(), "¿qué hora es?", Phase::Learn);
@@ -545,6 +746,8 @@ mod tests {
         }
         assert_eq!(InterpretationKind::Command.name(), "command");
         assert_eq!(InterpretationKind::Qualifier.name(), "qualifier");
+        assert_eq!(InterpretationKind::Forget.name(), "forget");
         assert_eq!(InterpretationKind::Unknown.name(), "unknown");
+        assert_eq!(InterpretationKind::Uncertain.name(), "uncertain");
     }
 }

@@ -25,6 +25,8 @@
 //!   "no sé") are matched like phrases, longest first, and mean nothing.
 //! - Self-correction: a "bad" qualifier between two commands of one
 //!   utterance ("go forward, no, left") is dropped; the later command wins.
+//! - "forget that" phrases are found like commands and are never negated;
+//!   what they take back is [`super::interpretation`]'s rule.
 
 use crate::learn::Qualifier;
 
@@ -109,7 +111,7 @@ fn find_phrases_in_clause(vocabulary: &Vocabulary, clause: &[String]) -> Vec<Pla
 
         let effect = match phrase.meaning {
             Meaning::Qualifier(qualifier) => negation_effect(qualifier),
-            Meaning::Command(_) => NegationEffect::Unaffected,
+            Meaning::Command(_) | Meaning::Forget => NegationEffect::Unaffected,
         };
         let negation = match effect {
             NegationEffect::Unaffected => None,

@@ -1,5 +1,6 @@
 //! What a phrase of a vocabulary can mean: a command (one of the four actions,
-//! or stop) or a qualifier (the paper's two kinds of words, Section 3).
+//! or stop) or a qualifier (the paper's two kinds of words, Section 3), or
+//! "forget that", which takes the teacher's last word back (not in the paper).
 
 use crate::learn::{Action, Qualifier};
 
@@ -46,12 +47,15 @@ pub enum Meaning {
     Command(CommandWord),
     /// The phrase judges what the robot did.
     Qualifier(Qualifier),
+    /// "forget that", "olvida eso": the teacher takes back their last word
+    /// (`TeachingEvent::Forget`; the rules are `interpret`'s).
+    Forget,
 }
 
 impl Meaning {
-    /// Every meaning, commands first, in the order of the names of
-    /// [`Meaning::NAMES`].
-    pub const ALL: [Meaning; 10] = [
+    /// Every meaning, commands first, then qualifiers, then forget, in the
+    /// order of the names of [`Meaning::NAMES`].
+    pub const ALL: [Meaning; 11] = [
         Meaning::Command(CommandWord::Action(Action::Forward)),
         Meaning::Command(CommandWord::Action(Action::Backward)),
         Meaning::Command(CommandWord::Action(Action::Left)),
@@ -62,10 +66,11 @@ impl Meaning {
         Meaning::Qualifier(Qualifier::Bad),
         Meaning::Qualifier(Qualifier::Terrible),
         Meaning::Qualifier(Qualifier::Goal),
+        Meaning::Forget,
     ];
 
     /// The names a vocabulary file may give as `meaning`.
-    pub const NAMES: [&'static str; 10] = [
+    pub const NAMES: [&'static str; 11] = [
         "forward",
         "backward",
         "left",
@@ -76,13 +81,16 @@ impl Meaning {
         "bad",
         "terrible",
         "goal",
+        "forget",
     ];
 
-    /// Lower-case English name: a [`CommandWord::name`] or a [`Qualifier::name`].
+    /// Lower-case English name: a [`CommandWord::name`], a
+    /// [`Qualifier::name`], or `"forget"`.
     pub fn name(self) -> &'static str {
         match self {
             Meaning::Command(command) => command.name(),
             Meaning::Qualifier(qualifier) => qualifier.name(),
+            Meaning::Forget => "forget",
         }
     }
 
@@ -104,6 +112,7 @@ mod tests {
             assert_eq!(meaning.name(), name);
             assert_eq!(Meaning::from_name(name), Some(meaning));
         }
+        assert_eq!(Meaning::from_name("forget"), Some(Meaning::Forget));
         assert_eq!(Meaning::from_name("sideways"), None);
         assert_eq!(Meaning::from_name("Forward"), None);
     }

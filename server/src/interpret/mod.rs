@@ -4,12 +4,15 @@
 //!
 //! Read in this order:
 //! - [`mod@normalize`]: how text is compared (case, accents, punctuation, clauses).
-//! - [`meaning`]: what a phrase can mean, a [`CommandWord`] or a qualifier.
+//! - [`meaning`]: what a phrase can mean, a [`CommandWord`], a qualifier, or
+//!   "forget that".
 //! - [`vocabulary`]: per-language data files (`server/vocab/*.toml`); Spanish,
-//!   with the paper's Table 1, and English are built in, others load from a path.
+//!   with the paper's Table 1, English and Korean are built in, others load
+//!   from a path.
 //! - [`matching`]: finding phrases in an utterance (whole words, longest first,
 //!   negation).
-//! - [`interpretation`]: one utterance in a [`Phase`], and the events it yields.
+//! - [`interpretation`]: one utterance in a [`Phase`], and the events it yields
+//!   (where "forget that" becomes `TeachingEvent::Forget`).
 //!
 //! Invariant: pure and synchronous; no IO except [`Vocabulary::load_file`], no
 //! clocks, no async, no JSON. Wire types live at the server's edge.

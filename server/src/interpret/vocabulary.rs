@@ -1,13 +1,14 @@
 //! Vocabularies: per-language data files that say which phrases mean which
-//! command or qualifier. Spanish (the paper's language, its Table 1) and English
-//! are built in; any other file of the same shape adds a language without code.
+//! command or qualifier, or "forget that". Spanish (the paper's language,
+//! its Table 1), English and Korean are built in; any other file of the same
+//! shape adds a language without code.
 //!
 //! ```toml
 //! language = "es"
 //! negations = ["no", "nunca"]      # optional; single words, see `interpret`
 //! other_senses = ["no sé"]         # optional; phrases that mean nothing
 //! [[entry]]
-//! meaning = "forward"              # forward|backward|left|right|stop|excellent|good|bad|terrible|goal
+//! meaning = "forward"              # forward|backward|left|right|stop|excellent|good|bad|terrible|goal|forget
 //! phrases = ["avanzar", "hacia adelante"]
 //! [[entry]]
 //! meaning = "good"
@@ -42,7 +43,7 @@ pub struct VocabularyPhrase {
     /// What the phrase means.
     pub meaning: Meaning,
     /// For a qualifier, its reward R_U: the file's override or the qualifier's
-    /// default. `None` for a command.
+    /// default. `None` for a command or forget.
     pub reward: Option<f64>,
     /// Counts only when it is a whole utterance, or a whole clause of one.
     pub alone: bool,
@@ -133,7 +134,8 @@ pub enum VocabularyError {
         /// The phrase as written.
         phrase: String,
     },
-    /// A command entry gives a reward; only qualifiers have one.
+    /// A command entry (or a forget entry) gives a reward; only qualifiers
+    /// have one.
     #[error("vocabulary {file}: the entry for {meaning} gives a reward, but only qualifiers have rewards")]
     RewardOnCommand {
         /// Which file.
@@ -421,8 +423,8 @@ fn entry_phrases(entry: &EntryFile, file: &str) -> Result<Vec<VocabularyPhrase>,
         }
     })?;
     let reward = match (meaning, entry.reward) {
-        (Meaning::Command(_), None) => None,
-        (Meaning::Command(_), Some(_)) => {
+        (Meaning::Command(_) | Meaning::Forget, None) => None,
+        (Meaning::Command(_) | Meaning::Forget, Some(_)) => {
             return Err(VocabularyError::RewardOnCommand {
                 file: file.to_owned(),
                 meaning: meaning.name(),

@@ -7,9 +7,10 @@ use utoipa::{Modify, OpenApi};
 use crate::service::audio_file::AudioRecognitionWire;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
-    ComponentWire, CreateSessionRequest, EpisodeSummary, GuessWire, Health, InterpretationWire,
-    PolicyWire, QValuesWire, SessionCreated, SessionStatus, StartEpisodeRequest, StateWire,
-    StepWire, UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldWire,
+    ComponentWire, CreateSessionRequest, EpisodeSummary, GuessWire, Health, InterpretationKindWire,
+    InterpretationWire, PolicyWire, QValuesWire, SessionCreated, SessionStatus,
+    StartEpisodeRequest, StateWire, StepWire, UtteranceRequest, VocabularyEntryWire,
+    VocabularyWire, WorldWire,
 };
 
 /// The API's description.
@@ -35,7 +36,7 @@ use crate::service::wire::{
     components(schemas(
         CreateSessionRequest, SessionCreated, SessionStatus, StartEpisodeRequest, EpisodeSummary,
         StepWire, ComponentWire, PolicyWire, StateWire, QValuesWire, UtteranceRequest,
-        InterpretationWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
+        InterpretationWire, InterpretationKindWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
         VocabularyWire, VocabularyEntryWire
     )),
     modifiers(&BearerToken)
@@ -58,4 +59,27 @@ impl Modify for BearerToken {
 /// The document as JSON.
 pub fn openapi_json() -> utoipa::openapi::OpenApi {
     ApiDoc::openapi()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interpret::InterpretationKind;
+
+    #[test]
+    fn the_document_lists_every_interpretation_kind_the_interpreter_has() {
+        let document = serde_json::to_value(openapi_json()).expect("the document as JSON");
+        let kinds = &document["components"]["schemas"]["InterpretationKindWire"]["enum"];
+        let expected: Vec<&str> = InterpretationKind::ALL
+            .into_iter()
+            .map(InterpretationKind::name)
+            .collect();
+        assert_eq!(kinds, &serde_json::json!(expected), "{kinds}");
+        let kind_field =
+            &document["components"]["schemas"]["InterpretationWire"]["properties"]["kind"];
+        assert_eq!(
+            kind_field["$ref"], "#/components/schemas/InterpretationKindWire",
+            "{kind_field}"
+        );
+    }
 }

@@ -90,7 +90,7 @@ pub async fn get_vocabulary(
             crate::interpret::Meaning::Qualifier(qualifier) => {
                 Some(phrase.reward.unwrap_or(qualifier.reward()))
             }
-            crate::interpret::Meaning::Command(_) => None,
+            crate::interpret::Meaning::Command(_) | crate::interpret::Meaning::Forget => None,
         };
         match entries.iter_mut().find(|entry| entry.meaning == meaning) {
             Some(entry) => entry.phrases.push(phrase.text.clone()),

@@ -372,6 +372,7 @@ fn kind_name(kind: &InterpretationKind) -> &'static str {
     match kind {
         InterpretationKind::Command => "command",
         InterpretationKind::Qualifier => "qualifier",
+        InterpretationKind::Forget => "forget",
         InterpretationKind::Unknown => "unknown",
         InterpretationKind::Uncertain => "uncertain",
     }
@@ -1014,7 +1015,8 @@ impl SessionTask {
                 }
                 applied |= outcome.reward_applied != 0.0
                     || outcome.action_applied.is_some()
-                    || outcome.ended_episode;
+                    || outcome.ended_episode
+                    || outcome.forgot;
                 ends_episode |= outcome.ended_episode;
             }
         }

@@ -199,13 +199,36 @@ pub struct UtteranceRequest {
     pub text: String,
 }
 
+/// The kinds an utterance can be understood as, for the OpenAPI document:
+/// on the wire [`InterpretationWire::kind`] is their name as a string, the
+/// interpreter's `InterpretationKind::name`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum InterpretationKindWire {
+    /// A command (an action or stop), perhaps with a qualifier.
+    Command,
+    /// A qualifier alone.
+    Qualifier,
+    /// "forget that": the last teaching event is undone (`applied` says
+    /// whether there was one), and a command said after it applies.
+    Forget,
+    /// No word of interest.
+    Unknown,
+    /// Words of interest heard with too little confidence: nothing applied,
+    /// see `guess`.
+    Uncertain,
+}
+
 /// How an utterance was understood and what it did.
 #[derive(Clone, Debug, Serialize, ToSchema)]
 pub struct InterpretationWire {
     /// The text as received.
     pub text: String,
-    /// `command`, `qualifier`, `unknown`, or `uncertain` (words of interest
-    /// heard with too little confidence: nothing applied, see `guess`).
+    /// `command`, `qualifier`, `forget` ("forget that": the last teaching
+    /// event undone, then any command said after it), `unknown`, or
+    /// `uncertain` (words of interest heard with too little confidence:
+    /// nothing applied, see `guess`).
+    #[schema(value_type = InterpretationKindWire)]
     pub kind: String,
     /// The words of interest found.
     pub words: Vec<String>,
@@ -215,7 +238,8 @@ pub struct InterpretationWire {
     pub action: Option<String>,
     /// The qualifier's name, if any.
     pub qualifier: Option<String>,
-    /// Whether it changed the running episode.
+    /// Whether it changed the running episode (for `forget`: whether there
+    /// was something to undo, or a command after it).
     pub applied: bool,
     /// The episode it was applied to.
     pub episode: Option<i64>,
@@ -227,7 +251,7 @@ pub struct InterpretationWire {
 /// What an uncertain utterance would have meant, had the recognizer been sure.
 #[derive(Clone, Debug, Serialize, ToSchema)]
 pub struct GuessWire {
-    /// `command` or `qualifier`.
+    /// `command`, `qualifier` or `forget`.
     pub kind: String,
     /// The command it would have been.
     pub action: Option<String>,
@@ -249,7 +273,7 @@ pub struct VocabularyWire {
 /// The phrases of one meaning.
 #[derive(Clone, Debug, Serialize, ToSchema)]
 pub struct VocabularyEntryWire {
-    /// `forward` ... `stop`, `excellent` ... `goal`.
+    /// `forward` ... `stop`, `excellent` ... `goal`, or `forget`.
     pub meaning: String,
     /// Its phrases, the first the most common.
     pub phrases: Vec<String>,

@@ -14,7 +14,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::*;
-use crate::interpret::{interpret, Interpretation, Meaning, Phase, Vocabulary};
+use crate::interpret::{interpret, Interpretation, InterpretationKind, Meaning, Phase, Vocabulary};
+use crate::learn::TeachingEvent;
 use crate::speech::synthesis::{self, with_noise_floor, SpokenVoice};
 
 /// Samples fed per call to [`Recognizer::accept`]: 0.1 s.
@@ -136,15 +137,19 @@ fn decode(recognizer: &mut dyn Recognizer, samples: &[i16]) -> Decoded {
 }
 
 /// Whether `interpretation` says exactly `meaning`: that command and no
-/// qualifier, or that qualifier and no command.
+/// qualifier, that qualifier and no command, or "forget that" alone.
 fn has_meaning(interpretation: &Interpretation, meaning: Meaning) -> bool {
+    let forgets = interpretation.kind == InterpretationKind::Forget;
     match meaning {
         Meaning::Command(command) => {
-            interpretation.action == Some(command) && interpretation.qualifier.is_none()
+            interpretation.action == Some(command) && interpretation.qualifier.is_none() && !forgets
         }
         Meaning::Qualifier(qualifier) => {
-            interpretation.qualifier == Some(qualifier) && interpretation.action.is_none()
+            interpretation.qualifier == Some(qualifier)
+                && interpretation.action.is_none()
+                && !forgets
         }
+        Meaning::Forget => forgets && interpretation.action.is_none(),
     }
 }
 
@@ -268,6 +273,59 @@ fn synthesized_korean_vocabulary_is_understood_with_its_meaning() {
         score.n_phrases,
         score.misheard
     );
+}
+
+#[test]
+fn the_korean_words_for_forget_that_are_heard_as_forget() {
+    let engine = korean_engine();
+    let vocabulary = korean_vocabulary();
+    let phrases = phrase_texts(&vocabulary);
+    let forget_phrases: Vec<&str> = vocabulary
+        .phrases()
+        .iter()
+        .filter(|phrase| phrase.meaning == Meaning::Forget)
+        .map(|phrase| phrase.text.as_str())
+        .collect();
+    assert_eq!(forget_phrases, ["잊어버려"]);
+    // Alone it undoes the last event; before a command, the command
+    // follows the forget.
+    let left = TeachingEvent::Command {
+        action: crate::learn::Action::Left,
+        qualifier: None,
+    };
+    for (seed, (said, events)) in [
+        ("잊어버려", vec![TeachingEvent::Forget]),
+        ("잊어버려, 왼쪽", vec![TeachingEvent::Forget, left]),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let samples = padded(&synthesize(said, TEST_VOICE), 40 + seed as u64);
+        let mut recognizer = engine.recognizer(&phrases).expect("a recognizer");
+        let decoded = decode(recognizer.as_mut(), &samples);
+        let heard = interpret(&vocabulary, &decoded.text, Phase::Learn);
+        assert_eq!(
+            heard.kind,
+            InterpretationKind::Forget,
+            "{said:?} heard as {:?}",
+            decoded.text
+        );
+        assert_eq!(heard.events, events, "{said:?} heard as {:?}", decoded.text);
+        // The recognizer is sure enough of it to act in push-to-talk.
+        let words: Vec<_> = decoded
+            .finals
+            .iter()
+            .flat_map(|result| result.heard_words())
+            .collect();
+        let sure = crate::interpret::interpret_heard(
+            &vocabulary,
+            &decoded.text,
+            &words,
+            Phase::Learn,
+            engine.min_confidence(ListenMode::PushToTalk),
+        );
+        assert_eq!(sure.kind, InterpretationKind::Forget, "{words:?}");
+    }
 }
 
 #[test]

@@ -385,6 +385,21 @@ mod tests {
     }
 
     #[test]
+    fn the_words_of_olvida_eso_and_deshaz_eso_are_pronounced_by_the_rules() {
+        // The vocabulary stores "olvídalo" without its accent; the rules
+        // do not mark stress, so both spell the same sounds.
+        assert_eq!(first("olvida"), "OW L B IY D AA");
+        assert_eq!(first("olvidalo"), "OW L B IY D AA L OW");
+        assert_eq!(first("olvídalo"), "OW L B IY D AA L OW");
+        assert_eq!(first("eso"), "EH S OW");
+        // The h of "deshaz" is silent, not an English "sh"; z is TH or S.
+        assert_eq!(
+            spanish_pronunciations("deshaz").expect("word"),
+            ["D EH S AA S", "D EH S AA TH"]
+        );
+    }
+
+    #[test]
     fn words_with_other_characters_have_no_pronunciation() {
         assert_eq!(spanish_pronunciations("r2d2"), None);
         assert_eq!(spanish_pronunciations("façade"), None);

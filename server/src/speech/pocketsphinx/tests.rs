@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::*;
-use crate::interpret::{interpret, CommandWord, Phase, Vocabulary};
+use crate::interpret::{interpret, CommandWord, InterpretationKind, Phase, Vocabulary};
 use crate::learn::{Action, Qualifier};
 use crate::speech::synthesis::{self, SpokenVoice};
 use crate::speech::SAMPLE_RATE_HZ;
@@ -127,10 +127,18 @@ fn decode(recognizer: &mut dyn Recognizer, samples: &[i16]) -> Decoded {
     }
 }
 
-/// The command and qualifier `text` means in a learning episode.
-fn meaning_of(vocabulary: &Vocabulary, text: &str) -> (Option<CommandWord>, Option<Qualifier>) {
+/// Whether `text` says "forget that", and the command and qualifier it
+/// means, in a learning episode.
+fn meaning_of(
+    vocabulary: &Vocabulary,
+    text: &str,
+) -> (bool, Option<CommandWord>, Option<Qualifier>) {
     let interpretation = interpret(vocabulary, text, Phase::Learn);
-    (interpretation.action, interpretation.qualifier)
+    (
+        interpretation.kind == InterpretationKind::Forget,
+        interpretation.action,
+        interpretation.qualifier,
+    )
 }
 
 /// One phrase's outcome in an accuracy run.
@@ -245,12 +253,12 @@ fn two_phrases_a_second_apart_give_two_final_results_in_order() {
         .collect();
     assert_eq!(decoded.finals.len(), 2, "finals {texts:?}");
     assert_eq!(
-        meaning_of(&vocabulary, texts[0]).0,
+        meaning_of(&vocabulary, texts[0]).1,
         Some(CommandWord::Action(Action::Left)),
         "{texts:?}"
     );
     assert_eq!(
-        meaning_of(&vocabulary, texts[1]).1,
+        meaning_of(&vocabulary, texts[1]).2,
         Some(Qualifier::Good),
         "{texts:?}"
     );
@@ -319,7 +327,7 @@ fn finishing_before_any_audio_gives_an_empty_result_and_the_stream_goes_on() {
     assert_eq!(recognizer.finish().expect("finish"), FinalResult::default());
     let decoded = decode(recognizer.as_mut(), &padded(&synthesize("turn right")));
     assert_eq!(
-        meaning_of(&english(), &decoded.text()).0,
+        meaning_of(&english(), &decoded.text()).1,
         Some(CommandWord::Action(Action::Right)),
         "heard {:?}",
         decoded.text()
@@ -338,7 +346,7 @@ fn white_noise_gives_no_command() {
         let decoded = decode(recognizer.as_mut(), &padded(&noise));
         assert_eq!(
             meaning_of(&vocabulary, &decoded.text()),
-            (None, None),
+            (false, None, None),
             "noise of amplitude {amplitude} heard as {:?}",
             decoded.text()
         );
@@ -425,6 +433,7 @@ fn two_phrases_with_a_real_pause_between_them_are_heard_as_one_utterance_of_both
     assert_eq!(
         meaning_of(&english(), &decoded.text()),
         (
+            false,
             Some(CommandWord::Action(Action::Left)),
             Some(Qualifier::Good)
         ),
