@@ -9,12 +9,13 @@ use std::sync::Arc;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 
-use teachbot::experiment::overrides::{apply_override, OVERRIDE_KEYS};
+use teachbot::experiment::overrides::{apply_overrides, OVERRIDE_KEYS};
 use teachbot::experiment::spec::{action_mode_from_name, TeacherKind};
 use teachbot::experiment::speech_report::{markdown, measure_language};
 use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
 use teachbot::interpret::Vocabulary;
+use teachbot::learn::profile::LearnerProfile;
 use teachbot::service::auth::AccessPolicy;
 use teachbot::service::registry::SessionLimits;
 use teachbot::service::voice::{load_voice_engines, RecognizerChoice, VoiceConfig};
@@ -102,6 +103,10 @@ enum Command {
         /// Initial traces in rl-t-f.
         #[arg(long)]
         traces: Option<u32>,
+        /// The learner: teachbot (the default, the same in every mode) or
+        /// paper (the paper's algorithm as printed); --set applies on top.
+        #[arg(long, default_value = "teachbot")]
+        profile: String,
         /// The simulated teacher: human (a person's pace: a word every few
         /// seconds, arriving about 0.9 s late) or oracle (judges half of all
         /// steps, heard at once).
@@ -259,6 +264,7 @@ fn main() -> anyhow::Result<()> {
             out,
             max_episodes,
             traces,
+            profile,
             teacher,
             jobs,
             overrides,
@@ -302,6 +308,11 @@ fn main() -> anyhow::Result<()> {
             if let Some(traces) = traces {
                 spec.schedule.n_traces = traces;
             }
+            spec.set_profile(
+                LearnerProfile::from_name(&profile).with_context(|| {
+                    format!("unknown profile {profile:?}; use teachbot or paper")
+                })?,
+            );
             spec.teacher_kind = TeacherKind::from_name(&teacher)
                 .with_context(|| format!("unknown teacher {teacher:?}; use human or oracle"))?;
             let teacher_voice = match &teacher_voice {
@@ -316,17 +327,10 @@ fn main() -> anyhow::Result<()> {
                 }
                 None => None,
             };
-            for assignment in &overrides {
-                apply_override(&mut spec, assignment)?;
-            }
+            apply_overrides(&mut spec, &overrides)?;
             let show_progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let output = run_experiment(&spec, &out, show_progress, teacher_voice.as_ref())?;
             print!("{}", output.table);
-            if spec.modes.contains(&TeachingMode::Rl) && spec.alone.is_some() {
-                println!(
-                    "RL learns with the learning-alone profile (coarse states, directed exploration, full shield); --set alone_profile=false gives it the teaching modes' learner"
-                );
-            }
             for row in &output.summary.summary {
                 if let Some(path) = row.path_length_m_mean {
                     println!(

@@ -1,10 +1,13 @@
 //! `--set key=value` overrides of the learner, teacher and schedule tunables,
 //! so an experiment can vary one parameter without a rebuild.
 
-use super::spec::{AloneProfile, ExperimentSpec};
+use super::spec::{ExperimentSpec, TeacherKind};
 use crate::learn::blend::{BlendRule, OppositeRule};
+use crate::learn::credit::CreditRule;
 use crate::learn::learner::ScanTransform;
 use crate::learn::novelty::NoveltyParams;
+#[cfg(test)]
+use crate::learn::profile::LearnerProfile;
 use crate::learn::shield::ShieldParams;
 use crate::learn::states::StateRepresentation;
 
@@ -35,7 +38,7 @@ pub enum OverrideError {
 }
 
 /// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 32] = [
+pub const OVERRIDE_KEYS: [(&str, &str); 36] = [
     (
         "states",
         "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
@@ -127,12 +130,28 @@ pub const OVERRIDE_KEYS: [(&str, &str); 32] = [
         "true or false (the default): the shield also replaces a chosen action that is unsafe",
     ),
     (
-        "alone_profile",
-        "true (the default) or false: learning alone (rl) uses its own learner (coarse states, directed exploration, full shield); false gives it the teaching modes' learner",
-    ),
-    (
         "novelty",
         "true or false (the default): random actions head for the place the robot's odometry has visited least",
+    ),
+    (
+        "credit",
+        "delay (the default) or arrival (the paper's Eq. 10): a teacher's reward is credited over the recent decisions by the teacher's delay, or to the decision running when it arrives",
+    ),
+    (
+        "utterances_per_minute",
+        "the human teacher's pace while there is something to say, in [1, 240]",
+    ),
+    (
+        "feedback_delay_s",
+        "the human teacher's median delay from the moment judged to the word's arrival, in [0.05, 2] s",
+    ),
+    (
+        "miss_rate",
+        "share of the moments worth a word that the human teacher misses, in [0, 1]",
+    ),
+    (
+        "steer_heading_deg",
+        "heading error from the way, degrees, beyond which the human teacher commands the turn",
     ),
 ];
 
@@ -180,32 +199,47 @@ fn parse_bool(key: &str, value: &str) -> Result<bool, OverrideError> {
     )
 }
 
-/// Applies one `key=value` override to `spec`: to the teaching modes'
-/// learner and, the same way, to learning alone's (`spec.alone`), so that
-/// `threshold=0.5` means that threshold in every mode.
-pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(), OverrideError> {
-    let key = assignment.split_once('=').map(|(key, _)| key.trim());
-    apply_override_to_teaching(spec, assignment)?;
-    if key == Some("alone_profile") {
-        return Ok(());
+/// Applies `key=value` overrides to `spec`, on top of its profile, in the
+/// order of [`OVERRIDE_KEYS`] whatever the order given, so that
+/// `threshold=0.5 states=pearson` and `states=pearson threshold=0.5` mean
+/// the same. Contradictions are refused (`shield=false` with
+/// `shield_chosen=true`).
+pub fn apply_overrides(
+    spec: &mut ExperimentSpec,
+    assignments: &[String],
+) -> Result<(), OverrideError> {
+    let rank = |assignment: &String| {
+        let key = assignment.split_once('=').map_or("", |(key, _)| key.trim());
+        OVERRIDE_KEYS
+            .iter()
+            .position(|(known, _)| *known == key)
+            .unwrap_or(usize::MAX)
+    };
+    let mut ordered: Vec<&String> = assignments.iter().collect();
+    ordered.sort_by_key(|assignment| rank(assignment));
+    let value_of = |wanted: &str| {
+        assignments.iter().rev().find_map(|assignment| {
+            let (key, value) = assignment.split_once('=')?;
+            (key.trim() == wanted).then(|| value.trim().to_string())
+        })
+    };
+    if value_of("shield").as_deref() == Some("false")
+        && value_of("shield_chosen").as_deref() == Some("true")
+    {
+        return Err(OverrideError::BadValue {
+            key: "shield_chosen".to_string(),
+            value: "true".to_string(),
+            reason: "the shield cannot cover chosen actions when shield=false",
+        });
     }
-    if let Some(mut alone) = spec.alone.take() {
-        std::mem::swap(&mut spec.learner, &mut alone.learner);
-        std::mem::swap(&mut spec.schedule.max_hold_steps, &mut alone.max_hold_steps);
-        let applied = apply_override_to_teaching(spec, assignment);
-        std::mem::swap(&mut spec.learner, &mut alone.learner);
-        std::mem::swap(&mut spec.schedule.max_hold_steps, &mut alone.max_hold_steps);
-        spec.alone = Some(alone);
-        applied?;
+    for assignment in ordered {
+        apply_override(spec, assignment)?;
     }
     Ok(())
 }
 
 /// Applies one override to `spec.learner` and the rest of `spec`.
-fn apply_override_to_teaching(
-    spec: &mut ExperimentSpec,
-    assignment: &str,
-) -> Result<(), OverrideError> {
+pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(), OverrideError> {
     let (key, value) = assignment
         .split_once('=')
         .map(|(k, v)| (k.trim(), v.trim()))
@@ -360,8 +394,73 @@ fn apply_override_to_teaching(
                 ..learner.shield.unwrap_or_default()
             });
         }
-        "alone_profile" => {
-            spec.alone = parse_bool(key, value)?.then(AloneProfile::default);
+        "credit" => {
+            spec.learner.credit = parse_choice(
+                key,
+                value,
+                &[
+                    ("delay", CreditRule::default()),
+                    ("arrival", CreditRule::OnArrival),
+                ],
+                "expected delay or arrival",
+            )?;
+        }
+        "utterances_per_minute" => {
+            let rate = parse_number(
+                key,
+                value,
+                1.0,
+                240.0,
+                "expected utterances a minute in [1, 240]",
+            )?;
+            match &mut spec.teacher_kind {
+                TeacherKind::Human(human) => human.utterances_per_minute = rate,
+                TeacherKind::Oracle => {
+                    return Err(OverrideError::BadValue {
+                        key: key.to_string(),
+                        value: value.to_string(),
+                        reason: "only the human teacher has a pace",
+                    })
+                }
+            }
+        }
+        "feedback_delay_s" => {
+            let median = parse_number(
+                key,
+                value,
+                0.05,
+                2.0,
+                "expected a median delay in [0.05, 2] s",
+            )?;
+            match &mut spec.teacher_kind {
+                TeacherKind::Human(human) => human.delay.median_s = median,
+                TeacherKind::Oracle => {
+                    return Err(OverrideError::BadValue {
+                        key: key.to_string(),
+                        value: value.to_string(),
+                        reason: "only the human teacher is late",
+                    })
+                }
+            }
+        }
+        "steer_heading_deg" => {
+            let degrees = parse_number(key, value, 0.0, 180.0, "expected degrees in [0, 180]")?;
+            if let TeacherKind::Human(human) = &mut spec.teacher_kind {
+                human.steer_heading_rad = (degrees as f32).to_radians();
+            }
+        }
+        "miss_rate" => {
+            let rate = unit("expected a number in [0, 1]")?;
+            match &mut spec.teacher_kind {
+                TeacherKind::Human(human) => human.miss_rate = rate,
+                TeacherKind::Oracle => {
+                    return Err(OverrideError::BadValue {
+                        key: key.to_string(),
+                        value: value.to_string(),
+                        reason: "only the human teacher misses moments",
+                    })
+                }
+            }
         }
         "novelty" => {
             learner.novelty = parse_bool(key, value)?.then(NoveltyParams::default);
@@ -426,34 +525,37 @@ mod tests {
     }
 
     #[test]
-    fn learning_alone_has_its_own_learner_and_overrides_reach_both() {
-        use crate::experiment::TeachingMode;
-        let mut spec = spec();
-        let alone = *spec.learner_for(TeachingMode::Rl);
-        assert_ne!(alone, spec.learner);
-        assert_eq!(*spec.learner_for(TeachingMode::RlF), spec.learner);
-        assert!(alone.novelty.is_some() && alone.shield.is_some_and(|s| s.chosen_actions));
-        assert_eq!(spec.schedule_for(TeachingMode::Rl).max_hold_steps, 12);
-        assert_eq!(spec.schedule_for(TeachingMode::RlTF).max_hold_steps, 8);
-        // An override means the same in every mode.
-        apply_override(&mut spec, "alpha=0.4").unwrap();
-        apply_override(&mut spec, "max_hold_steps=4").unwrap();
-        for mode in TeachingMode::ALL {
-            assert_eq!(spec.learner_for(mode).sarsa.alpha, 0.4, "{mode:?}");
-            assert_eq!(spec.schedule_for(mode).max_hold_steps, 4, "{mode:?}");
-        }
-        // What the override does not touch keeps each mode's own value.
-        assert_eq!(spec.learner_for(TeachingMode::Rl).exploration_rate, 0.3);
-        assert_eq!(spec.learner_for(TeachingMode::RlF).exploration_rate, 0.05);
-        // A refused value changes neither learner.
-        let before = spec.clone();
-        assert!(apply_override(&mut spec, "epsilon=2").is_err());
-        assert_eq!(spec.alone, before.alone);
-        assert_eq!(spec.learner, before.learner);
-        // Off, learning alone uses the teaching modes' learner.
-        apply_override(&mut spec, "alone_profile=false").unwrap();
-        assert_eq!(*spec.learner_for(TeachingMode::Rl), spec.learner);
-        assert_eq!(spec.schedule_for(TeachingMode::Rl), spec.schedule);
+    fn overrides_mean_the_same_in_any_order_on_top_of_the_profile() {
+        let given = [
+            "threshold=0.5".to_string(),
+            "shield_chosen=false".to_string(),
+            "states=gaussian".to_string(),
+            "shield=true".to_string(),
+        ];
+        let mut reversed = given.clone();
+        reversed.reverse();
+        let mut one = spec();
+        one.set_profile(LearnerProfile::Paper);
+        apply_overrides(&mut one, &given).unwrap();
+        let mut other = spec();
+        other.set_profile(LearnerProfile::Paper);
+        apply_overrides(&mut other, &reversed).unwrap();
+        assert_eq!(one.learner, other.learner);
+        assert!(matches!(
+            one.learner.representation,
+            StateRepresentation::Gaussian { threshold, .. } if threshold == 0.5
+        ));
+        assert!(one
+            .learner
+            .shield
+            .is_some_and(|shield| !shield.chosen_actions));
+        // What no override touches is the profile's.
+        assert_eq!(one.learner.credit, LearnerProfile::Paper.learner().credit);
+        assert_eq!(one.schedule.max_hold_steps, 1);
+        // A contradiction is refused, not resolved by order.
+        let mut refused = spec();
+        let contradiction = ["shield_chosen=true".to_string(), "shield=false".to_string()];
+        assert!(apply_overrides(&mut refused, &contradiction).is_err());
     }
 
     #[test]

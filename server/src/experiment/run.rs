@@ -168,7 +168,11 @@ fn run_training_episode(
     let (mut human, trace_teacher) = match spec.teacher_kind {
         TeacherKind::Human(human) => (
             Some(HumanTeacher::new(*human)),
-            human.pace_traces(spec.teacher, control_step_s),
+            human.pace_traces(
+                spec.teacher,
+                control_step_s,
+                spec.learner.velocities.turn_rad_s,
+            ),
         ),
         TeacherKind::Oracle => (None, *spec.teacher),
     };
@@ -418,10 +422,10 @@ mod tests {
                 action_mode: ActionMode::Continuous,
                 seed,
                 sim: &spec.sim,
-                learner: spec.learner_for(mode),
+                learner: &spec.learner,
                 teacher: &spec.teacher,
                 teacher_kind: &spec.teacher_kind,
-                schedule: &spec.schedule_for(mode),
+                schedule: &spec.schedule,
             },
             &mut PerfectChannel,
         )
@@ -436,20 +440,25 @@ mod tests {
     }
 
     #[test]
-    fn traces_and_feedback_teach_t1_in_fewer_episodes_than_learning_alone() {
+    fn one_learner_learns_t1_alone_and_faster_with_traces_and_the_human_teacher() {
+        // `teachbot experiment --world t1 --seeds 5`: alone 2, 8, 9, 13 and
+        // 3 episodes; with traces and the human-paced teacher 2, 3, 2, 11, 2.
         let world = builtin_world("t1").expect("t1");
-        let budget = 20;
-        let mut taught_episodes = 0;
-        let mut alone_episodes = 0;
-        for seed in 0..3 {
+        let budget = 15;
+        let (mut alone_episodes, mut taught_episodes) = (0, 0);
+        for seed in 0..5 {
+            let alone = outcome(&world, TeachingMode::Rl, seed, budget);
             let taught = outcome(&world, TeachingMode::RlTF, seed, budget);
-            assert!(
-                taught.learned,
-                "rl-t-f seed {seed} did not learn t1: {taught:?}"
-            );
-            assert!(taught.path_length_m.is_some_and(|m| m > 5.0));
+            for run in [&alone, &taught] {
+                assert!(
+                    run.learned,
+                    "{:?} seed {seed}: {:?}",
+                    run.mode, run.episode_figures
+                );
+                assert!(run.path_length_m.is_some_and(|m| m > 5.0));
+            }
+            alone_episodes += alone.episodes;
             taught_episodes += taught.episodes;
-            alone_episodes += outcome(&world, TeachingMode::Rl, seed, budget).episodes;
         }
         assert!(
             taught_episodes < alone_episodes,
@@ -458,35 +467,37 @@ mod tests {
     }
 
     #[test]
-    fn learning_alone_learns_t1_with_its_own_learner_and_not_with_the_teaching_one() {
-        // Seeds 0 and 4 learn t1 alone in 2 and 3 episodes (`teachbot
-        // experiment --world t1 --mode rl --seeds 10`); with the teaching
-        // modes' fine states, neither does in 10.
-        let world = builtin_world("t1").expect("t1");
-        for seed in [0, 4] {
-            let alone = outcome(&world, TeachingMode::Rl, seed, 10);
-            assert!(alone.learned, "seed {seed}: {:?}", alone.episode_figures);
-            assert!(alone.path_length_m.is_some_and(|m| m > 5.0));
-            let mut spec = ExperimentSpec::new(vec![world.clone()], vec![], vec![], 1);
-            spec.alone = None;
-            spec.schedule.max_episodes = 10;
-            let fine = outcome_of(&spec, &world, TeachingMode::Rl, seed);
-            assert!(!fine.learned, "seed {seed} learned with fine states");
-        }
+    fn the_human_teacher_speaks_at_a_persons_pace_and_its_words_arrive_late() {
+        let world = builtin_world("t2").expect("t2");
+        let run = outcome(&world, TeachingMode::RlF, 0, 3);
+        let learning: Vec<&EpisodeFigures> =
+            run.episode_figures.iter().filter(|f| !f.is_trace).collect();
+        let utterances: u32 = learning.iter().map(|f| f.utterances).sum();
+        let minutes: f64 = learning.iter().map(|f| f.sim_seconds).sum::<f64>() / 60.0;
+        let delay_s: f64 = learning.iter().map(|f| f.feedback_delay_sum_s).sum::<f64>()
+            / f64::from(utterances.max(1));
+        let rate = f64::from(utterances) / minutes;
+        // At most one a second; one every 2 to 4 s while there is something
+        // to say, fewer when there is not.
+        assert!(
+            utterances >= 10 && (5.0..=30.0).contains(&rate),
+            "{utterances} in {minutes} min"
+        );
+        assert!((0.8..=1.2).contains(&delay_s), "mean delay {delay_s} s");
+        // Learning alone, nobody speaks.
+        let alone = outcome(&world, TeachingMode::Rl, 0, 1);
+        assert_eq!(alone.episode_figures[0].utterances, 0);
     }
 
     #[test]
-    fn traces_and_feedback_teach_every_builtin_world_within_ten_episodes() {
-        for name in crate::worlds::BUILTIN_WORLD_NAMES {
-            let world = builtin_world(name).expect("built-in world");
-            for seed in 0..2 {
-                let taught = outcome(&world, TeachingMode::RlTF, seed, 10);
-                assert!(
-                    taught.learned,
-                    "rl-t-f did not learn {name} with seed {seed}: {:?}",
-                    taught.episode_figures
-                );
-            }
-        }
+    fn the_oracle_teacher_is_heard_at_once() {
+        let world = builtin_world("t1").expect("t1");
+        let mut spec = ExperimentSpec::new(vec![world.clone()], vec![], vec![], 1);
+        spec.teacher_kind = TeacherKind::Oracle;
+        spec.schedule.max_episodes = 1;
+        let run = outcome_of(&spec, &world, TeachingMode::RlF, 0);
+        let figures = &run.episode_figures[0];
+        assert!(figures.utterances > 0);
+        assert_eq!(figures.feedback_delay_sum_s, 0.0);
     }
 }

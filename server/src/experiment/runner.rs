@@ -216,7 +216,7 @@ pub fn run_experiment(
                     Some(channel) => channel,
                     None => &mut PerfectChannel,
                 };
-                let schedule = spec.schedule_for(job.mode);
+                let schedule = spec.schedule;
                 let outcome = run_one(
                     &RunSpec {
                         world: &spec.worlds[job.world_idx],
@@ -225,7 +225,7 @@ pub fn run_experiment(
                         action_mode: job.action_mode,
                         seed: job.seed,
                         sim: &spec.sim,
-                        learner: spec.learner_for(job.mode),
+                        learner: &spec.learner,
                         teacher: &spec.teacher,
                         teacher_kind: &spec.teacher_kind,
                         schedule: &schedule,

@@ -1,10 +1,7 @@
 //! What an experiment runs: worlds, teaching modes, action modes and seeds,
 //! with every tunable of the robot, learner and teacher.
 
-use crate::learn::novelty::NoveltyParams;
-use crate::learn::sarsa::SarsaParams;
-use crate::learn::shield::ShieldParams;
-use crate::learn::states::StateRepresentation;
+use crate::learn::profile::LearnerProfile;
 use crate::learn::{ActionMode, LearnerParams};
 use crate::sim::{SimParams, World};
 use crate::teacher::{HumanParams, TeacherParams};
@@ -143,65 +140,9 @@ impl Default for TrainingSchedule {
             max_steps_per_episode: 2400,
             evaluations_to_pass: 3,
             max_steps_per_evaluation: 800,
-            max_hold_steps: 8,
+            max_hold_steps: 12,
             start_jitter_m: 0.1,
             start_jitter_deg: 5.0,
-        }
-    }
-}
-
-/// The learner a robot learning alone (`rl`) uses instead of the one the
-/// teaching modes use. With a teacher, fine states pay: the teacher's words
-/// tell apart places that look alike, and the default learner learns every
-/// world in every teaching mode. Alone, the same fine states (150-600 per
-/// world) are its undoing: its own exploration rarely reaches the goal, and
-/// when it does, the greedy policy chatters between fine states at one spot
-/// whose best actions disagree. So learning alone uses coarse states and
-/// explores by design (README, "Learning alone"):
-/// - coarse states: Pearson 0.3 without the nearest-reading gate (about 15
-///   states per world), decisions held up to 12 control steps while the
-///   state lasts, discounted by their duration (gamma 0.98 per step);
-/// - directed exploration: epsilon 0.3, random draws heading for the least
-///   visited place by odometry (`learn/novelty.rs`), traces not cut after
-///   them (with frequent draws, cutting keeps the goal's reward from ever
-///   reaching the start);
-/// - the full shield: an unsafe chosen blend is replaced as well;
-/// - the paper's Eq. 8 (+1 for both actions of a blend): crediting a blend by
-///   its weights, which halves RL+F's episodes, leaves RL alone learning t3
-///   and t4 for 1 seed of 5 instead of 3.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AloneProfile {
-    /// The learner.
-    pub learner: LearnerParams,
-    /// Control steps a decision may last while the state stays the same.
-    pub max_hold_steps: u32,
-}
-
-impl Default for AloneProfile {
-    fn default() -> Self {
-        let teaching = LearnerParams::default();
-        AloneProfile {
-            learner: LearnerParams {
-                representation: StateRepresentation::Pearson {
-                    threshold: 0.3,
-                    nearest_reading_tolerance: None,
-                },
-                sarsa: SarsaParams {
-                    gamma: 0.98,
-                    discount_by_duration: true,
-                    cut_traces_after_random_actions: false,
-                    weighted_traces: false,
-                    ..teaching.sarsa
-                },
-                exploration_rate: 0.3,
-                novelty: Some(NoveltyParams::default()),
-                shield: Some(ShieldParams {
-                    chosen_actions: true,
-                    ..ShieldParams::default()
-                }),
-                ..teaching
-            },
-            max_hold_steps: 12,
         }
     }
 }
@@ -219,10 +160,11 @@ pub struct ExperimentSpec {
     pub n_seeds: u32,
     /// The robot and its sensors.
     pub sim: SimParams,
-    /// The learner of the teaching modes (its action mode is set per run).
+    /// The learner's profile, which `learner` started from.
+    pub profile: LearnerProfile,
+    /// The learner of every mode (its action mode is set per run): the
+    /// profile's, with any overrides.
     pub learner: LearnerParams,
-    /// The learner of learning alone; `None`: the teaching modes' learner.
-    pub alone: Option<AloneProfile>,
     /// The simulated teacher.
     pub teacher: TeacherParams,
     /// Its pace: a person's or the oracle's.
@@ -250,36 +192,27 @@ impl ExperimentSpec {
             action_modes,
             n_seeds,
             sim,
-            learner: LearnerParams::default(),
-            alone: Some(AloneProfile::default()),
+            profile: LearnerProfile::Teachbot,
+            learner: LearnerProfile::Teachbot.learner(),
             teacher: TeacherParams::default(),
             teacher_kind: TeacherKind::default(),
-            schedule: TrainingSchedule::default(),
+            schedule: TrainingSchedule {
+                max_hold_steps: LearnerProfile::Teachbot.max_hold_steps(),
+                ..TrainingSchedule::default()
+            },
             jobs: 0,
         }
     }
 
+    /// Starts the learner afresh from `profile` (overrides apply on top).
+    pub fn set_profile(&mut self, profile: LearnerProfile) {
+        self.profile = profile;
+        self.learner = profile.learner();
+        self.schedule.max_hold_steps = profile.max_hold_steps();
+    }
+
     /// The name of the learner's profile, for the summary's rows.
     pub fn learner_name(&self) -> &'static str {
-        "teachbot"
-    }
-
-    /// The learner a run of `mode` uses.
-    pub fn learner_for(&self, mode: TeachingMode) -> &LearnerParams {
-        match (mode, &self.alone) {
-            (TeachingMode::Rl, Some(alone)) => &alone.learner,
-            _ => &self.learner,
-        }
-    }
-
-    /// The schedule a run of `mode` follows.
-    pub fn schedule_for(&self, mode: TeachingMode) -> TrainingSchedule {
-        match (mode, &self.alone) {
-            (TeachingMode::Rl, Some(alone)) => TrainingSchedule {
-                max_hold_steps: alone.max_hold_steps,
-                ..self.schedule
-            },
-            _ => self.schedule,
-        }
+        self.profile.name()
     }
 }

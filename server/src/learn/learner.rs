@@ -1106,4 +1106,177 @@ mod tests {
             "nothing pending after the update"
         );
     }
+
+    /// A learner for hand-checked credit: alpha 0.5, gamma 0.5, no traces
+    /// beyond the decision's own (lambda 0), increments of 1.
+    fn credit_learner(credit: CreditRule) -> Learner {
+        let mut learner = one_step_learner();
+        learner.params.sarsa.alpha = 0.5;
+        learner.params.credit = credit;
+        learner
+    }
+
+    /// Three decisions: forward in s0 over steps 0-3 (0 to 1 s), left in s1
+    /// over steps 4-5 (1 to 1.5 s), both updated, and forward in s2 from
+    /// step 6, pending. Task rewards 0.
+    fn three_decisions(learner: &mut Learner) -> (EpisodeMemory, [StateId; 3]) {
+        let s0 = state_of(learner, &[1.0, 2.0, 3.0, 4.0]);
+        let s1 = state_of(learner, &[4.0, 1.0, 3.0, 2.0]);
+        let s2 = state_of(learner, &[2.0, 4.0, 1.0, 3.0]);
+        let forward = ActionChoice::single(
+            &learner.params.velocities,
+            Action::Forward,
+            ChoiceReason::Greedy,
+        );
+        let left = ActionChoice::single(
+            &learner.params.velocities,
+            Action::Left,
+            ChoiceReason::Greedy,
+        );
+        let mut memory = EpisodeMemory::new();
+        memory.record_step(s0, forward, 0.0, 0, None);
+        for _ in 0..3 {
+            memory.continue_decision(0.0, 1.0);
+        }
+        learner.learn(&mut memory, Some((s1, &left)));
+        memory.record_step(s1, left, 0.0, 4, None);
+        memory.continue_decision(0.0, 1.0);
+        learner.learn(&mut memory, Some((s2, &forward)));
+        memory.record_step(s2, forward, 0.0, 6, None);
+        (memory, [s0, s1, s2])
+    }
+
+    #[test]
+    fn a_late_qualifier_lands_on_the_decision_it_is_about() {
+        // "Bad" (-10) heard at 2.0 s (step 8) is about a moment 0.5 to 1.6 s
+        // earlier (5-95%): mostly the left turn of 1 to 1.5 s.
+        let mut learner = credit_learner(CreditRule::default());
+        let (mut memory, [s0, s1, s2]) = three_decisions(&mut learner);
+        let before = learner.q.clone();
+        let teaching = memory.begin_teaching(false);
+        let timing = FeedbackTiming::Heard { heard_at_s: 2.0 };
+        let credited = learner.credit_user_reward(&mut memory, -10.0, teaching, timing, 8, 0.25);
+        assert_eq!(credited, -10.0);
+        let shares = credit_shares(
+            &CreditRule::default(),
+            timing,
+            &[(0.0, 1.0), (1.0, 1.5), (1.5, 2.0)],
+        );
+        assert!(
+            shares[1] > 0.5 && shares[1] > shares[0] && shares[0] > shares[2],
+            "{shares:?}"
+        );
+        // Updated decisions: Q moves by alpha * share * R_U.
+        let moved = |state, action| learner.q.get(state, action) - before.get(state, action);
+        assert!((moved(s1, Action::Left) - 0.5 * shares[1] * -10.0).abs() < 1e-12);
+        assert!((moved(s0, Action::Forward) - 0.5 * shares[0] * -10.0).abs() < 1e-12);
+        // The pending decision's share joins its reward: terminal, Q was 0,
+        // so delta = share2 * -10 and Q(s2, forward) = 0.5 * delta.
+        learner.learn(&mut memory, None);
+        assert!((learner.q.get(s2, Action::Forward) - 0.5 * shares[2] * -10.0).abs() < 1e-12);
+
+        // The paper's rule: everything to the decision running on arrival.
+        let mut on_arrival = credit_learner(CreditRule::OnArrival);
+        let (mut memory, [_, s1, s2]) = three_decisions(&mut on_arrival);
+        let left_before = on_arrival.q.get(s1, Action::Left);
+        let teaching = memory.begin_teaching(false);
+        on_arrival.credit_user_reward(&mut memory, -10.0, teaching, timing, 8, 0.25);
+        assert_eq!(on_arrival.q.get(s1, Action::Left), left_before);
+        on_arrival.learn(&mut memory, None);
+        assert!((on_arrival.q.get(s2, Action::Forward) - -5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn forgetting_a_mistaken_qualifier_gives_the_q_values_without_it() {
+        // With the mistake and "forget", and without either, the same
+        // decisions and updates follow; Q must come out the same.
+        let run = |mistake_then_forget: bool| {
+            let mut learner = credit_learner(CreditRule::default());
+            let (mut memory, [s0, s1, s2]) = three_decisions(&mut learner);
+            if mistake_then_forget {
+                let teaching = memory.begin_teaching(false);
+                let timing = FeedbackTiming::Heard { heard_at_s: 2.0 };
+                learner.credit_user_reward(&mut memory, -50.0, teaching, timing, 8, 0.25);
+                // Hand check of the mistake's effect on the left turn.
+                let shares = credit_shares(
+                    &learner.params.credit,
+                    timing,
+                    &[(0.0, 1.0), (1.0, 1.5), (1.5, 2.0)],
+                );
+                // Without it Q(s1, left) is 0: its update had no reward and
+                // bootstrapped on Q(s2, forward) = 0.
+                let left = learner.q.get(s1, Action::Left);
+                assert!((left - 0.5 * shares[1] * -50.0).abs() < 1e-12);
+                let forgotten = learner
+                    .forget_last_teaching(&mut memory)
+                    .expect("something to forget");
+                assert!(!forgotten.was_command);
+                assert!(
+                    (forgotten.user_reward + 50.0).abs() < 1e-12,
+                    "{forgotten:?}"
+                );
+                assert!(learner.forget_last_teaching(&mut memory).is_none());
+            }
+            // A good word later, and the episode goes on to its end.
+            let teaching = memory.begin_teaching(false);
+            learner.credit_user_reward(
+                &mut memory,
+                10.0,
+                teaching,
+                FeedbackTiming::Heard { heard_at_s: 2.4 },
+                9,
+                0.25,
+            );
+            let right = ActionChoice::single(
+                &learner.params.velocities,
+                Action::Right,
+                ChoiceReason::Greedy,
+            );
+            learner.learn(&mut memory, Some((s0, &right)));
+            memory.record_step(s0, right, -1.0, 10, None);
+            learner.learn(&mut memory, None);
+            let _ = s2;
+            learner.q
+        };
+        let with = run(true);
+        let without = run(false);
+        for (row_with, row_without) in with.rows().iter().zip(without.rows()) {
+            for (a, b) in row_with.iter().zip(row_without) {
+                assert!((a - b).abs() < 1e-12, "{with:?} vs {without:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn forgetting_a_command_undoes_what_was_learned_from_it() {
+        // A command made a decision that was updated, and its reward given;
+        // "forget" takes the update back and drops the decision's traces.
+        let mut learner = credit_learner(CreditRule::default());
+        learner.params.sarsa.lambda = 0.9;
+        let s0 = state_of(&mut learner, &[1.0, 2.0, 3.0, 4.0]);
+        let s1 = state_of(&mut learner, &[4.0, 1.0, 3.0, 2.0]);
+        learner.q.set(s1, Action::Forward, 4.0);
+        let before = learner.q.clone();
+        let mut memory = EpisodeMemory::new();
+        let teaching = memory.begin_teaching(true);
+        let back = learner.commanded(Action::Backward);
+        memory.record_step(s0, back, -1.0, 0, Some(teaching));
+        assert!(memory.add_user_reward(1.0, Some(teaching)));
+        let forward = ActionChoice::single(
+            &learner.params.velocities,
+            Action::Forward,
+            ChoiceReason::Greedy,
+        );
+        // delta = (-1 + 1) + 0.5 * 4 - 0 = 2: Q(s0, backward) = 0.5 * 2 = 1.
+        learner.learn(&mut memory, Some((s1, &forward)));
+        assert!((learner.q.get(s0, Action::Backward) - 1.0).abs() < 1e-12);
+        assert!(memory.traces.get(s0, Action::Backward) > 0.0);
+        let forgotten = learner
+            .forget_last_teaching(&mut memory)
+            .expect("the command");
+        assert!(forgotten.was_command);
+        assert!((forgotten.user_reward - 1.0).abs() < 1e-12);
+        assert_eq!(learner.q, before);
+        assert_eq!(memory.traces.get(s0, Action::Backward), 0.0);
+    }
 }

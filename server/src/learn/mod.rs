@@ -7,7 +7,8 @@
 //! Read in this order: [`action`], [`similarity`] (Eqs. 3 and 4), [`states`],
 //! [`blend`] (Eq. 5), [`sarsa`] (Eqs. 6-9), [`reward`] (Eq. 10), [`teaching`],
 //! [`credit`] (which decisions a late word is about, after TAMER),
-//! [`learner`] (choosing and updating, step by step), [`shield`] (random
+//! [`learner`] (choosing and updating, step by step), [`profile`] (teachbot's
+//! learner and the paper's), [`shield`] (random
 //! actions limited to safe ones, not in the paper).
 
 pub mod action;
@@ -15,6 +16,7 @@ pub mod blend;
 pub mod credit;
 pub mod learner;
 pub mod novelty;
+pub mod profile;
 pub mod reward;
 pub mod sarsa;
 pub mod shield;

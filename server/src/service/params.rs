@@ -4,9 +4,10 @@
 
 use serde_json::{Map, Value};
 
-use crate::experiment::overrides::{apply_override, OverrideError, OVERRIDE_KEYS};
+use crate::experiment::overrides::{apply_overrides, OverrideError, OVERRIDE_KEYS};
 use crate::experiment::spec::action_mode_from_name;
 use crate::experiment::ExperimentSpec;
+use crate::learn::profile::LearnerProfile;
 use crate::learn::LearnerParams;
 use crate::sim::SimParams;
 
@@ -26,7 +27,7 @@ pub struct SessionParams {
 /// Keys of the experiment's overrides that describe the robot or the learner;
 /// the rest (the simulated teacher, the experiment's schedule) mean nothing
 /// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 25] = [
+const SESSION_OVERRIDE_KEYS: [&str; 26] = [
     "states",
     "threshold",
     "nearest_reading_tolerance",
@@ -52,13 +53,14 @@ const SESSION_OVERRIDE_KEYS: [&str; 25] = [
     "new_state_bonus",
     "max_hold_steps",
     "laser_noise_m",
+    "credit",
 ];
 
 /// Why a session's parameters were refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ParamsError {
     /// The key is not a session parameter.
-    #[error("unknown parameter {key:?}; session parameters: actions, seed, {known}")]
+    #[error("unknown parameter {key:?}; session parameters: actions, seed, profile, {known}")]
     UnknownKey {
         /// The key given.
         key: String,
@@ -75,6 +77,10 @@ pub fn session_param_keys() -> Vec<(&'static str, &'static str)> {
     let mut keys = vec![
         ("actions", "continuous or discrete"),
         ("seed", "a non-negative integer: the session's random seed"),
+        (
+            "profile",
+            "teachbot (the default) or paper: the learner the other parameters apply on top of",
+        ),
     ];
     keys.extend(
         OVERRIDE_KEYS
@@ -91,6 +97,18 @@ pub fn session_params_from_json(
 ) -> Result<SessionParams, ParamsError> {
     let mut spec = ExperimentSpec::new(Vec::new(), Vec::new(), Vec::new(), 1);
     let mut seed = 0u64;
+    // The profile first, whatever the keys' order: the rest apply on top.
+    if let Some(profile) = params.and_then(|params| params.get("profile")) {
+        let name = profile.as_str().unwrap_or_default();
+        let profile = LearnerProfile::from_name(name).ok_or_else(|| {
+            ParamsError::BadValue(format!(
+                "parameter profile: expected \"teachbot\" or \"paper\" (got {profile})"
+            ))
+        })?;
+        spec.set_profile(profile);
+    }
+    let mut assignments = Vec::new();
+    let mut action_mode = None;
     for (key, value) in params.into_iter().flatten() {
         let text = match value {
             Value::String(text) => text.clone(),
@@ -103,12 +121,13 @@ pub fn session_params_from_json(
             }
         };
         match key.as_str() {
+            "profile" => {}
             "actions" => {
-                spec.learner.action_mode = action_mode_from_name(&text).ok_or_else(|| {
+                action_mode = Some(action_mode_from_name(&text).ok_or_else(|| {
                     ParamsError::BadValue(format!(
                         "parameter actions: expected continuous or discrete (got {text:?})"
                     ))
-                })?;
+                })?);
             }
             "seed" => {
                 seed = value.as_u64().ok_or_else(|| {
@@ -118,12 +137,7 @@ pub fn session_params_from_json(
                 })?;
             }
             key if SESSION_OVERRIDE_KEYS.contains(&key) => {
-                apply_override(&mut spec, &format!("{key}={text}")).map_err(
-                    |error| match error {
-                        OverrideError::BadValue { .. } => ParamsError::BadValue(error.to_string()),
-                        other => ParamsError::BadValue(other.to_string()),
-                    },
-                )?;
+                assignments.push(format!("{key}={text}"))
             }
             _ => {
                 return Err(ParamsError::UnknownKey {
@@ -132,6 +146,11 @@ pub fn session_params_from_json(
                 })
             }
         }
+    }
+    apply_overrides(&mut spec, &assignments)
+        .map_err(|error: OverrideError| ParamsError::BadValue(error.to_string()))?;
+    if let Some(action_mode) = action_mode {
+        spec.learner.action_mode = action_mode;
     }
     Ok(SessionParams {
         sim: spec.sim,
@@ -150,6 +169,19 @@ mod tests {
 
     fn params(value: Value) -> Result<SessionParams, ParamsError> {
         session_params_from_json(value.as_object())
+    }
+
+    #[test]
+    fn the_paper_profile_applies_first_whatever_the_order() {
+        let paper = params(json!({"alpha": 0.3, "profile": "paper"})).expect("paper");
+        let mut expected = crate::learn::profile::LearnerProfile::Paper.learner();
+        expected.sarsa.alpha = 0.3;
+        assert_eq!(paper.learner, expected);
+        assert_eq!(paper.max_hold_steps, 1);
+        assert!(matches!(
+            params(json!({"profile": "alone"})),
+            Err(ParamsError::BadValue(message)) if message.contains("teachbot")
+        ));
     }
 
     #[test]

@@ -25,7 +25,7 @@ use super::params::TeacherParams;
 use super::route::Route;
 use super::simulated::TeacherObservation;
 use crate::learn::credit::DelayDistribution;
-use crate::learn::{Qualifier, TeachingEvent};
+use crate::learn::{Action, Qualifier, TeachingEvent};
 
 /// How fast a person speaks, how late their words arrive and what they
 /// notice.
@@ -65,6 +65,12 @@ pub struct HumanParams {
     /// Fewest seconds between two commands of a trace. Default 1 s, the
     /// pace of speech (the oracle's 0.5 s is two commands a second).
     pub trace_command_gap_s: f64,
+    /// Heading error from the way beyond which a person, seeing the robot
+    /// not turning back, tells it which way to turn ("left!") rather than
+    /// only "bad", radians. Default 45 degrees: plainly going the wrong way.
+    /// The paper's teacher gives "qualifiers and commands of actions" at
+    /// any moment of learning (Section 5).
+    pub steer_heading_rad: f32,
 }
 
 impl Default for HumanParams {
@@ -80,17 +86,29 @@ impl Default for HumanParams {
             noticeable_progress_m: 0.25,
             noticeable_regress_m: 0.1,
             trace_command_gap_s: 1.0,
+            steer_heading_rad: 45f32.to_radians(),
         }
     }
 }
 
 impl HumanParams {
     /// The teacher's parameters for traces at this person's pace: commands
-    /// no closer than `trace_command_gap_s`.
-    pub fn pace_traces(&self, teacher: &TeacherParams, control_step_s: f64) -> TeacherParams {
+    /// no closer than `trace_command_gap_s`. A turn then lasts at least the
+    /// gap, `turn_rad_s` times it (45 degrees at 0.75 s), so a person starts
+    /// a turn only when the heading is off by more than 60% of that: a turn
+    /// started at the tolerance ends within it on the other side, and the
+    /// teacher does not swing the robot from "left" to "right".
+    pub fn pace_traces(
+        &self,
+        teacher: &TeacherParams,
+        control_step_s: f64,
+        turn_rad_s: f32,
+    ) -> TeacherParams {
         let gap_steps = (self.trace_command_gap_s / control_step_s).ceil() as u32;
+        let shortest_turn_rad = turn_rad_s * (gap_steps as f64 * control_step_s) as f32;
         TeacherParams {
             min_steps_between_commands: teacher.min_steps_between_commands.max(gap_steps),
+            heading_tolerance_rad: teacher.heading_tolerance_rad.max(0.6 * shortest_turn_rad),
             ..*teacher
         }
     }
@@ -105,6 +123,15 @@ pub struct WordInFlight {
     pub moment_s: f64,
     /// When it reaches the learner, seconds.
     pub arrives_at_s: f64,
+}
+
+/// What a person makes of what they saw.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Judgement {
+    /// A word of praise or blame.
+    Qualify(Qualifier),
+    /// The way to turn, said as a command.
+    Steer(Action),
 }
 
 /// What the person saw at one moment.
@@ -229,6 +256,19 @@ impl HumanTeacher {
             self.ready_at_s = now_s + self.gap_s(rng);
             return;
         }
+        let judged = match judged {
+            Judgement::Steer(wanted) => {
+                let heard = heard_command(wanted, teacher.wrong_command_rate, rng);
+                memory.remember_command(heard, observation.step_idx);
+                let command = TeachingEvent::Command {
+                    action: heard,
+                    qualifier: None,
+                };
+                self.say(command, now_s, rng);
+                return;
+            }
+            Judgement::Qualify(qualifier) => qualifier,
+        };
         let said =
             if judged == Qualifier::Excellent && rng.random::<f64>() >= teacher.excellent_share {
                 Qualifier::Good
@@ -302,46 +342,57 @@ impl HumanTeacher {
 /// within `heading_tolerance_rad` of the way is good, and excellent-grade
 /// through a narrow passage (a doorway) or at more than 80% of full speed
 /// with the heading within `heading_release_rad`; otherwise turning toward
-/// the way by `noticeable_turn_rad` is good and away from it bad.
+/// the way by `noticeable_turn_rad` is good and away from it bad. Before
+/// all but the walls: heading more than `steer_heading_rad` off the way and
+/// not turning back, the robot is told which way to turn.
 fn judge_window(
     params: &HumanParams,
     teacher: &TeacherParams,
     route: &Route,
     sights: &VecDeque<Sight>,
-) -> Option<Qualifier> {
+) -> Option<Judgement> {
+    use Judgement::{Qualify, Steer};
     let (first, last) = (sights.front()?, sights.back()?);
     if last.clearance_m < teacher.very_near_wall_m {
-        return Some(Qualifier::Terrible);
+        return Some(Qualify(Qualifier::Terrible));
     }
     if last.clearance_m < teacher.near_wall_m && last.clearance_m < first.clearance_m {
-        return Some(Qualifier::Bad);
+        return Some(Qualify(Qualifier::Bad));
+    }
+    let heading_error = last.heading_error_rad.abs();
+    let turned_toward_rad = first.heading_error_rad.abs() - heading_error;
+    if heading_error > params.steer_heading_rad && turned_toward_rad < params.noticeable_turn_rad {
+        let way = if last.heading_error_rad > 0.0 {
+            Action::Left
+        } else {
+            Action::Right
+        };
+        return Some(Steer(way));
     }
     if last.lateral_m > teacher.off_route_m && last.lateral_m > first.lateral_m + 0.05 {
-        return Some(Qualifier::Bad);
+        return Some(Qualify(Qualifier::Bad));
     }
     let progress_m = last.arc_m - first.arc_m;
     if progress_m <= -params.noticeable_regress_m {
-        return Some(Qualifier::Bad);
+        return Some(Qualify(Qualifier::Bad));
     }
     let elapsed_s = (last.at_s - first.at_s).max(1e-6) as f32;
-    let heading_error = last.heading_error_rad.abs();
     if progress_m >= params.noticeable_progress_m * elapsed_s / params.watch_window_s as f32
         && heading_error <= teacher.heading_tolerance_rad
     {
         let through_doorway = route.is_narrow_within(first.arc_m, last.arc_m);
         let fast_and_straight = progress_m >= teacher.excellent_progress_m * 4.0 * elapsed_s
             && heading_error <= teacher.heading_release_rad;
-        return Some(if through_doorway || fast_and_straight {
+        return Some(Qualify(if through_doorway || fast_and_straight {
             Qualifier::Excellent
         } else {
             Qualifier::Good
-        });
+        }));
     }
-    let turned_toward_rad = first.heading_error_rad.abs() - heading_error;
     if turned_toward_rad >= params.noticeable_turn_rad {
-        Some(Qualifier::Good)
+        Some(Qualify(Qualifier::Good))
     } else if turned_toward_rad <= -params.noticeable_turn_rad {
-        Some(Qualifier::Bad)
+        Some(Qualify(Qualifier::Bad))
     } else {
         None
     }
@@ -515,5 +566,37 @@ mod tests {
             qualifier(&said(&[0.0, 0.0], true)),
             Some(Qualifier::Terrible)
         );
+    }
+}
+
+#[cfg(test)]
+mod trace_tests {
+    use super::*;
+    use crate::teacher::fixtures::{run_trace, TraceEnd};
+    use crate::teacher::planner::plan_route;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn traces_at_a_persons_pace_reach_the_goal_of_every_builtin_world() {
+        let oracle = TeacherParams {
+            wrong_command_rate: 0.0,
+            ..TeacherParams::default()
+        };
+        let paced = HumanParams::default().pace_traces(&oracle, 0.25, 60f32.to_radians());
+        assert_eq!(paced.min_steps_between_commands, 4);
+        let robot = crate::sim::RobotParams::default();
+        for name in crate::worlds::BUILTIN_WORLD_NAMES {
+            let world = crate::worlds::builtin_world(name).expect("built-in world");
+            let route = plan_route(&world, &robot, &paced).expect("route exists");
+            for seed in 0..3 {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                let end = run_trace(&paced, &world, &route, 1500, &mut rng);
+                assert!(
+                    matches!(end, TraceEnd::Stopped { .. }),
+                    "{name} seed {seed}: {end:?}"
+                );
+            }
+        }
     }
 }
