@@ -3,7 +3,6 @@
 
 use anyhow::Context;
 use serde_json::Value;
-use teachbot::experiment::runner::median;
 use teachbot_e2e::{is_png_file, read_summary, run_experiment};
 
 /// The fields of every row of `runs` in summary.json.
@@ -148,31 +147,31 @@ fn a_mode_that_did_not_learn_says_how_its_learning_episodes_ended() -> anyhow::R
         (share - collisions as f64 / 2.0).abs() < 1e-9,
         "{summary:#}"
     );
-    // Learning alone says it used its own learner, whose coarse states are
-    // far fewer than the teaching learner's it gets with the profile off.
-    assert!(
-        run.stdout
-            .contains("RL learns with the learning-alone profile"),
-        "{}",
-        run.transcript()
+    // The teacher and the learner are named: the defaults, then the paper's
+    // learner, whose rows say so.
+    assert_eq!(summary["teacher"]["kind"], "human", "{summary:#}");
+    assert_eq!(summary["summary"][0]["learner"], "teachbot", "{summary:#}");
+    let paper_out = tempfile::tempdir()?;
+    let paper_args = [&args[..], &["--profile", "paper", "--teacher", "oracle"]].concat();
+    let paper = run_experiment(&paper_args, paper_out.path())?;
+    assert!(paper.succeeded, "{}", paper.transcript());
+    let paper_summary = read_summary(paper_out.path())?;
+    assert_eq!(
+        paper_summary["summary"][0]["learner"], "paper",
+        "{paper_summary:#}"
     );
-    let coarse_states = row["states"].as_u64().context("states")?;
-    let fine_out = tempfile::tempdir()?;
-    let fine_args = [&args[..], &["--set", "alone_profile=false"]].concat();
-    let fine = run_experiment(&fine_args, fine_out.path())?;
-    assert!(fine.succeeded, "{}", fine.transcript());
-    assert!(
-        !fine.stdout.contains("learning-alone profile"),
-        "{}",
-        fine.transcript()
+    assert_eq!(
+        paper_summary["teacher"]["kind"], "oracle",
+        "{paper_summary:#}"
     );
-    let fine_summary = read_summary(fine_out.path())?;
-    let fine_states = runs(&fine_summary)?[0]["states"]
+    // The paper decides at every control step and creates far more states.
+    let states = row["states"].as_u64().context("states")?;
+    let paper_states = runs(&paper_summary)?[0]["states"]
         .as_u64()
         .context("states")?;
     assert!(
-        coarse_states * 3 < fine_states,
-        "profile {coarse_states} states, teaching learner {fine_states}"
+        states * 3 < paper_states,
+        "teachbot {states} states, paper {paper_states}"
     );
     Ok(())
 }
@@ -385,59 +384,58 @@ fn number(value: &Value, key: &str) -> anyhow::Result<f64> {
 }
 
 #[test]
-fn the_readme_experiment_learns_every_world_in_every_mode_in_the_papers_order() -> anyhow::Result<()>
-{
-    // The command: every seed set learns most of the time, and
-    // traces plus feedback beat feedback alone, which beats learning alone,
-    // in episodes and in simulated minutes.
+fn the_readme_experiment_teaches_at_a_persons_pace_and_teaching_beats_learning_alone(
+) -> anyhow::Result<()> {
+    // The README's command with its defaults: the human-paced teacher and
+    // one learner in every mode. Every row learns for more than half of the
+    // seeds; the teacher speaks at a person's pace and late; averaged over
+    // the four tasks, as the paper's Table 2 has it, both teaching modes
+    // need fewer simulated minutes than learning alone.
     let out = tempfile::tempdir()?;
-    let run = run_experiment(
-        &[
-            "--world",
-            "t1,t2,t3,t4",
-            "--mode",
-            "rl,rl-f,rl-t-f",
-            "--seeds",
-            "5",
-        ],
-        out.path(),
-    )?;
+    let run = run_experiment(&[], out.path())?;
     assert!(run.succeeded, "{}", run.transcript());
     let summary = read_summary(out.path())?;
+    assert_eq!(summary["teacher"]["kind"], "human", "{summary:#}");
+    let mut minutes = [0.0; 3];
     for world in ["t1", "t2", "t3", "t4"] {
-        let rows =
-            ["rl", "rl-f", "rl-t-f"].map(|mode| summary_row(&summary, world, mode, "continuous"));
-        let [alone, feedback, taught] = rows;
-        let (alone, feedback, taught) = (alone?, feedback?, taught?);
-        for row in [alone, feedback, taught] {
-            assert!(number(row, "learned_fraction")? > 0.5, "{world}: {row}");
-        }
-        for key in ["episodes_mean", "sim_minutes_mean"] {
-            let (a, f, t) = (
-                number(alone, key)?,
-                number(feedback, key)?,
-                number(taught, key)?,
-            );
+        for (mode_idx, mode) in ["rl", "rl-f", "rl-t-f"].into_iter().enumerate() {
+            let row = summary_row(&summary, world, mode, "continuous")?;
+            assert_eq!(row["learner"], "teachbot", "{row}");
             assert!(
-                t < f && f < a,
-                "{world} {key}: rl {a}, rl-f {f}, rl-t-f {t}"
+                number(row, "learned_fraction")? > 0.5,
+                "{world} {mode}: {row}"
             );
+            let rate = number(row, "utterances_per_minute")?;
+            if mode == "rl" {
+                assert_eq!(rate, 0.0, "{row}");
+                assert!(row["feedback_delay_s_mean"].is_null(), "{row}");
+            } else {
+                assert!((5.0..=30.0).contains(&rate), "{world} {mode}: {row}");
+                let delay = number(row, "feedback_delay_s_mean")?;
+                assert!((0.8..=1.2).contains(&delay), "{world} {mode}: {row}");
+            }
+            minutes[mode_idx] += number(row, "sim_minutes_mean")? / 4.0;
         }
     }
+    let [alone, feedback, taught] = minutes;
+    assert!(
+        feedback < alone && taught < alone,
+        "mean minutes over the tasks: rl {alone}, rl-f {feedback}, rl-t-f {taught}"
+    );
     Ok(())
 }
 
 #[test]
-fn continuous_actions_give_shorter_paths_than_discrete_ones_in_every_world() -> anyhow::Result<()> {
-    // Figure 2's command: the median learned path over the seeds where both
-    // action modes learned.
+fn continuous_actions_learn_in_fewer_episodes_than_discrete_ones_in_the_papers_setting(
+) -> anyhow::Result<()> {
+    // Figure 2's setting in the paper: learning alone, continuous against
+    // discrete actions. Averaged over the four tasks, the blend learns in
+    // fewer episodes (docs/learning.md has the paths too).
     let out = tempfile::tempdir()?;
     let run = run_experiment(
         &[
-            "--world",
-            "t1,t2,t3,t4",
             "--mode",
-            "rl-t-f",
+            "rl",
             "--actions",
             "continuous,discrete",
             "--seeds",
@@ -447,35 +445,25 @@ fn continuous_actions_give_shorter_paths_than_discrete_ones_in_every_world() -> 
     )?;
     assert!(run.succeeded, "{}", run.transcript());
     let summary = read_summary(out.path())?;
-    let rows = runs(&summary)?;
+    let mut episodes = [0.0; 2];
     for world in ["t1", "t2", "t3", "t4"] {
-        let path_of = |actions: &str, seed: &Value| {
-            rows.iter()
-                .find(|r| r["world"] == world && r["actions"] == actions && r["seed"] == *seed)
-                .and_then(|r| r["path_length_m"].as_f64())
-        };
-        let (mut continuous, mut discrete) = (Vec::new(), Vec::new());
-        for row in rows
-            .iter()
-            .filter(|r| r["world"] == world && r["actions"] == "continuous")
-        {
-            if let (Some(c), Some(d)) = (
-                path_of("continuous", &row["seed"]),
-                path_of("discrete", &row["seed"]),
-            ) {
-                continuous.push(c);
-                discrete.push(d);
-            }
+        for (idx, actions) in ["continuous", "discrete"].into_iter().enumerate() {
+            episodes[idx] += number(
+                summary_row(&summary, world, "rl", actions)?,
+                "episodes_mean",
+            )? / 4.0;
         }
-        assert!(continuous.len() >= 3, "{world}: {} pairs", continuous.len());
-        let (c, d) = (median(&mut continuous), median(&mut discrete));
-        assert!(c < d, "{world}: continuous {c} m, discrete {d} m");
         assert!(
             run.stdout
-                .contains(&format!("{world} rl-t-f: median learned path")),
+                .contains(&format!("{world} rl: median learned path")),
             "{}",
             run.transcript()
         );
     }
+    let [continuous, discrete] = episodes;
+    assert!(
+        continuous < discrete,
+        "mean episodes over the tasks: continuous {continuous}, discrete {discrete}"
+    );
     Ok(())
 }

@@ -392,6 +392,7 @@ mod tests {
     use super::*;
     use crate::experiment::channel::PerfectChannel;
     use crate::experiment::spec::ExperimentSpec;
+    use crate::learn::CreditRule;
     use crate::teacher::plan_route;
     use crate::worlds::builtin_world;
 
@@ -499,5 +500,32 @@ mod tests {
         let figures = &run.episode_figures[0];
         assert!(figures.utterances > 0);
         assert_eq!(figures.feedback_delay_sum_s, 0.0);
+    }
+
+    #[test]
+    fn crediting_late_words_by_their_delay_learns_faster_than_on_arrival() {
+        // RL+F under the human-paced teacher, t1 and t2, seeds 0-4 (`--mode
+        // rl-f --set credit=arrival`): 38 episodes in all by delay, 74 on
+        // arrival. The same seeds face the same teacher and starts.
+        let mut episodes = [0u32; 2];
+        for (idx, credit) in [CreditRule::default(), CreditRule::OnArrival]
+            .into_iter()
+            .enumerate()
+        {
+            for name in ["t1", "t2"] {
+                let world = builtin_world(name).expect("world");
+                let mut spec = ExperimentSpec::new(vec![world.clone()], vec![], vec![], 1);
+                spec.learner.credit = credit;
+                spec.schedule.max_episodes = 30;
+                for seed in 0..5 {
+                    episodes[idx] += outcome_of(&spec, &world, TeachingMode::RlF, seed).episodes;
+                }
+            }
+        }
+        let [by_delay, on_arrival] = episodes;
+        assert!(
+            by_delay <= on_arrival,
+            "by delay {by_delay} episodes, on arrival {on_arrival}"
+        );
     }
 }

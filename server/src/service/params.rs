@@ -221,9 +221,9 @@ mod tests {
             .learner
             .shield
             .is_some_and(|shield| shield.chosen_actions));
-        // A session is taught by a person: the runner's learning-alone
-        // profile means nothing there.
-        let error = params(json!({"alone_profile": false})).expect_err("a runner key");
+        // A session is taught by a person: the simulated teacher's pace
+        // means nothing there.
+        let error = params(json!({"utterances_per_minute": 10})).expect_err("a runner key");
         assert!(matches!(error, ParamsError::UnknownKey { .. }), "{error}");
         let set = params(json!({"initial_q": -2.5})).expect("a session key");
         assert_eq!(set.learner.initial_q, -2.5);
