@@ -134,7 +134,7 @@ pub async fn post_audio(
         .filter(|result| !result.text.trim().is_empty())
     {
         let mut answer = final_json(result);
-        answer["interpretation"] = apply_final_result(&session, result, min_confidence).await;
+        answer["interpretation"] = apply_final_result(&session, result, min_confidence, None).await;
         results.push(answer);
     }
     Ok(ApiJson(AudioRecognitionWire {

@@ -296,6 +296,7 @@ async fn run_listen(
     let mut mode = ListenMode::Continuous;
     let (requests, mut replies) = spawn_decoder(Arc::clone(&engine), phrases, metrics);
     let mut resampler: Option<(StreamResampler, u32)> = None;
+    let mut clock = StreamClock::default();
     let mut pace = AudioPace::new(
         limits.audio_speed_limit,
         limits.audio_burst_s,
@@ -347,7 +348,8 @@ async fn run_listen(
                         Err(error) => error_json("invalid_audio", error.to_string()),
                         Ok(samples) => {
                             let samples = resampler.process(&samples);
-                            decode(&requests, &mut replies, &session, engine.min_confidence(mode), DecodeRequest::Audio(samples)).await
+                            clock.fed(samples.len() as f64 / f64::from(crate::speech::SAMPLE_RATE_HZ));
+                            decode(&requests, &mut replies, &session, engine.min_confidence(mode), DecodeRequest::Audio(samples), &mut clock).await
                         }
                     },
                 };
@@ -360,6 +362,7 @@ async fn run_listen(
                     &session,
                     engine.min_confidence(mode),
                     DecodeRequest::Finish,
+                    &mut clock,
                 )
                 .await;
                 (Some(answer), close)
@@ -381,6 +384,45 @@ async fn run_listen(
     }
 }
 
+/// The audio a stream has fed the decoder, to tell how long ago a word began.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StreamClock {
+    /// Seconds of audio since the stream began.
+    pub stream_s: f64,
+    /// Seconds of audio since the last final result (or the stream's start).
+    pub since_last_final_s: f64,
+}
+
+impl StreamClock {
+    /// `seconds` more audio went to the decoder.
+    pub fn fed(&mut self, seconds: f64) {
+        self.stream_s += seconds;
+        self.since_last_final_s += seconds;
+    }
+
+    /// A final result came back: the next utterance starts here.
+    pub fn utterance_ended(&mut self) {
+        self.since_last_final_s = 0.0;
+    }
+
+    /// How long before the audio's end a word that began at `start_s`
+    /// began, seconds; the audio arrives at the microphone's pace, so that
+    /// is how long ago it was spoken. Engines count word times from the
+    /// stream's start (PocketSphinx) or from the utterance's: a word of
+    /// this utterance began after the last final result, so its time tells
+    /// which. `None` when it fits neither.
+    pub fn onset_ago_s(&self, start_s: f64) -> Option<f64> {
+        let utterance_start_s = self.stream_s - self.since_last_final_s;
+        if start_s >= utterance_start_s - 0.05 && start_s <= self.stream_s {
+            Some(self.stream_s - start_s)
+        } else if (0.0..=self.since_last_final_s).contains(&start_s) {
+            Some(self.since_last_final_s - start_s)
+        } else {
+            None
+        }
+    }
+}
+
 /// Sends one request to the decoder and turns its reply into the answer;
 /// a final result with words is applied to the session first.
 async fn decode(
@@ -389,6 +431,7 @@ async fn decode(
     session: &SessionHandle,
     min_confidence: f64,
     request: DecodeRequest,
+    clock: &mut StreamClock,
 ) -> Value {
     if requests.send(request).await.is_err() {
         return error_json("decoder_stopped", "the decoder of this stream has stopped");
@@ -399,9 +442,14 @@ async fn decode(
         Some(DecodeReply::Recognized(Recognition::Partial(text))) => json!({"partial": text}),
         Some(DecodeReply::Recognized(Recognition::Final(result))) => {
             let mut answer = final_json(&result);
+            let onset_ago_s = result
+                .words
+                .first()
+                .and_then(|w| clock.onset_ago_s(w.start_s));
+            clock.utterance_ended();
             if !result.text.trim().is_empty() {
                 answer["interpretation"] =
-                    apply_final_result(session, &result, min_confidence).await;
+                    apply_final_result(session, &result, min_confidence, onset_ago_s).await;
             }
             answer
         }
@@ -415,10 +463,12 @@ pub(crate) async fn apply_final_result(
     session: &SessionHandle,
     result: &FinalResult,
     min_confidence: f64,
+    onset_ago_s: Option<f64>,
 ) -> Value {
     let heard = HeardUtterance {
         words: result.heard_words(),
         min_confidence,
+        onset_ago_s,
     };
     let interpretation = session
         .request(|reply| SessionCommand::Utterance {
@@ -437,6 +487,20 @@ pub(crate) async fn apply_final_result(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_words_onset_is_read_on_the_streams_clock_or_the_utterances() {
+        let mut clock = StreamClock::default();
+        clock.fed(5.0);
+        clock.utterance_ended();
+        clock.fed(2.0);
+        // Stream time: the word began at 5.8 s of a 7 s stream.
+        assert!((clock.onset_ago_s(5.8).unwrap() - 1.2).abs() < 1e-12);
+        // Utterance time: 0.8 s into the 2 s since the last result.
+        assert!((clock.onset_ago_s(0.8).unwrap() - 1.2).abs() < 1e-12);
+        // Neither: before this utterance in stream time, past its length.
+        assert_eq!(clock.onset_ago_s(3.0), None);
+    }
 
     fn code_of(text: &str) -> Option<String> {
         parse_text_message(text)

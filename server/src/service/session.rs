@@ -66,7 +66,19 @@ pub struct HeardUtterance {
     pub words: Vec<HeardWord>,
     /// The confidence below which words of interest are not applied.
     pub min_confidence: f64,
+    /// How long before the result reached the session its first word
+    /// began, wall seconds, from the recognizer's word times in the audio
+    /// stream (`None` when the stream's clock does not give it, as for a
+    /// file decoded faster than it plays).
+    pub onset_ago_s: Option<f64>,
 }
+
+/// Seconds from the onset of a short spoken word to its arrival, in the
+/// frame of the learner's delay distribution (median 0.9 s from the moment
+/// judged to the word's arrival): about 0.3 s to say "bad" or "left". A
+/// spoken word is placed by its onset plus this, so the recognizer's own
+/// latency (endpointing, decoding) does not make it later.
+const SPOKEN_WORD_S: f64 = 0.3;
 
 /// Where an utterance came from, as stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -368,6 +380,17 @@ fn phase_of(mode: Option<EpisodeMode>) -> Phase {
     }
 }
 
+/// When a word was heard, seconds on the episode's clock `now_s`: now, or for
+/// a spoken word its onset `onset_ago_s` wall seconds ago (the episode's clock
+/// runs `speed` times the wall's; 0 is as fast as it can, where the word is
+/// placed now) plus [`SPOKEN_WORD_S`], never later than now.
+fn heard_at_on_episode_clock(now_s: f64, speed: f64, onset_ago_s: Option<f64>) -> f64 {
+    match onset_ago_s {
+        Some(ago_s) if speed > 0.0 => (now_s - ago_s * speed + SPOKEN_WORD_S * speed).min(now_s),
+        _ => now_s,
+    }
+}
+
 fn kind_name(kind: &InterpretationKind) -> &'static str {
     match kind {
         InterpretationKind::Command => "command",
@@ -562,8 +585,9 @@ impl SessionTask {
                     ),
                     None => interpret(&self.vocabulary, &text, self.phase()),
                 };
+                let onset_ago_s = heard.as_ref().and_then(|heard| heard.onset_ago_s);
                 let _ = reply.send(
-                    self.apply_interpretation(text, interpretation, source)
+                    self.apply_interpretation(text, interpretation, source, onset_ago_s)
                         .await,
                 );
             }
@@ -595,7 +619,7 @@ impl SessionTask {
                     guess: None,
                 };
                 let _ = reply.send(
-                    self.apply_interpretation(word, interpretation, source)
+                    self.apply_interpretation(word, interpretation, source, None)
                         .await,
                 );
             }
@@ -606,7 +630,7 @@ impl SessionTask {
             } => {
                 let interpretation = interpret(&self.vocabulary, &word, self.phase());
                 let result = if interpretation.kind == InterpretationKind::Qualifier {
-                    self.apply_interpretation(word, interpretation, source)
+                    self.apply_interpretation(word, interpretation, source, None)
                         .await
                 } else {
                     Err(ApiError::bad_request(
@@ -988,6 +1012,7 @@ impl SessionTask {
         text: String,
         interpretation: Interpretation,
         source: UtteranceSource,
+        onset_ago_s: Option<f64>,
     ) -> Result<InterpretationWire, ApiError> {
         // Nothing is applied that could not be stored with it.
         self.refuse_while_storage_fails()?;
@@ -998,9 +1023,15 @@ impl SessionTask {
         let step_idx = self.running.as_ref().map(|r| i64::from(r.episode.step_idx));
         if let Some(running) = self.running.as_mut() {
             for event in &interpretation.events {
-                // Heard now; the credit rule places the moment it is about.
+                // The credit rule places the moment a word is about from when
+                // it was heard: a typed word or a button now, a spoken word
+                // at its onset in the audio, mapped onto the episode's clock.
                 let timing = FeedbackTiming::Heard {
-                    heard_at_s: running.episode.clock_s(),
+                    heard_at_s: heard_at_on_episode_clock(
+                        running.episode.clock_s(),
+                        running.speed,
+                        onset_ago_s,
+                    ),
                 };
                 let outcome =
                     apply_teaching(&mut self.learner, &mut running.episode, event, timing);
