@@ -60,8 +60,13 @@ pub struct SummaryRow {
     pub episodes_mean: f64,
     /// Standard deviation of the same.
     pub episodes_std: f64,
+    /// Lower quartile, median and upper quartile of the training episodes
+    /// over the seeds (the spread of Table 2's figure; linear interpolation).
+    pub episodes_quartiles: [f64; 3],
     /// Mean simulated minutes of training over all seeds.
     pub sim_minutes_mean: f64,
+    /// Quartiles of the simulated minutes, as for the episodes.
+    pub sim_minutes_quartiles: [f64; 3],
     /// Fraction of seeds that learned.
     pub learned_fraction: f64,
     /// Mean learned path length over the seeds that learned (null if none).
@@ -244,6 +249,22 @@ pub fn mean_and_std(values: &[f64]) -> (f64, f64) {
     (mean, variance.sqrt())
 }
 
+/// The quartiles (25%, 50%, 75%) of `values`, by linear interpolation
+/// between order statistics; zeros for no values.
+pub fn quartiles(values: &[f64]) -> [f64; 3] {
+    if values.is_empty() {
+        return [0.0; 3];
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        let position = q * (sorted.len() - 1) as f64;
+        let (low, high) = (position.floor() as usize, position.ceil() as usize);
+        sorted[low] + (position - low as f64) * (sorted[high] - sorted[low])
+    };
+    [at(0.25), at(0.5), at(0.75)]
+}
+
 /// Aggregates the outcomes of one world, mode and action mode.
 pub fn summarize(
     world: &str,
@@ -296,7 +317,9 @@ pub fn summarize(
         actions: action_mode_name(action_mode).to_string(),
         episodes_mean,
         episodes_std,
+        episodes_quartiles: quartiles(&episodes),
         sim_minutes_mean: mean_and_std(&minutes).0,
+        sim_minutes_quartiles: quartiles(&minutes),
         learned_fraction: if outcomes.is_empty() {
             0.0
         } else {
@@ -368,6 +391,15 @@ mod tests {
         );
         assert!((summary.learning_goal_fraction - 0.25).abs() < 1e-12);
         assert!((summary.learning_collision_fraction - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn quartiles_interpolate_between_order_statistics() {
+        // 1..=5: positions 1, 2, 3 of 0..4.
+        assert_eq!(quartiles(&[5.0, 1.0, 3.0, 2.0, 4.0]), [2.0, 3.0, 4.0]);
+        // 1, 2, 3, 4: positions 0.75, 1.5, 2.25.
+        assert_eq!(quartiles(&[1.0, 2.0, 3.0, 4.0]), [1.75, 2.5, 3.25]);
+        assert_eq!(quartiles(&[]), [0.0; 3]);
     }
 
     #[test]
