@@ -303,6 +303,12 @@ fn the_teacher_speaks_through_the_real_recognizers_in_every_language_and_still_t
                 // (docs/speech.md).
                 "--max-episodes",
                 "30",
+                // The oracle's many words (mostly qualifiers) measure the
+                // recognizers; the human-paced teacher says a third as many,
+                // more of them commands (docs/learning.md), and its runs
+                // take three times longer.
+                "--teacher",
+                "oracle",
                 "--teacher-voice",
                 language,
             ],
