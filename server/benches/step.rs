@@ -185,7 +185,7 @@ fn bench_learner_step(c: &mut Criterion) {
             let choice = learner.choose(&matched, true, &mut rng);
             let delta = matched.state.map(|state| {
                 let delta = learner.learn(&mut memory, Some((state, &choice)));
-                memory.record_step(state, choice, step_reward);
+                memory.record_step(state, choice, step_reward, scan_idx as u32, None);
                 delta
             });
             black_box(delta)
