@@ -206,7 +206,7 @@ pub fn judge_step(
 }
 
 /// A qualifier as an event, worth its reward R_U (Eq. 10 of the paper).
-fn qualify(qualifier: Qualifier) -> TeachingEvent {
+pub(crate) fn qualify(qualifier: Qualifier) -> TeachingEvent {
     TeachingEvent::Qualify {
         qualifier,
         reward: qualifier.reward(),
