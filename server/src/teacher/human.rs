@@ -18,12 +18,12 @@ use std::collections::VecDeque;
 use rand::Rng;
 use rand_distr::{Distribution, Exp, StandardNormal};
 
-use super::controller::{heading_error_rad, lookahead_point, trace_controller_action};
+use super::controller::{heading_error_rad, lookahead_point};
 use super::memory::TeacherMemory;
 use super::mistakes::{heard_command, heard_qualifier};
 use super::params::TeacherParams;
 use super::route::Route;
-use super::simulated::{qualify, TeacherObservation};
+use super::simulated::{qualify, rescue_command, TeacherObservation};
 use crate::learn::credit::DelayDistribution;
 use crate::learn::{Action, Qualifier, TeachingEvent};
 
@@ -225,27 +225,8 @@ impl HumanTeacher {
             return;
         }
         if memory.steps_since_progress >= teacher.stuck_steps {
-            memory.steps_since_progress = 0;
-            let without_turn_in_progress = TeacherMemory {
-                last_command: None,
-                ..memory.clone()
-            };
-            let wanted = trace_controller_action(
-                teacher,
-                route,
-                &without_turn_in_progress,
-                &observation.pose_after,
-            );
-            let heard = heard_command(wanted, teacher.wrong_command_rate, rng);
-            memory.remember_command(heard, observation.step_idx);
-            self.say(
-                TeachingEvent::Command {
-                    action: heard,
-                    qualifier: None,
-                },
-                now_s,
-                rng,
-            );
+            let command = rescue_command(teacher, route, memory, observation, rng);
+            self.say(command, now_s, rng);
             return;
         }
         let Some(judged) = judge_window(&self.params, teacher, route, &self.sights) else {

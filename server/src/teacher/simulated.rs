@@ -108,25 +108,7 @@ pub fn learning_feedback(
         return Some(qualify(Qualifier::Goal));
     }
     if memory.steps_since_progress >= params.stuck_steps {
-        memory.steps_since_progress = 0;
-        // The last command, if any, was a single step of rescue long ago, not a
-        // turn in progress, so the controller decides without its hysteresis.
-        let without_turn_in_progress = TeacherMemory {
-            last_command: None,
-            ..memory.clone()
-        };
-        let wanted = trace_controller_action(
-            params,
-            route,
-            &without_turn_in_progress,
-            &observation.pose_after,
-        );
-        let heard = heard_command(wanted, params.wrong_command_rate, rng);
-        memory.remember_command(heard, observation.step_idx);
-        return Some(TeachingEvent::Command {
-            action: heard,
-            qualifier: None,
-        });
+        return Some(rescue_command(params, route, memory, observation, rng));
     }
     if rng.random::<f64>() >= params.feedback_fraction {
         return None;
@@ -202,6 +184,37 @@ pub fn judge_step(
         Some(Qualifier::Bad)
     } else {
         None
+    }
+}
+
+/// The command a teacher gives a robot stuck for `stuck_steps`: the action
+/// a trace would give, perhaps misheard, remembered as the last command;
+/// the stuck count starts again.
+pub(crate) fn rescue_command(
+    params: &TeacherParams,
+    route: &Route,
+    memory: &mut TeacherMemory,
+    observation: &TeacherObservation,
+    rng: &mut impl Rng,
+) -> TeachingEvent {
+    memory.steps_since_progress = 0;
+    // The last command, if any, was a single step of rescue long ago, not a
+    // turn in progress, so the controller decides without its hysteresis.
+    let without_turn_in_progress = TeacherMemory {
+        last_command: None,
+        ..memory.clone()
+    };
+    let wanted = trace_controller_action(
+        params,
+        route,
+        &without_turn_in_progress,
+        &observation.pose_after,
+    );
+    let heard = heard_command(wanted, params.wrong_command_rate, rng);
+    memory.remember_command(heard, observation.step_idx);
+    TeachingEvent::Command {
+        action: heard,
+        qualifier: None,
     }
 }
 
