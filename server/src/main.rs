@@ -12,6 +12,7 @@ use clap::{Parser, Subcommand};
 use teachbot::experiment::overrides::{apply_overrides, OVERRIDE_KEYS};
 use teachbot::experiment::spec::{action_mode_from_name, TeacherKind};
 use teachbot::experiment::speech_report::{markdown, measure_language};
+use teachbot::experiment::teacher_sweep::{run_teacher_sweep, sweep_table};
 use teachbot::experiment::voice_channel::TeacherVoice;
 use teachbot::experiment::{run_experiment, ExperimentSpec, TeachingMode};
 use teachbot::interpret::Vocabulary;
@@ -130,6 +131,38 @@ enum Command {
         /// A Vosk model folder for a language, `LANG=DIR` (repeatable).
         #[arg(long = "vosk-model", value_name = "LANG=DIR")]
         vosk_models: Vec<String>,
+    },
+    /// Run the experiment again for every pace and delay of the human-paced
+    /// teacher on a grid, and draw episodes to learn against them
+    /// (sweep.png, sweep.json and a Markdown table; docs/learning.md).
+    TeacherSweep {
+        /// Worlds: built-in names (t1..t4) or world-file paths, comma-separated.
+        #[arg(long, default_value = "t1,t2,t3,t4", value_delimiter = ',')]
+        world: Vec<String>,
+        /// Teaching modes with a teacher: rl-f, rl-t-f, comma-separated.
+        #[arg(long, default_value = "rl-f,rl-t-f", value_delimiter = ',')]
+        mode: Vec<String>,
+        /// Seeds per combination.
+        #[arg(long, default_value_t = 5)]
+        seeds: u32,
+        /// The teacher's paces, utterances a minute while there is something to say.
+        #[arg(long, default_value = "5,10,20,40", value_delimiter = ',')]
+        rates: Vec<f64>,
+        /// The teacher's median delays from the moment judged to the word's arrival, seconds.
+        #[arg(long, default_value = "0.3,0.9,1.5", value_delimiter = ',')]
+        delays: Vec<f64>,
+        /// The learner: teachbot or paper; --set applies on top.
+        #[arg(long, default_value = "teachbot")]
+        profile: String,
+        /// Output folder: sweep.json, sweep.png and one experiment folder per point.
+        #[arg(long, default_value = "out/teacher-sweep")]
+        out: PathBuf,
+        /// Worker threads (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// Override a tunable, `key=value` (repeatable), as for `experiment`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
     },
     /// Measure how each language's speech engine hears a teacher: phrases
     /// said alone, commands inside sentences, and everyday speech that must
@@ -256,6 +289,36 @@ fn main() -> anyhow::Result<()> {
             };
             serve(&addr, &db, &voice, access, limits)
         }
+        Command::TeacherSweep {
+            world,
+            mode,
+            seeds,
+            rates,
+            delays,
+            profile,
+            out,
+            jobs,
+            overrides,
+        } => {
+            let mut spec = experiment_spec(&SpecChoice {
+                world: &world,
+                mode: &mode,
+                actions: &["continuous".to_string()],
+                seeds,
+                profile: &profile,
+                teacher: "human",
+            })?;
+            spec.jobs = jobs;
+            apply_overrides(&mut spec, &overrides)?;
+            let show_progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+            let output = run_teacher_sweep(&spec, &rates, &delays, &out, show_progress)?;
+            print!("{}", sweep_table(&output.cells));
+            println!("wrote {}", out.display());
+            for warning in &output.warnings {
+                eprintln!("warning: {warning}");
+            }
+            Ok(())
+        }
         Command::Experiment {
             world,
             mode,
@@ -278,29 +341,14 @@ fn main() -> anyhow::Result<()> {
                 }
                 return Ok(());
             }
-            let worlds = world
-                .iter()
-                .map(|name| resolve_world(name).with_context(|| format!("load world {name:?}")))
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            let modes = mode
-                .iter()
-                .map(|name| {
-                    TeachingMode::from_name(name)
-                        .with_context(|| format!("unknown mode {name:?}; use rl, rl-f or rl-t-f"))
-                })
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            let action_modes = actions
-                .iter()
-                .map(|name| {
-                    action_mode_from_name(name).with_context(|| {
-                        format!("unknown actions {name:?}; use continuous or discrete")
-                    })
-                })
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            if seeds == 0 {
-                bail!("--seeds must be at least 1");
-            }
-            let mut spec = ExperimentSpec::new(worlds, modes, action_modes, seeds);
+            let mut spec = experiment_spec(&SpecChoice {
+                world: &world,
+                mode: &mode,
+                actions: &actions,
+                seeds,
+                profile: &profile,
+                teacher: &teacher,
+            })?;
             spec.jobs = jobs;
             if let Some(max_episodes) = max_episodes {
                 spec.schedule.max_episodes = max_episodes.max(1);
@@ -308,13 +356,6 @@ fn main() -> anyhow::Result<()> {
             if let Some(traces) = traces {
                 spec.schedule.n_traces = traces;
             }
-            spec.set_profile(
-                LearnerProfile::from_name(&profile).with_context(|| {
-                    format!("unknown profile {profile:?}; use teachbot or paper")
-                })?,
-            );
-            spec.teacher_kind = TeacherKind::from_name(&teacher)
-                .with_context(|| format!("unknown teacher {teacher:?}; use human or oracle"))?;
             let teacher_voice = match &teacher_voice {
                 Some(language) => {
                     // A real recognizer makes the mistakes now.
@@ -376,6 +417,55 @@ fn main() -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// What an experiment's command line chose, before overrides.
+struct SpecChoice<'a> {
+    world: &'a [String],
+    mode: &'a [String],
+    actions: &'a [String],
+    seeds: u32,
+    profile: &'a str,
+    teacher: &'a str,
+}
+
+/// The experiment the command line describes: worlds loaded, names checked,
+/// the profile and the teacher set.
+fn experiment_spec(choice: &SpecChoice) -> anyhow::Result<ExperimentSpec> {
+    let worlds = choice
+        .world
+        .iter()
+        .map(|name| resolve_world(name).with_context(|| format!("load world {name:?}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let modes = choice
+        .mode
+        .iter()
+        .map(|name| {
+            TeachingMode::from_name(name)
+                .with_context(|| format!("unknown mode {name:?}; use rl, rl-f or rl-t-f"))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let action_modes = choice
+        .actions
+        .iter()
+        .map(|name| {
+            action_mode_from_name(name)
+                .with_context(|| format!("unknown actions {name:?}; use continuous or discrete"))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if choice.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let mut spec = ExperimentSpec::new(worlds, modes, action_modes, choice.seeds);
+    let profile = choice.profile;
+    spec.set_profile(
+        LearnerProfile::from_name(profile)
+            .with_context(|| format!("unknown profile {profile:?}; use teachbot or paper"))?,
+    );
+    let teacher = choice.teacher;
+    spec.teacher_kind = TeacherKind::from_name(teacher)
+        .with_context(|| format!("unknown teacher {teacher:?}; use human or oracle"))?;
+    Ok(spec)
 }
 
 /// Starts the service and runs it until Ctrl-C or SIGTERM.

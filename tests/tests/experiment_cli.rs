@@ -473,3 +473,82 @@ fn continuous_actions_learn_in_fewer_episodes_than_discrete_ones_in_the_papers_s
     );
     Ok(())
 }
+
+#[test]
+fn the_teacher_sweep_runs_every_pace_and_delay_and_draws_them() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().join("sweep");
+    let run = teachbot_e2e::run_teachbot([
+        "teacher-sweep",
+        "--world",
+        "t1",
+        "--mode",
+        "rl-f",
+        "--seeds",
+        "2",
+        "--rates",
+        "6,40",
+        "--delays",
+        "0.4,1.5",
+        "--set",
+        "max_steps=400",
+        "--out",
+        out.to_str().context("utf-8 path")?,
+    ])?;
+    anyhow::ensure!(run.succeeded, "{}", run.transcript());
+    assert!(is_png_file(&out.join("sweep.png")), "{}", run.transcript());
+    let text = std::fs::read_to_string(out.join("sweep.json"))?;
+    let sweep: Value = serde_json::from_str(&text)?;
+    let cells = sweep["cells"].as_array().context("cells")?;
+    assert_eq!(cells.len(), 4, "{text}");
+    // Each point ran with the pace and delay it names: the teacher said
+    // more at 40 words a minute than at 6, and was later at 1.5 s than at 0.4.
+    let cell = |rate: f64, delay: f64| -> anyhow::Result<&Value> {
+        cells
+            .iter()
+            .find(|c| c["utterances_per_minute"] == rate && c["feedback_delay_s"] == delay)
+            .with_context(|| format!("no cell {rate}/{delay} in {text}"))
+    };
+    let measured = |c: &Value, key: &str| c[key].as_f64().context("a number");
+    for delay in [0.4, 1.5] {
+        assert!(
+            measured(cell(40.0, delay)?, "measured_utterances_per_minute")?
+                > measured(cell(6.0, delay)?, "measured_utterances_per_minute")?,
+            "{text}"
+        );
+    }
+    for rate in [6.0, 40.0] {
+        assert!(
+            measured(cell(rate, 1.5)?, "measured_delay_s")?
+                > measured(cell(rate, 0.4)?, "measured_delay_s")?,
+            "{text}"
+        );
+    }
+    // Each point is an experiment of its own, with its summary.
+    assert!(out.join("rate6-delay0.4").join("summary.json").is_file());
+    assert!(run.stdout.contains("| 40 ("), "{}", run.transcript());
+    Ok(())
+}
+
+#[test]
+fn the_teacher_sweep_refuses_a_pace_out_of_range() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().join("sweep");
+    let out = out.to_str().context("utf-8 path")?;
+    let run = teachbot_e2e::run_teachbot([
+        "teacher-sweep",
+        "--world",
+        "t1",
+        "--rates",
+        "1000",
+        "--out",
+        out,
+    ])?;
+    assert!(!run.succeeded);
+    assert!(
+        run.stderr.contains("utterances_per_minute"),
+        "{}",
+        run.transcript()
+    );
+    Ok(())
+}

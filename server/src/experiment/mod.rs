@@ -6,7 +6,8 @@
 //! words reach the robot), [`run`] (one seeded run, pure),
 //! [`summary`] (aggregates and summary.json), [`table`] (the printed Table 2),
 //! [`plots`] (the figures), [`runner`] (threads, progress bar and files),
-//! [`voice_channel`] (the teacher's words spoken and recognized for real).
+//! [`voice_channel`] (the teacher's words spoken and recognized for real),
+//! [`teacher_sweep`] (the experiment over a grid of the teacher's pace and delay).
 
 pub mod channel;
 pub mod overrides;
@@ -17,6 +18,7 @@ pub mod spec;
 pub mod speech_report;
 pub mod summary;
 pub mod table;
+pub mod teacher_sweep;
 pub mod voice_channel;
 
 pub use runner::{run_experiment, ExperimentOutput};

@@ -86,6 +86,31 @@ pub struct CurveSeries {
     pub values: Vec<f64>,
 }
 
+/// One line of a chart with a numeric x axis (for example the teacher's
+/// pace): points in the order drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct XySeries {
+    /// Legend text, e.g. `"delay 0.9 s"`.
+    pub label: String,
+    /// `(x, y)` points, drawn in this order.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl CurveSeries {
+    /// The same line on a numeric x axis: episode `i + 1` at x = `i + 1`.
+    fn to_xy(&self) -> XySeries {
+        XySeries {
+            label: self.label.clone(),
+            points: self
+                .values
+                .iter()
+                .enumerate()
+                .map(|(episode_idx, value)| ((episode_idx + 1) as f64, *value))
+                .collect(),
+        }
+    }
+}
+
 /// One robot path of a trajectory panel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrajectoryLine {
@@ -124,6 +149,33 @@ pub fn draw_curves(
     let mut warnings = font.warnings.clone();
     draw_curves_with_font(path, title, y_label, panels, font.family(), &mut warnings)?;
     Ok(warnings)
+}
+
+/// Draws one line chart per panel into a PNG at `path`, as [`draw_curves`]
+/// does, with a numeric x axis described by `x_label`. Returns warnings.
+pub fn draw_xy_lines(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    panels: &[(String, Vec<XySeries>)],
+) -> anyhow::Result<Vec<String>> {
+    let font = font_setup();
+    let mut warnings = font.warnings.clone();
+    let labels = AxisLabels {
+        title,
+        x: x_label,
+        y: y_label,
+    };
+    draw_line_panels(path, &labels, panels, font.family(), &mut warnings)?;
+    Ok(warnings)
+}
+
+/// The title and axis descriptions of a line chart.
+struct AxisLabels<'a> {
+    title: &'a str,
+    x: &'a str,
+    y: &'a str,
 }
 
 /// Draws one trajectory panel per world into a PNG at `path`, laid out in a
@@ -220,6 +272,31 @@ fn draw_curves_with_font(
     family: Option<&str>,
     warnings: &mut Vec<String>,
 ) -> anyhow::Result<()> {
+    let xy_panels: Vec<(String, Vec<XySeries>)> = panels
+        .iter()
+        .map(|(panel_title, series)| {
+            (
+                panel_title.clone(),
+                series.iter().map(CurveSeries::to_xy).collect(),
+            )
+        })
+        .collect();
+    let labels = AxisLabels {
+        title,
+        x: "episode",
+        y: y_label,
+    };
+    draw_line_panels(path, &labels, &xy_panels, family, warnings)
+}
+
+/// Line-chart panels in a grid, with an explicit font family; `None` draws no text.
+fn draw_line_panels(
+    path: &Path,
+    labels: &AxisLabels,
+    panels: &[(String, Vec<XySeries>)],
+    family: Option<&str>,
+    warnings: &mut Vec<String>,
+) -> anyhow::Result<()> {
     if panels.is_empty() {
         bail!("no curve panels to draw into {}", path.display());
     }
@@ -229,19 +306,19 @@ fn draw_curves_with_font(
     root.fill(&WHITE).context("fill curve figure background")?;
     let body = match family {
         Some(family) => root
-            .titled(title, (family, 30))
+            .titled(labels.title, (family, 30))
             .context("draw curve figure title")?,
         None => root.clone(),
     };
-    let labels = panels
+    let series_labels = panels
         .iter()
         .flat_map(|(_, series)| series.iter().map(|one| one.label.as_str()));
-    let colors = colors_by_label(labels);
+    let colors = colors_by_label(series_labels);
     for ((panel_title, series), area) in panels.iter().zip(body.split_evenly((n_rows, n_cols))) {
-        draw_curve_panel(
+        draw_line_panel(
             &area,
             panel_title,
-            y_label,
+            labels,
             series,
             &colors,
             family,
@@ -254,28 +331,27 @@ fn draw_curves_with_font(
     Ok(())
 }
 
-/// Draws the learning curves of one world into `area`.
-fn draw_curve_panel(
+/// Draws the lines of one panel into `area`.
+fn draw_line_panel(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     panel_title: &str,
-    y_label: &str,
-    series: &[CurveSeries],
+    labels: &AxisLabels,
+    series: &[XySeries],
     colors: &HashMap<String, RGBColor>,
     family: Option<&str>,
     warnings: &mut Vec<String>,
 ) -> anyhow::Result<()> {
     // A single NaN would turn the whole y range into NaN, so non-finite
     // values are left out (with a warning) rather than drawn.
-    let mut lines: Vec<(&str, Vec<(usize, f64)>)> = Vec::with_capacity(series.len());
+    let mut lines: Vec<(&str, Vec<(f64, f64)>)> = Vec::with_capacity(series.len());
     for one in series {
-        let points: Vec<(usize, f64)> = one
-            .values
+        let points: Vec<(f64, f64)> = one
+            .points
             .iter()
-            .enumerate()
-            .filter(|(_, value)| value.is_finite())
-            .map(|(episode_idx, value)| (episode_idx + 1, *value))
+            .copied()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
             .collect();
-        let n_skipped = one.values.len() - points.len();
+        let n_skipped = one.points.len() - points.len();
         if n_skipped > 0 {
             warnings.push(format!(
                 "{panel_title}/{}: {n_skipped} non-finite values not drawn",
@@ -284,7 +360,16 @@ fn draw_curve_panel(
         }
         lines.push((one.label.as_str(), points));
     }
-    let n_episodes = series.iter().map(|one| one.values.len()).max().unwrap_or(0);
+    let n_points = lines
+        .iter()
+        .map(|(_, points)| points.len())
+        .max()
+        .unwrap_or(0);
+    let x_range = x_value_range(
+        lines
+            .iter()
+            .flat_map(|(_, points)| points.iter().map(|p| p.0)),
+    );
     let y_range = padded_value_range(
         lines
             .iter()
@@ -299,15 +384,13 @@ fn draw_curve_panel(
             .x_label_area_size(X_LABEL_AREA_PX)
             .y_label_area_size(Y_LABEL_AREA_PX);
     }
-    // At least two episodes on the axis, so a one-episode run still gets a
-    // non-empty range.
     let mut chart = builder
-        .build_cartesian_2d(1..n_episodes.max(2), y_range)
+        .build_cartesian_2d(x_range, y_range)
         .context("build curve chart")?;
-    draw_mesh(&mut chart, family, "episode", y_label)?;
+    draw_mesh(&mut chart, family, labels.x, labels.y)?;
 
-    // Markers help while episodes are few; on long runs they blur the line.
-    let marker_size_px = if n_episodes <= 40 { 3 } else { 0 };
+    // Markers help while points are few; on long runs they blur the line.
+    let marker_size_px = if n_points <= 40 { 3 } else { 0 };
     for (label, points) in lines {
         let color = colors.get(label).copied().unwrap_or(BLACK);
         let style = color.stroke_width(2);
@@ -326,6 +409,23 @@ fn draw_curve_panel(
         }
     }
     Ok(())
+}
+
+/// The x range of a line chart: from the smallest x to the largest, at least
+/// one unit wide so a single point (a one-episode run) still gets an axis.
+fn x_value_range(values: impl Iterator<Item = f64>) -> Range<f64> {
+    let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+    for value in values {
+        low = low.min(value);
+        high = high.max(value);
+    }
+    if !low.is_finite() || !high.is_finite() {
+        return 1.0..2.0;
+    }
+    if high - low < 1.0 {
+        return low..low + 1.0;
+    }
+    low..high
 }
 
 /// [`draw_trajectories`] with an explicit font family; `None` draws no text.
