@@ -42,13 +42,26 @@ impl LearnerProfile {
     ///
     /// teachbot's: coarse Pearson states (0.3, no gate on the nearest
     /// reading: about 15-50 states a world, so what is learned in one place
-    /// carries to the places alike), decisions discounted by their duration
-    /// (gamma 0.98 a control step), traces kept across random actions, the
+    /// carries to the places alike), a step size of 0.4, no near-wall
+    /// reward, +1 for a commanded step, decisions discounted by their duration (gamma 0.98 a control
+    /// step), traces kept across random actions, the
     /// paper's +1 per component in Eq. 8, exploration 0.3 directed to the
     /// least visited place, the full shield, and late words credited by the
-    /// teacher's delay. Learning alone it learns t1, t2 and t4 for every seed
-    /// of 5; with the human-paced teacher it learns in fewer episodes than
-    /// the fine states the oracle teacher needed (docs/learning.md).
+    /// teacher's delay (docs/learning.md has the measurements).
+    ///
+    /// Why no near-wall reward: with -100 for passing close to a wall and
+    /// coarse states that alias a doorway with open floor, the greedy policy
+    /// learned that dithering between two states forever (worth -1/(1 -
+    /// gamma) = -50) beats any way through a doorway; it failed its
+    /// evaluations at the step limit while its training episodes reached the
+    /// goal. The shield keeps the robot off walls and a collision still
+    /// costs -100. Why 0.4: with 15-50 states a world each is visited often
+    /// enough that larger steps do not overshoot, and values along a long
+    /// route are learned sooner. Why +1 for a commanded step (not 5): it
+    /// offsets the step's -1, so what the teacher commands is preferred,
+    /// without the +5 a step of a trace's commands piles onto a coarse state
+    /// that the places alike then follow (RL+T+F learned t3 for 70% of 20
+    /// seeds with 5, 85% with 1; docs/learning.md).
     ///
     /// The paper's: Pearson states at 0.7 without the gate, Eq. 5's blend as
     /// printed with the coin between opposite best actions, Eq. 8's +1, one
@@ -65,6 +78,7 @@ impl LearnerProfile {
                     nearest_reading_tolerance: None,
                 },
                 sarsa: SarsaParams {
+                    alpha: 0.4,
                     gamma: 0.98,
                     discount_by_duration: true,
                     cut_traces_after_random_actions: false,
@@ -72,6 +86,11 @@ impl LearnerProfile {
                     ..base.sarsa
                 },
                 exploration_rate: 0.3,
+                rewards: RewardParams {
+                    near_wall_clearance_m: 0.0,
+                    commanded_step: 1.0,
+                    ..base.rewards
+                },
                 novelty: Some(NoveltyParams::default()),
                 shield: Some(ShieldParams {
                     chosen_actions: true,
