@@ -113,7 +113,8 @@ fn experiment_writes_summary_curves_and_trajectories() -> anyhow::Result<()> {
 
 #[test]
 fn a_mode_that_did_not_learn_says_how_its_learning_episodes_ended() -> anyhow::Result<()> {
-    // Two episodes of learning alone are far too few for t2.
+    // Two episodes of 10 s of learning alone are far too few for t2's 18 m
+    // (two whole episodes were not: seed 0 learns t2 in two).
     let out = tempfile::tempdir()?;
     let args = [
         "--world",
@@ -124,6 +125,8 @@ fn a_mode_that_did_not_learn_says_how_its_learning_episodes_ended() -> anyhow::R
         "1",
         "--max-episodes",
         "2",
+        "--set",
+        "max_steps=40",
     ];
     let run = run_experiment(&args, out.path())?;
     assert!(run.succeeded, "{}", run.transcript());
