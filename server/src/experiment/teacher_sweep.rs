@@ -47,13 +47,7 @@ pub fn mode_averages(
     utterances_per_minute: f64,
     feedback_delay_s: f64,
 ) -> Vec<SweepCell> {
-    let mut modes: Vec<&str> = Vec::new();
-    for row in rows {
-        if !modes.contains(&row.mode.as_str()) {
-            modes.push(&row.mode);
-        }
-    }
-    modes
+    first_appearances(rows.iter().map(|row| row.mode.as_str()))
         .into_iter()
         .map(|mode| {
             let of_mode: Vec<&SummaryRow> = rows.iter().filter(|row| row.mode == mode).collect();
@@ -79,20 +73,28 @@ pub fn mode_averages(
         .collect()
 }
 
+/// Each distinct value once, in the order first seen (a handful of modes
+/// and grid points: a linear search is plenty).
+fn first_appearances<T: PartialEq>(values: impl Iterator<Item = T>) -> Vec<T> {
+    let mut distinct = Vec::new();
+    for value in values {
+        if !distinct.contains(&value) {
+            distinct.push(value);
+        }
+    }
+    distinct
+}
+
+/// The modes of the cells, in the order first seen.
+fn modes_of(cells: &[SweepCell]) -> Vec<&str> {
+    first_appearances(cells.iter().map(|cell| cell.mode.as_str()))
+}
+
 /// The figure's panels: one per mode, episodes against the pace, one line
 /// per delay.
 pub fn sweep_panels(cells: &[SweepCell]) -> Vec<(String, Vec<XySeries>)> {
-    let mut modes: Vec<&str> = Vec::new();
-    let mut delays: Vec<f64> = Vec::new();
-    for cell in cells {
-        if !modes.contains(&cell.mode.as_str()) {
-            modes.push(&cell.mode);
-        }
-        if !delays.contains(&cell.feedback_delay_s) {
-            delays.push(cell.feedback_delay_s);
-        }
-    }
-    modes
+    let delays = first_appearances(cells.iter().map(|cell| cell.feedback_delay_s));
+    modes_of(cells)
         .into_iter()
         .map(|mode| {
             let series = delays
@@ -118,12 +120,7 @@ pub fn sweep_panels(cells: &[SweepCell]) -> Vec<(String, Vec<XySeries>)> {
 /// The sweep as a Markdown table: a row per pace and delay, for each mode
 /// episodes / minutes / share learned.
 pub fn sweep_table(cells: &[SweepCell]) -> String {
-    let mut modes: Vec<&str> = Vec::new();
-    for cell in cells {
-        if !modes.contains(&cell.mode.as_str()) {
-            modes.push(&cell.mode);
-        }
-    }
+    let modes = modes_of(cells);
     let mut table = String::from("| words/min set (measured) | median delay s (mean measured) |");
     for mode in &modes {
         table.push_str(&format!(" {mode}: episodes / minutes / learned |"));
@@ -131,13 +128,11 @@ pub fn sweep_table(cells: &[SweepCell]) -> String {
     table.push_str("\n|---|---|");
     table.push_str(&"---|".repeat(modes.len()));
     table.push('\n');
-    let mut grid: Vec<(f64, f64)> = Vec::new();
-    for cell in cells {
-        let key = (cell.utterances_per_minute, cell.feedback_delay_s);
-        if !grid.contains(&key) {
-            grid.push(key);
-        }
-    }
+    let grid = first_appearances(
+        cells
+            .iter()
+            .map(|cell| (cell.utterances_per_minute, cell.feedback_delay_s)),
+    );
     for (rate, delay) in grid {
         let of_point: Vec<&SweepCell> = cells
             .iter()
