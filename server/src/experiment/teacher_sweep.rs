@@ -210,24 +210,20 @@ pub fn run_teacher_sweep(
             cells.extend(mode_averages(&output.summary.summary, rate, delay));
         }
     }
-    let output = SweepOutput { cells, warnings };
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("create output folder {}", out_dir.display()))?;
-    let json_path = out_dir.join("sweep.json");
-    let json = serde_json::to_string_pretty(&output).context("serialise the sweep")?;
-    std::fs::write(&json_path, json).with_context(|| format!("write {}", json_path.display()))?;
-    let mut warnings = output.warnings;
     warnings.extend(draw_xy_lines(
         &out_dir.join("sweep.png"),
         "Episodes to learn (mean over tasks) against the teacher's pace and delay",
         "words a minute while there is something to say",
         "episodes",
-        &sweep_panels(&output.cells),
+        &sweep_panels(&cells),
     )?);
-    Ok(SweepOutput {
-        cells: output.cells,
-        warnings,
-    })
+    let output = SweepOutput { cells, warnings };
+    let json_path = out_dir.join("sweep.json");
+    let json = serde_json::to_string_pretty(&output).context("serialise the sweep")?;
+    std::fs::write(&json_path, json).with_context(|| format!("write {}", json_path.display()))?;
+    Ok(output)
 }
 
 #[cfg(test)]
