@@ -3,6 +3,7 @@
 //! paper's Table 2 and Figures 2 and 3.
 
 use std::collections::HashMap;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -476,7 +477,9 @@ fn serve(
     access: AccessPolicy,
     limits: SessionLimits,
 ) -> anyhow::Result<()> {
+    // Colours only on a terminal: a log file or a pipe gets plain text.
     tracing_subscriber::fmt()
+        .with_ansi(std::io::stdout().is_terminal())
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| "teachbot=info,tower_http=warn".into()),

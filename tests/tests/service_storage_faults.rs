@@ -363,6 +363,14 @@ async fn a_full_disk_ends_learning_refuses_new_work_and_recovers_once_there_is_r
         "the log names the cause: {:?}",
         server.log_lines()
     );
+    assert!(
+        server
+            .log_lines()
+            .iter()
+            .all(|line| !line.contains('\u{1b}')),
+        "a log read through a pipe has no colour codes: {:?}",
+        server.log_lines()
+    );
 
     // Room again: the writer stores what it kept, by itself.
     namespace.free().expect("free the disk");

@@ -27,6 +27,15 @@ pub enum StoreError {
         #[source]
         source: std::io::Error,
     },
+    /// The URL names a database teachbot cannot store in (`postgres://`,
+    /// `mysql://`, ...): only SQLite is supported.
+    #[error(
+        "unsupported database url {url:?}: teachbot stores in SQLite; give a sqlite:// URL or a file path"
+    )]
+    UnsupportedScheme {
+        /// The URL as given.
+        url: String,
+    },
     /// The database could not be opened.
     #[error("open database {path:?}")]
     Connect {

@@ -100,6 +100,15 @@ impl Store {
     /// connection runs in WAL mode with `synchronous=NORMAL`, enforces
     /// foreign keys and waits for locks up to a busy timeout.
     pub async fn open(url: &str) -> Result<Store, StoreError> {
+        // A URL of another database would otherwise be read as a relative
+        // path (`postgres:` a folder) and a SQLite file made in it.
+        if let Some((scheme, _)) = url.split_once("://") {
+            if scheme != "sqlite" {
+                return Err(StoreError::UnsupportedScheme {
+                    url: url.to_owned(),
+                });
+            }
+        }
         let options = SqliteConnectOptions::from_str(url)
             .map_err(|source| StoreError::InvalidUrl {
                 url: url.to_owned(),
@@ -281,6 +290,19 @@ mod tests {
             .unwrap();
         store.insert_session(&session_row("s1")).await.unwrap();
         assert!(path.exists());
+    }
+
+    #[tokio::test]
+    async fn a_url_of_another_database_is_refused_and_creates_nothing() {
+        // Read as a path, this URL made the folder `postgres:` here.
+        let url = "postgres://user:pw@localhost/teachbot";
+        match Store::open(url).await {
+            Err(error @ StoreError::UnsupportedScheme { .. }) => {
+                assert!(error.to_string().contains("SQLite"), "{error}")
+            }
+            other => panic!("expected UnsupportedScheme, got {:?}", other.map(|_| ())),
+        }
+        assert!(!std::path::Path::new("postgres:").exists());
     }
 
     #[tokio::test]
