@@ -10,7 +10,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 
-use teachbot::experiment::overrides::{apply_overrides, OVERRIDE_KEYS};
+use teachbot::experiment::overrides::{apply_overrides, tunables_markdown};
 use teachbot::experiment::spec::{action_mode_from_name, TeacherKind};
 use teachbot::experiment::speech_report::{markdown, measure_language};
 use teachbot::experiment::teacher_sweep::{run_teacher_sweep, sweep_table};
@@ -118,7 +118,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         jobs: usize,
         /// Override a tunable, `key=value` (repeatable), for example `--set alpha=0.3`;
-        /// `--set help=1` lists the keys.
+        /// `--set help` prints the table of tunables (docs/tunables.md).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
         /// Speak every word of the teacher in this language (en, es, ko) with
@@ -337,9 +337,7 @@ fn main() -> anyhow::Result<()> {
             vosk_models,
         } => {
             if overrides.iter().any(|o| o.starts_with("help")) {
-                for (key, meaning) in OVERRIDE_KEYS {
-                    println!("{key:<32} {meaning}");
-                }
+                print!("{}", tunables_markdown());
                 return Ok(());
             }
             let mut spec = experiment_spec(&SpecChoice {

@@ -1,16 +1,15 @@
 //! `--set key=value` overrides of the learner, teacher and schedule tunables,
-//! so an experiment can vary one parameter without a rebuild.
+//! so an experiment can vary one parameter without a rebuild. The learner's
+//! keys are the rows of [`LEARNER_TUNABLES`]; the simulated teacher's and the
+//! schedule's, which mean nothing to a session taught by a person, are the
+//! rows of [`EXPERIMENT_TUNABLES`] here, in the same form.
 
 use super::spec::{ExperimentSpec, TeacherKind};
-use crate::learn::blend::{BlendRule, OppositeRule};
-use crate::learn::credit::CreditRule;
-use crate::learn::learner::ScanTransform;
-use crate::learn::novelty::NoveltyParams;
-#[cfg(test)]
 use crate::learn::profile::LearnerProfile;
-use crate::learn::shield::ShieldParams;
-use crate::learn::states::StateRepresentation;
-use crate::teacher::HumanParams;
+use crate::learn::tunables::{
+    apply_tunables, find_tunable, LearnerSetup, Tunable, TunableError, TunableKind, TunableValue,
+    LEARNER_TUNABLES,
+};
 
 /// Why an override was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -18,457 +17,260 @@ pub enum OverrideError {
     /// Not of the form key=value.
     #[error("override {0:?} is not of the form key=value")]
     NotKeyValue(String),
-    /// The key names no tunable.
-    #[error("unknown parameter {key:?}; known parameters: {known}")]
-    UnknownKey {
-        /// The key given.
-        key: String,
-        /// Every key accepted.
-        known: String,
-    },
-    /// The value does not parse or is out of range.
-    #[error("parameter {key}: {reason} (got {value:?})")]
-    BadValue {
-        /// The key.
-        key: String,
-        /// The value given.
-        value: String,
-        /// What is expected.
-        reason: &'static str,
-    },
+    /// The key is unknown, or its value is refused.
+    #[error(transparent)]
+    Tunable(#[from] TunableError),
 }
 
-/// Every key `apply_override` accepts, with what it sets.
-pub const OVERRIDE_KEYS: [(&str, &str); 36] = [
-    (
-        "states",
-        "pearson or gaussian: the state representation (Eq. 4 or Eq. 3)",
-    ),
-    (
-        "threshold",
-        "similarity at which a scan is an existing state, in (0, 1]",
-    ),
-    (
-        "nearest_reading_tolerance",
-        "ratio gate on the nearest reading for Pearson states; 0 turns it off",
-    ),
-    ("alpha", "SARSA step size, in (0, 1]"),
-    (
-        "gamma",
-        "discount rate, in [0, 1], per decision (per control step with discount_by_duration)",
-    ),
-    ("lambda", "trace decay, in [0, 1]"),
-    ("replacing_traces", "true or false"),
-    ("cut_traces_after_random_actions", "true or false"),
-    (
-        "discount_by_duration",
-        "true or false: discount a decision of k control steps by gamma^k",
-    ),
-    (
-        "weighted_traces",
-        "true (the default) or false (the paper): Eq. 8 raises a blend's traces by its weights, not by 1 each",
-    ),
-    ("epsilon", "exploration rate, in [0, 1]"),
-    ("blend", "proportional or as-printed: the reading of Eq. 5"),
-    (
-        "opposite_rule",
-        "next-compatible (the default) or coin (the paper): what a blend does when the two best actions are opposite",
-    ),
-    (
-        "similar_q_tolerance",
-        "Q spread under which an action is drawn at random, >= 0",
-    ),
-    ("inherit_q_from_nearest", "true or false"),
-    (
-        "initial_q",
-        "Q-value every action of a new state starts with (0 in the paper)",
-    ),
-    (
-        "scan_transform",
-        "raw, log or inverse: how a scan is transformed before matching",
-    ),
-    (
-        "near_wall_m",
-        "clearance under which a step earns the near-wall reward, >= 0",
-    ),
-    (
-        "commanded_reward",
-        "R_U of a step whose action the teacher commanded",
-    ),
-    (
-        "new_state_bonus",
-        "reward for a decision that reaches a never-seen state",
-    ),
-    (
-        "feedback_fraction",
-        "share of learning steps the teacher qualifies, in [0, 1]",
-    ),
-    (
-        "wrong_command_rate",
-        "share of the teacher's commands that are wrong, in [0, 1]",
-    ),
-    (
-        "wrong_qualifier_rate",
-        "share of the teacher's qualifiers that are flipped, in [0, 1]",
-    ),
-    ("traces", "initial traces in rl-t-f, >= 0"),
-    (
-        "max_hold_steps",
-        "control steps a decision may last in one state, >= 1",
-    ),
-    (
-        "evaluations",
-        "consecutive greedy successes that count as learned, >= 1",
-    ),
-    ("max_steps", "step limit of a training episode, >= 1"),
-    ("laser_noise_m", "standard deviation of laser noise, >= 0"),
-    (
-        "shield",
-        "true (the default) or false (the paper): draw random actions only among those the sensors show to be safe",
-    ),
-    (
-        "shield_chosen",
-        "true or false (the default): the shield also replaces a chosen action that is unsafe",
-    ),
-    (
-        "novelty",
-        "true or false (the default): random actions head for the place the robot's odometry has visited least",
-    ),
-    (
-        "credit",
-        "delay (the default) or arrival (the paper's Eq. 10): a teacher's reward is credited over the recent decisions by the teacher's delay, or to the decision running when it arrives",
-    ),
-    (
-        "utterances_per_minute",
-        "the human teacher's pace while there is something to say, in [1, 240]",
-    ),
-    (
-        "feedback_delay_s",
-        "the human teacher's median delay from the moment judged to the word's arrival, in [0.05, 2] s",
-    ),
-    (
-        "miss_rate",
-        "share of the moments worth a word that the human teacher misses, in [0, 1]",
-    ),
-    (
-        "steer_heading_deg",
-        "heading error from the way, degrees, beyond which the human teacher commands the turn",
-    ),
+const UNIT: TunableKind = TunableKind::Number {
+    min: 0.0,
+    max: 1.0,
+    min_exclusive: false,
+};
+
+const HUMAN_TEACHER_ONLY: Option<&str> = Some("with the human-paced teacher (--teacher human)");
+
+/// The simulated teacher's and the schedule's tunables: `--set` only.
+pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
+    Tunable {
+        key: "feedback_fraction",
+        meaning: "share of learning steps the ideal teacher qualifies",
+        kind: UNIT,
+        applies_when: None,
+        get: |spec| Some(TunableValue::Number(spec.teacher.feedback_fraction)),
+        set: |spec, value| spec.teacher.feedback_fraction = number(value),
+    },
+    Tunable {
+        key: "wrong_command_rate",
+        meaning: "share of the teacher's commands that are wrong",
+        kind: UNIT,
+        applies_when: None,
+        get: |spec| Some(TunableValue::Number(spec.teacher.wrong_command_rate)),
+        set: |spec, value| spec.teacher.wrong_command_rate = number(value),
+    },
+    Tunable {
+        key: "wrong_qualifier_rate",
+        meaning: "share of the teacher's qualifiers that are flipped",
+        kind: UNIT,
+        applies_when: None,
+        get: |spec| Some(TunableValue::Number(spec.teacher.wrong_qualifier_rate)),
+        set: |spec, value| spec.teacher.wrong_qualifier_rate = number(value),
+    },
+    Tunable {
+        key: "traces",
+        meaning: "initial traces in rl-t-f",
+        kind: TunableKind::Count { min: 0, max: 1000 },
+        applies_when: None,
+        get: |spec| Some(TunableValue::Count(u64::from(spec.schedule.n_traces))),
+        set: |spec, value| spec.schedule.n_traces = count(value),
+    },
+    Tunable {
+        key: "evaluations",
+        meaning: "consecutive greedy successes that count as learned",
+        kind: TunableKind::Count { min: 1, max: 1000 },
+        applies_when: None,
+        get: |spec| {
+            Some(TunableValue::Count(u64::from(
+                spec.schedule.evaluations_to_pass,
+            )))
+        },
+        set: |spec, value| spec.schedule.evaluations_to_pass = count(value),
+    },
+    Tunable {
+        key: "max_steps",
+        meaning: "step limit of a training episode",
+        kind: TunableKind::Count {
+            min: 1,
+            max: 10_000_000,
+        },
+        applies_when: None,
+        get: |spec| {
+            Some(TunableValue::Count(u64::from(
+                spec.schedule.max_steps_per_episode,
+            )))
+        },
+        set: |spec, value| spec.schedule.max_steps_per_episode = count(value),
+    },
+    Tunable {
+        key: "utterances_per_minute",
+        meaning: "the human teacher's pace while there is something to say",
+        kind: TunableKind::Number {
+            min: 1.0,
+            max: 240.0,
+            min_exclusive: false,
+        },
+        applies_when: HUMAN_TEACHER_ONLY,
+        get: |spec| human(spec).map(|human| TunableValue::Number(human.utterances_per_minute)),
+        set: |spec, value| {
+            if let TeacherKind::Human(human) = &mut spec.teacher_kind {
+                human.utterances_per_minute = number(value);
+            }
+        },
+    },
+    Tunable {
+        key: "feedback_delay_s",
+        meaning: "the human teacher's median delay, seconds, from the moment judged to the word's arrival",
+        kind: TunableKind::Number {
+            min: 0.05,
+            max: 2.0,
+            min_exclusive: false,
+        },
+        applies_when: HUMAN_TEACHER_ONLY,
+        get: |spec| human(spec).map(|human| TunableValue::Number(human.delay.median_s)),
+        set: |spec, value| {
+            if let TeacherKind::Human(human) = &mut spec.teacher_kind {
+                human.delay.median_s = number(value);
+            }
+        },
+    },
+    Tunable {
+        key: "miss_rate",
+        meaning: "share of the moments worth a word that the human teacher misses",
+        kind: UNIT,
+        applies_when: HUMAN_TEACHER_ONLY,
+        get: |spec| human(spec).map(|human| TunableValue::Number(human.miss_rate)),
+        set: |spec, value| {
+            if let TeacherKind::Human(human) = &mut spec.teacher_kind {
+                human.miss_rate = number(value);
+            }
+        },
+    },
+    Tunable {
+        key: "steer_heading_deg",
+        meaning: "heading error from the way, degrees, beyond which the human teacher commands the turn",
+        kind: TunableKind::Number {
+            min: 0.0,
+            max: 180.0,
+            min_exclusive: false,
+        },
+        applies_when: HUMAN_TEACHER_ONLY,
+        get: |spec| {
+            human(spec).map(|human| {
+                TunableValue::Number(f64::from(human.steer_heading_rad.to_degrees()))
+            })
+        },
+        set: |spec, value| {
+            if let TeacherKind::Human(human) = &mut spec.teacher_kind {
+                human.steer_heading_rad = (number(value) as f32).to_radians();
+            }
+        },
+    },
 ];
 
-fn parse_number(
-    key: &str,
-    value: &str,
-    min: f64,
-    max: f64,
-    reason: &'static str,
-) -> Result<f64, OverrideError> {
-    match value.parse::<f64>() {
-        Ok(number) if number.is_finite() && number >= min && number <= max => Ok(number),
-        _ => Err(OverrideError::BadValue {
-            key: key.to_string(),
-            value: value.to_string(),
-            reason,
-        }),
+fn human(spec: &ExperimentSpec) -> Option<&crate::teacher::HumanParams> {
+    match &spec.teacher_kind {
+        TeacherKind::Human(human) => Some(human),
+        TeacherKind::Oracle => None,
     }
 }
 
-/// One of a fixed set of named values.
-fn parse_choice<T: Copy>(
-    key: &str,
-    value: &str,
-    choices: &[(&str, T)],
-    reason: &'static str,
-) -> Result<T, OverrideError> {
-    choices
+// The setters read values already checked against their row's kind.
+fn number(value: TunableValue) -> f64 {
+    match value {
+        TunableValue::Number(number) => number,
+        TunableValue::Count(count) => count as f64,
+        _ => 0.0,
+    }
+}
+
+fn count(value: TunableValue) -> u32 {
+    match value {
+        TunableValue::Count(count) => u32::try_from(count).unwrap_or(u32::MAX),
+        _ => 0,
+    }
+}
+
+/// Every key `--set` accepts, learner's first.
+pub fn override_keys() -> Vec<&'static str> {
+    LEARNER_TUNABLES
         .iter()
-        .find(|(name, _)| *name == value)
-        .map(|&(_, choice)| choice)
-        .ok_or_else(|| OverrideError::BadValue {
-            key: key.to_string(),
-            value: value.to_string(),
-            reason,
-        })
+        .map(|row| row.key)
+        .chain(EXPERIMENT_TUNABLES.iter().map(|row| row.key))
+        .collect()
 }
 
-/// The human-paced teacher's parameters, for a key only it has.
-fn human_teacher<'a>(
-    spec: &'a mut ExperimentSpec,
-    key: &str,
-    value: &str,
-) -> Result<&'a mut HumanParams, OverrideError> {
-    match &mut spec.teacher_kind {
-        TeacherKind::Human(human) => Ok(human),
-        TeacherKind::Oracle => Err(OverrideError::BadValue {
-            key: key.to_string(),
-            value: value.to_string(),
-            reason: "only the human-paced teacher (--teacher human) has it",
-        }),
-    }
-}
-
-fn parse_bool(key: &str, value: &str) -> Result<bool, OverrideError> {
-    parse_choice(
-        key,
-        value,
-        &[("true", true), ("false", false)],
-        "expected true or false",
-    )
-}
-
-/// Applies `key=value` overrides to `spec`, on top of its profile, in the
-/// order of [`OVERRIDE_KEYS`] whatever the order given, so that
-/// `threshold=0.5 states=pearson` and `states=pearson threshold=0.5` mean
-/// the same. Contradictions are refused (`shield=false` with
-/// `shield_chosen=true`).
+/// Applies `key=value` overrides to `spec`, on top of its profile: the
+/// learner's in [`LEARNER_TUNABLES`]' order, then the rest in
+/// [`EXPERIMENT_TUNABLES`]' order, whatever the order given. Nothing changes
+/// unless every override is accepted.
 pub fn apply_overrides(
     spec: &mut ExperimentSpec,
     assignments: &[String],
 ) -> Result<(), OverrideError> {
-    let rank = |assignment: &String| {
-        let key = assignment.split_once('=').map_or("", |(key, _)| key.trim());
-        OVERRIDE_KEYS
-            .iter()
-            .position(|(known, _)| *known == key)
-            .unwrap_or(usize::MAX)
-    };
-    let mut ordered: Vec<&String> = assignments.iter().collect();
-    ordered.sort_by_key(|assignment| rank(assignment));
-    let value_of = |wanted: &str| {
-        assignments.iter().rev().find_map(|assignment| {
-            let (key, value) = assignment.split_once('=')?;
-            (key.trim() == wanted).then(|| value.trim().to_string())
-        })
-    };
-    if value_of("shield").as_deref() == Some("false")
-        && value_of("shield_chosen").as_deref() == Some("true")
-    {
-        return Err(OverrideError::BadValue {
-            key: "shield_chosen".to_string(),
-            value: "true".to_string(),
-            reason: "the shield cannot cover chosen actions when shield=false",
-        });
+    let mut learner_values = Vec::new();
+    let mut experiment_values = Vec::new();
+    for assignment in assignments {
+        let (key, text) = assignment
+            .split_once('=')
+            .map(|(key, text)| (key.trim(), text.trim()))
+            .ok_or_else(|| OverrideError::NotKeyValue(assignment.to_string()))?;
+        if let Some(row) = find_tunable(&LEARNER_TUNABLES, key) {
+            learner_values.push((row.key, row.accept_text(text)?));
+        } else if let Some(row) = find_tunable(&EXPERIMENT_TUNABLES, key) {
+            experiment_values.push((row.key, row.accept_text(text)?));
+        } else {
+            return Err(TunableError::UnknownKey {
+                key: key.to_string(),
+                known: override_keys().join(", "),
+            }
+            .into());
+        }
     }
-    for assignment in ordered {
-        apply_override(spec, assignment)?;
-    }
+    let mut changed = spec.clone();
+    let mut setup = changed.learner_setup();
+    apply_tunables(&LEARNER_TUNABLES, &mut setup, &learner_values)?;
+    changed.set_learner_setup(setup);
+    apply_tunables(&EXPERIMENT_TUNABLES, &mut changed, &experiment_values)?;
+    *spec = changed;
     Ok(())
 }
 
-/// Applies one override to `spec.learner` and the rest of `spec`.
+/// Applies one override; see [`apply_overrides`].
 pub fn apply_override(spec: &mut ExperimentSpec, assignment: &str) -> Result<(), OverrideError> {
-    let (key, value) = assignment
-        .split_once('=')
-        .map(|(k, v)| (k.trim(), v.trim()))
-        .ok_or_else(|| OverrideError::NotKeyValue(assignment.to_string()))?;
-    let unit = |reason| parse_number(key, value, 0.0, 1.0, reason);
-    let learner = &mut spec.learner;
-    match key {
-        "states" => {
-            let threshold = match learner.representation {
-                StateRepresentation::Pearson { threshold, .. }
-                | StateRepresentation::Gaussian { threshold, .. } => threshold,
-            };
-            let gaussian = parse_choice(
-                key,
-                value,
-                &[("pearson", false), ("gaussian", true)],
-                "expected pearson or gaussian",
-            )?;
-            learner.representation = if gaussian {
-                StateRepresentation::Gaussian {
-                    threshold,
-                    min_sigma_m: 0.5,
-                }
-            } else {
-                StateRepresentation::Pearson {
-                    threshold,
-                    nearest_reading_tolerance: Some(0.3),
-                }
-            };
-        }
-        "threshold" => {
-            let new = parse_number(key, value, 1e-9, 1.0, "expected a number in (0, 1]")?;
-            match &mut learner.representation {
-                StateRepresentation::Pearson { threshold, .. }
-                | StateRepresentation::Gaussian { threshold, .. } => *threshold = new,
-            }
-        }
-        "nearest_reading_tolerance" => {
-            let new = parse_number(key, value, 0.0, 100.0, "expected a ratio >= 0")?;
-            if let StateRepresentation::Pearson {
-                nearest_reading_tolerance,
-                ..
-            } = &mut learner.representation
-            {
-                *nearest_reading_tolerance = (new > 0.0).then_some(new as f32);
-            }
-        }
-        "alpha" => {
-            learner.sarsa.alpha =
-                parse_number(key, value, 1e-9, 1.0, "expected a number in (0, 1]")?
-        }
-        "gamma" => learner.sarsa.gamma = unit("expected a number in [0, 1]")?,
-        "lambda" => learner.sarsa.lambda = unit("expected a number in [0, 1]")?,
-        "replacing_traces" => learner.sarsa.replacing_traces = parse_bool(key, value)?,
-        "cut_traces_after_random_actions" => {
-            learner.sarsa.cut_traces_after_random_actions = parse_bool(key, value)?
-        }
-        "discount_by_duration" => learner.sarsa.discount_by_duration = parse_bool(key, value)?,
-        "weighted_traces" => learner.sarsa.weighted_traces = parse_bool(key, value)?,
-        "epsilon" => learner.exploration_rate = unit("expected a number in [0, 1]")?,
-        "blend" => {
-            learner.blend.rule = parse_choice(
-                key,
-                value,
-                &[
-                    ("proportional", BlendRule::Proportional),
-                    ("as-printed", BlendRule::AsPrinted),
-                ],
-                "expected proportional or as-printed",
-            )?
-        }
-        "opposite_rule" => {
-            learner.blend.opposite = parse_choice(
-                key,
-                value,
-                &[
-                    ("next-compatible", OppositeRule::NextCompatible),
-                    ("coin", OppositeRule::Coin),
-                ],
-                "expected next-compatible or coin",
-            )?
-        }
-        "similar_q_tolerance" => {
-            learner.blend.similar_q_tolerance =
-                parse_number(key, value, 0.0, 1e6, "expected a number >= 0")?
-        }
-        "inherit_q_from_nearest" => learner.inherit_q_from_nearest = parse_bool(key, value)?,
-        "initial_q" => {
-            learner.initial_q =
-                parse_number(key, value, -1e6, 1e6, "expected a number in [-1e6, 1e6]")?
-        }
-        "scan_transform" => {
-            learner.scan_transform = parse_choice(
-                key,
-                value,
-                &[
-                    ("raw", ScanTransform::Raw),
-                    ("log", ScanTransform::Log),
-                    ("inverse", ScanTransform::Inverse),
-                ],
-                "expected raw, log or inverse",
-            )?
-        }
-        "near_wall_m" => {
-            learner.rewards.near_wall_clearance_m =
-                parse_number(key, value, 0.0, 10.0, "expected metres >= 0")? as f32
-        }
-        "commanded_reward" => {
-            learner.rewards.commanded_step =
-                parse_number(key, value, -1e6, 1e6, "expected a number")?
-        }
-        "new_state_bonus" => {
-            learner.rewards.new_state_bonus =
-                parse_number(key, value, -1e6, 1e6, "expected a number")?
-        }
-        "feedback_fraction" => {
-            spec.teacher.feedback_fraction = unit("expected a number in [0, 1]")?
-        }
-        "wrong_command_rate" => {
-            spec.teacher.wrong_command_rate = unit("expected a number in [0, 1]")?
-        }
-        "wrong_qualifier_rate" => {
-            spec.teacher.wrong_qualifier_rate = unit("expected a number in [0, 1]")?
-        }
-        "traces" => {
-            spec.schedule.n_traces =
-                parse_number(key, value, 0.0, 1000.0, "expected a count >= 0")? as u32
-        }
-        "max_hold_steps" => {
-            spec.schedule.max_hold_steps =
-                parse_number(key, value, 1.0, 1e6, "expected a count >= 1")? as u32
-        }
-        "evaluations" => {
-            spec.schedule.evaluations_to_pass =
-                parse_number(key, value, 1.0, 1000.0, "expected a count >= 1")? as u32
-        }
-        "max_steps" => {
-            spec.schedule.max_steps_per_episode =
-                parse_number(key, value, 1.0, 1e7, "expected a count >= 1")? as u32
-        }
-        "laser_noise_m" => {
-            spec.sim.laser.noise_std_m =
-                parse_number(key, value, 0.0, 10.0, "expected metres >= 0")? as f32
-        }
-        "shield" => {
-            learner.shield = parse_bool(key, value)?.then(ShieldParams::default);
-        }
-        "shield_chosen" => {
-            let chosen_actions = parse_bool(key, value)?;
-            learner.shield = Some(ShieldParams {
-                chosen_actions,
-                ..learner.shield.unwrap_or_default()
-            });
-        }
-        "credit" => {
-            spec.learner.credit = parse_choice(
-                key,
-                value,
-                &[
-                    ("delay", CreditRule::default()),
-                    ("arrival", CreditRule::OnArrival),
-                ],
-                "expected delay or arrival",
-            )?;
-        }
-        "utterances_per_minute" => {
-            human_teacher(spec, key, value)?.utterances_per_minute = parse_number(
-                key,
-                value,
-                1.0,
-                240.0,
-                "expected utterances a minute in [1, 240]",
-            )?;
-        }
-        "feedback_delay_s" => {
-            human_teacher(spec, key, value)?.delay.median_s = parse_number(
-                key,
-                value,
-                0.05,
-                2.0,
-                "expected a median delay in [0.05, 2] s",
-            )?;
-        }
-        "steer_heading_deg" => {
-            let degrees = parse_number(key, value, 0.0, 180.0, "expected degrees in [0, 180]")?;
-            human_teacher(spec, key, value)?.steer_heading_rad = (degrees as f32).to_radians();
-        }
-        "miss_rate" => {
-            let rate = unit("expected a number in [0, 1]")?;
-            human_teacher(spec, key, value)?.miss_rate = rate;
-        }
-        "novelty" => {
-            learner.novelty = parse_bool(key, value)?.then(NoveltyParams::default);
-        }
-        _ => {
-            return Err(OverrideError::UnknownKey {
-                key: key.to_string(),
-                known: OVERRIDE_KEYS
-                    .iter()
-                    .map(|(k, _)| *k)
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })
-        }
+    apply_overrides(spec, &[assignment.to_string()])
+}
+
+fn cell(value: Option<TunableValue>) -> String {
+    value.map_or_else(|| "-".to_string(), |value| format!("`{}`", value.to_text()))
+}
+
+/// The table of every tunable in Markdown, as `docs/tunables.md` holds it
+/// (`teachbot experiment --set help` prints it).
+pub fn tunables_markdown() -> String {
+    let mut text = String::from(
+        "| key | values | teachbot | paper | session | meaning |\n|---|---|---|---|---|---|\n",
+    );
+    let teachbot = LearnerSetup::for_profile(LearnerProfile::Teachbot);
+    let paper = LearnerSetup::for_profile(LearnerProfile::Paper);
+    for row in &LEARNER_TUNABLES {
+        text.push_str(&format!(
+            "| `{}` | {} | {} | {} | yes | {} |\n",
+            row.key,
+            row.kind.describe(),
+            cell((row.get)(&teachbot)),
+            cell((row.get)(&paper)),
+            row.meaning
+        ));
     }
-    Ok(())
+    let spec = ExperimentSpec::new(Vec::new(), Vec::new(), Vec::new(), 1);
+    for row in &EXPERIMENT_TUNABLES {
+        let default = cell((row.get)(&spec));
+        text.push_str(&format!(
+            "| `{}` | {} | {default} | {default} | no | {} |\n",
+            row.key,
+            row.kind.describe(),
+            row.meaning
+        ));
+    }
+    text
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::experiment::spec::TeachingMode;
+    use crate::learn::blend::BlendRule;
+    use crate::learn::states::StateRepresentation;
     use crate::learn::ActionMode;
 
     fn spec() -> ExperimentSpec {
@@ -480,97 +282,90 @@ mod tests {
         )
     }
 
+    fn strings(assignments: &[&str]) -> Vec<String> {
+        assignments.iter().map(|text| text.to_string()).collect()
+    }
+
     #[test]
-    fn overrides_set_the_named_tunables() {
+    fn overrides_set_the_learners_and_the_experiments_tunables() {
         let mut spec = spec();
-        apply_override(&mut spec, "alpha=0.5").unwrap();
-        apply_override(&mut spec, "threshold = 0.9").unwrap();
-        apply_override(&mut spec, "traces=4").unwrap();
-        apply_override(&mut spec, "blend=as-printed").unwrap();
-        apply_override(&mut spec, "opposite_rule=coin").unwrap();
-        assert_eq!(spec.learner.blend.opposite, OppositeRule::Coin);
-        assert!(apply_override(&mut spec, "opposite_rule=maybe").is_err());
-        apply_override(&mut spec, "nearest_reading_tolerance=0").unwrap();
-        apply_override(&mut spec, "scan_transform=log").unwrap();
-        assert_eq!(spec.learner.scan_transform, ScanTransform::Log);
+        apply_overrides(
+            &mut spec,
+            &strings(&[
+                "traces=4",
+                "alpha=0.5",
+                "threshold = 0.9",
+                "blend=as-printed",
+                "max_hold_steps=3",
+                "laser_noise_m=0.02",
+                "miss_rate=0.25",
+            ]),
+        )
+        .expect("valid overrides");
         assert_eq!(spec.learner.sarsa.alpha, 0.5);
-        assert_eq!(spec.schedule.n_traces, 4);
         assert_eq!(spec.learner.blend.rule, BlendRule::AsPrinted);
-        assert_eq!(
-            spec.learner.representation,
-            StateRepresentation::Pearson {
-                threshold: 0.9,
-                nearest_reading_tolerance: None
-            }
-        );
-        apply_override(&mut spec, "states=gaussian").unwrap();
         assert!(matches!(
             spec.learner.representation,
-            StateRepresentation::Gaussian { threshold, .. } if threshold == 0.9
+            StateRepresentation::Pearson { threshold, .. } if threshold == 0.9
         ));
+        assert_eq!(spec.schedule.n_traces, 4);
+        assert_eq!(spec.schedule.max_hold_steps, 3);
+        assert_eq!(spec.sim.laser.noise_std_m, 0.02);
+        assert!(matches!(spec.teacher_kind, TeacherKind::Human(human) if human.miss_rate == 0.25));
     }
 
     #[test]
-    fn overrides_mean_the_same_in_any_order_on_top_of_the_profile() {
-        let given = [
-            "threshold=0.5".to_string(),
-            "shield_chosen=false".to_string(),
-            "states=gaussian".to_string(),
-            "shield=true".to_string(),
-        ];
-        let mut reversed = given.clone();
-        reversed.reverse();
-        let mut one = spec();
-        one.set_profile(LearnerProfile::Paper);
-        apply_overrides(&mut one, &given).unwrap();
-        let mut other = spec();
-        other.set_profile(LearnerProfile::Paper);
-        apply_overrides(&mut other, &reversed).unwrap();
-        assert_eq!(one.learner, other.learner);
-        assert!(matches!(
-            one.learner.representation,
-            StateRepresentation::Gaussian { threshold, .. } if threshold == 0.5
-        ));
-        assert!(one
-            .learner
-            .shield
-            .is_some_and(|shield| !shield.chosen_actions));
-        // What no override touches is the profile's.
-        assert_eq!(one.learner.credit, LearnerProfile::Paper.learner().credit);
-        assert_eq!(one.schedule.max_hold_steps, 1);
-        // A contradiction is refused, not resolved by order.
-        let mut refused = spec();
-        let contradiction = ["shield_chosen=true".to_string(), "shield=false".to_string()];
-        assert!(apply_overrides(&mut refused, &contradiction).is_err());
-    }
-
-    #[test]
-    fn rejects_unknown_keys_bad_values_and_missing_equals() {
+    fn the_human_teachers_keys_are_refused_for_the_ideal_teacher() {
         let mut spec = spec();
-        assert!(matches!(
-            apply_override(&mut spec, "alpah=0.5"),
-            Err(OverrideError::UnknownKey { .. })
-        ));
-        assert!(matches!(
-            apply_override(&mut spec, "alpha=2"),
-            Err(OverrideError::BadValue { .. })
-        ));
-        assert!(matches!(
-            apply_override(&mut spec, "gamma=NaN"),
-            Err(OverrideError::BadValue { .. })
-        ));
+        spec.teacher_kind = TeacherKind::Oracle;
+        let error = apply_override(&mut spec, "utterances_per_minute=10").expect_err("oracle");
+        assert!(error.to_string().contains("--teacher human"), "{error}");
+        apply_override(&mut spec, "feedback_fraction=0.25").expect("the ideal teacher's key");
+        assert_eq!(spec.teacher.feedback_fraction, 0.25);
+    }
+
+    #[test]
+    fn rejects_unknown_keys_bad_values_and_missing_equals_and_changes_nothing() {
+        let mut spec = spec();
+        let error = apply_override(&mut spec, "alpah=0.5").expect_err("unknown");
+        assert!(
+            matches!(&error, OverrideError::Tunable(TunableError::UnknownKey { known, .. })
+                if known.contains("alpha") && known.contains("miss_rate")),
+            "{error}"
+        );
+        for refused in ["alpha=2", "gamma=NaN", "replacing_traces=yes", "traces=1.5"] {
+            assert!(
+                matches!(
+                    apply_override(&mut spec, refused),
+                    Err(OverrideError::Tunable(TunableError::BadValue { .. }))
+                ),
+                "{refused}"
+            );
+        }
         assert!(matches!(
             apply_override(&mut spec, "alpha"),
             Err(OverrideError::NotKeyValue(_))
         ));
-        assert!(matches!(
-            apply_override(&mut spec, "replacing_traces=yes"),
-            Err(OverrideError::BadValue { .. })
-        ));
-        // Nothing changed.
-        assert_eq!(
-            spec.learner,
-            ExperimentSpec::new(Vec::new(), vec![], vec![], 1).learner
+        // One refused among good ones: nothing applies.
+        assert!(apply_overrides(&mut spec, &strings(&["alpha=0.9", "traces=-1"])).is_err());
+        assert!(
+            apply_overrides(&mut spec, &strings(&["shield=false", "shield_chosen=true"])).is_err()
         );
+        assert_eq!(spec.learner_setup(), self::spec().learner_setup());
+        assert_eq!(spec.schedule, self::spec().schedule);
+    }
+
+    #[test]
+    fn the_docs_table_of_tunables_is_the_tables() {
+        // docs/tunables.md is `teachbot experiment --set help`: regenerate it
+        // with that command when a row changes.
+        let docs = include_str!("../../../docs/tunables.md");
+        assert!(
+            docs.contains(&tunables_markdown()),
+            "docs/tunables.md is stale: run `teachbot experiment --set help` and paste its table"
+        );
+        for key in override_keys() {
+            assert!(docs.contains(&format!("| `{key}` |")), "{key}");
+        }
     }
 }

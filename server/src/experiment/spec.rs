@@ -2,6 +2,7 @@
 //! with every tunable of the robot, learner and teacher.
 
 use crate::learn::profile::LearnerProfile;
+use crate::learn::tunables::LearnerSetup;
 use crate::learn::{ActionMode, LearnerParams};
 use crate::sim::{SimParams, World};
 use crate::teacher::{HumanParams, TeacherParams};
@@ -183,21 +184,19 @@ impl ExperimentSpec {
         action_modes: Vec<ActionMode>,
         n_seeds: u32,
     ) -> ExperimentSpec {
-        let mut sim = SimParams::default();
-        // A real LMS200 is accurate to about a centimetre.
-        sim.laser.noise_std_m = 0.01;
+        let setup = LearnerSetup::for_profile(LearnerProfile::Teachbot);
         ExperimentSpec {
             worlds,
             modes,
             action_modes,
             n_seeds,
-            sim,
+            sim: setup.sim,
             profile: LearnerProfile::Teachbot,
-            learner: LearnerProfile::Teachbot.learner(),
+            learner: setup.learner,
             teacher: TeacherParams::default(),
             teacher_kind: TeacherKind::default(),
             schedule: TrainingSchedule {
-                max_hold_steps: LearnerProfile::Teachbot.max_hold_steps(),
+                max_hold_steps: setup.max_hold_steps,
                 ..TrainingSchedule::default()
             },
             jobs: 0,
@@ -209,6 +208,22 @@ impl ExperimentSpec {
         self.profile = profile;
         self.learner = profile.learner();
         self.schedule.max_hold_steps = profile.max_hold_steps();
+    }
+
+    /// What the learner's tunables set: the learner, the robot and the hold.
+    pub fn learner_setup(&self) -> LearnerSetup {
+        LearnerSetup {
+            learner: self.learner,
+            sim: self.sim,
+            max_hold_steps: self.schedule.max_hold_steps,
+        }
+    }
+
+    /// Takes the learner, the robot and the hold from `setup`.
+    pub fn set_learner_setup(&mut self, setup: LearnerSetup) {
+        self.learner = setup.learner;
+        self.sim = setup.sim;
+        self.schedule.max_hold_steps = setup.max_hold_steps;
     }
 
     /// The name of the learner's profile, for the summary's rows.

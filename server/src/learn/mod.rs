@@ -8,8 +8,8 @@
 //! [`blend`] (Eq. 5), [`sarsa`] (Eqs. 6-9), [`reward`] (Eq. 10), [`teaching`],
 //! [`credit`] (which decisions a late word is about, after TAMER),
 //! [`learner`] (choosing and updating, step by step), [`profile`] (teachbot's
-//! learner and the paper's), [`shield`] (random
-//! actions limited to safe ones, not in the paper).
+//! learner and the paper's), [`tunables`] (the table of what may be set on
+//! it), [`shield`] (random actions limited to safe ones, not in the paper).
 
 pub mod action;
 pub mod blend;
@@ -23,6 +23,7 @@ pub mod shield;
 pub mod similarity;
 pub mod states;
 pub mod teaching;
+pub mod tunables;
 
 pub use action::{Action, ActionVelocities, N_ACTIONS};
 pub use credit::{CreditRule, DelayDistribution, FeedbackTiming};

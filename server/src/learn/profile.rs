@@ -25,6 +25,9 @@ impl LearnerProfile {
     /// Every profile.
     pub const ALL: [LearnerProfile; 2] = [LearnerProfile::Teachbot, LearnerProfile::Paper];
 
+    /// The names of [`LearnerProfile::ALL`], in its order.
+    pub const NAMES: [&'static str; 2] = ["teachbot", "paper"];
+
     /// The name on the command line, in summaries and in session parameters.
     pub fn name(self) -> &'static str {
         match self {
@@ -146,8 +149,9 @@ mod tests {
 
     #[test]
     fn names_round_trip_and_the_profiles_differ() {
-        for profile in LearnerProfile::ALL {
+        for (profile, name) in LearnerProfile::ALL.into_iter().zip(LearnerProfile::NAMES) {
             assert_eq!(LearnerProfile::from_name(profile.name()), Some(profile));
+            assert_eq!(profile.name(), name);
         }
         assert_eq!(LearnerProfile::from_name("alone"), None);
         assert_ne!(

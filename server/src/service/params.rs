@@ -1,14 +1,18 @@
 //! A session's tunables, given as a JSON object at creation
-//! (`"params": {"alpha": 0.3, "actions": "discrete"}`) and stored with it, so
-//! a restarted server rebuilds the same learner.
+//! (`"params": {"alpha": 0.3, "actions": "discrete"}`), checked against the
+//! learner's table of tunables ([`LEARNER_TUNABLES`]), and stored resolved:
+//! every tunable's value, with a version, so a restarted server rebuilds the
+//! same learner whatever its defaults have become since.
 
-use serde_json::{Map, Value};
+use serde_json::{Map, Number, Value};
 
-use crate::experiment::overrides::{apply_overrides, OverrideError, OVERRIDE_KEYS};
 use crate::experiment::spec::action_mode_from_name;
-use crate::experiment::ExperimentSpec;
 use crate::learn::profile::LearnerProfile;
-use crate::learn::LearnerParams;
+use crate::learn::tunables::{
+    apply_tunables, find_tunable, known_keys, resolved_tunables, GivenValue, LearnerSetup,
+    TunableError, TunableValue, LEARNER_TUNABLES,
+};
+use crate::learn::{ActionMode, LearnerParams};
 use crate::sim::SimParams;
 
 /// Everything a session's robot and learner are built from.
@@ -22,39 +26,29 @@ pub struct SessionParams {
     pub max_hold_steps: u32,
     /// Seed of the session's random numbers (exploration, sensor noise).
     pub seed: u64,
+    /// The profile the tunables were applied on top of.
+    pub profile: LearnerProfile,
 }
 
-/// Keys of the experiment's overrides that describe the robot or the learner;
-/// the rest (the simulated teacher, the experiment's schedule) mean nothing
-/// for a session taught by a person.
-const SESSION_OVERRIDE_KEYS: [&str; 26] = [
-    "states",
-    "threshold",
-    "nearest_reading_tolerance",
-    "alpha",
-    "gamma",
-    "lambda",
-    "replacing_traces",
-    "cut_traces_after_random_actions",
-    "discount_by_duration",
-    "weighted_traces",
-    "epsilon",
-    "blend",
-    "opposite_rule",
-    "similar_q_tolerance",
-    "inherit_q_from_nearest",
-    "initial_q",
-    "shield",
-    "shield_chosen",
-    "novelty",
-    "scan_transform",
-    "near_wall_m",
-    "commanded_reward",
-    "new_state_bonus",
-    "max_hold_steps",
-    "laser_noise_m",
-    "credit",
+/// The version of the stored form written by [`stored_params_json`]: every
+/// tunable of [`LEARNER_TUNABLES`] with `profile`, `actions` and `seed`. A
+/// stored object without `params_version` is what a client sent, from before
+/// sessions kept their resolved parameters: it is read against today's
+/// defaults, as it was then.
+pub const PARAMS_VERSION: u64 = 1;
+
+/// The keys a session takes besides the tunables, with their meaning.
+pub const SESSION_ONLY_KEYS: [(&str, &str); 3] = [
+    ("actions", "continuous or discrete"),
+    ("seed", "a non-negative integer: the session's random seed"),
+    (
+        "profile",
+        "teachbot (the default) or paper: the learner the other parameters apply on top of",
+    ),
 ];
+
+/// The names `actions` takes.
+pub const ACTION_MODE_NAMES: [&str; 2] = ["continuous", "discrete"];
 
 /// Why a session's parameters were refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -72,92 +66,153 @@ pub enum ParamsError {
     BadValue(String),
 }
 
-/// Every key a session accepts, with its meaning, for documentation.
-pub fn session_param_keys() -> Vec<(&'static str, &'static str)> {
-    let mut keys = vec![
-        ("actions", "continuous or discrete"),
-        ("seed", "a non-negative integer: the session's random seed"),
-        (
-            "profile",
-            "teachbot (the default) or paper: the learner the other parameters apply on top of",
-        ),
-    ];
-    keys.extend(
-        OVERRIDE_KEYS
-            .iter()
-            .filter(|(key, _)| SESSION_OVERRIDE_KEYS.contains(key))
-            .copied(),
-    );
-    keys
+impl From<TunableError> for ParamsError {
+    fn from(error: TunableError) -> Self {
+        match error {
+            TunableError::UnknownKey { key, known } => ParamsError::UnknownKey { key, known },
+            other => ParamsError::BadValue(other.to_string()),
+        }
+    }
+}
+
+fn given(value: &Value) -> Option<GivenValue<'_>> {
+    match value {
+        Value::Number(number) => number.as_f64().map(GivenValue::Number),
+        Value::Bool(flag) => Some(GivenValue::Flag(*flag)),
+        Value::String(text) => Some(GivenValue::Text(text)),
+        _ => None,
+    }
 }
 
 /// Builds a session's parameters from its JSON object (`None`: the defaults).
 pub fn session_params_from_json(
     params: Option<&Map<String, Value>>,
 ) -> Result<SessionParams, ParamsError> {
-    let mut spec = ExperimentSpec::new(Vec::new(), Vec::new(), Vec::new(), 1);
-    let mut seed = 0u64;
     // The profile first, whatever the keys' order: the rest apply on top.
-    if let Some(profile) = params.and_then(|params| params.get("profile")) {
-        let name = profile.as_str().unwrap_or_default();
-        let profile = LearnerProfile::from_name(name).ok_or_else(|| {
-            ParamsError::BadValue(format!(
-                "parameter profile: expected \"teachbot\" or \"paper\" (got {profile})"
-            ))
-        })?;
-        spec.set_profile(profile);
-    }
-    let mut assignments = Vec::new();
+    let profile = match params.and_then(|params| params.get("profile")) {
+        None => LearnerProfile::Teachbot,
+        Some(profile) => profile
+            .as_str()
+            .and_then(LearnerProfile::from_name)
+            .ok_or_else(|| {
+                ParamsError::BadValue(format!(
+                    "parameter profile: expected \"teachbot\" or \"paper\" (got {profile})"
+                ))
+            })?,
+    };
+    let mut setup = LearnerSetup::for_profile(profile);
+    let mut seed = 0u64;
     let mut action_mode = None;
+    let mut values = Vec::new();
     for (key, value) in params.into_iter().flatten() {
-        let text = match value {
-            Value::String(text) => text.clone(),
-            Value::Number(number) => number.to_string(),
-            Value::Bool(flag) => flag.to_string(),
-            _ => {
-                return Err(ParamsError::BadValue(format!(
-                    "parameter {key}: expected a number, a string or a boolean"
-                )))
-            }
-        };
         match key.as_str() {
             "profile" => {}
             "actions" => {
-                action_mode = Some(action_mode_from_name(&text).ok_or_else(|| {
-                    ParamsError::BadValue(format!(
-                        "parameter actions: expected continuous or discrete (got {text:?})"
-                    ))
-                })?);
+                action_mode = Some(value.as_str().and_then(action_mode_from_name).ok_or_else(
+                    || {
+                        ParamsError::BadValue(format!(
+                            "parameter actions: expected continuous or discrete (got {value})"
+                        ))
+                    },
+                )?);
             }
             "seed" => {
                 seed = value.as_u64().ok_or_else(|| {
                     ParamsError::BadValue(format!(
-                        "parameter seed: expected a non-negative integer (got {text})"
+                        "parameter seed: expected a non-negative integer (got {value})"
                     ))
                 })?;
             }
-            key if SESSION_OVERRIDE_KEYS.contains(&key) => {
-                assignments.push(format!("{key}={text}"))
-            }
             _ => {
-                return Err(ParamsError::UnknownKey {
-                    key: key.clone(),
-                    known: SESSION_OVERRIDE_KEYS.join(", "),
-                })
+                let row = find_tunable(&LEARNER_TUNABLES, key).ok_or_else(|| {
+                    ParamsError::UnknownKey {
+                        key: key.clone(),
+                        known: known_keys(&LEARNER_TUNABLES),
+                    }
+                })?;
+                let given = given(value).ok_or_else(|| {
+                    ParamsError::BadValue(format!(
+                        "parameter {key}: expected {} (got {value})",
+                        row.kind.describe()
+                    ))
+                })?;
+                values.push((row.key, row.accept(given)?));
             }
         }
     }
-    apply_overrides(&mut spec, &assignments)
-        .map_err(|error: OverrideError| ParamsError::BadValue(error.to_string()))?;
+    apply_tunables(&LEARNER_TUNABLES, &mut setup, &values)?;
     if let Some(action_mode) = action_mode {
-        spec.learner.action_mode = action_mode;
+        setup.learner.action_mode = action_mode;
     }
     Ok(SessionParams {
-        sim: spec.sim,
-        learner: spec.learner,
-        max_hold_steps: spec.schedule.max_hold_steps,
+        sim: setup.sim,
+        learner: setup.learner,
+        max_hold_steps: setup.max_hold_steps,
         seed,
+        profile,
     })
+}
+
+fn action_mode_name(mode: ActionMode) -> &'static str {
+    match mode {
+        ActionMode::Continuous => "continuous",
+        ActionMode::Discrete => "discrete",
+    }
+}
+
+fn json_of(value: TunableValue) -> Value {
+    match value {
+        TunableValue::Number(number) => Number::from_f64(number).map_or(Value::Null, Value::Number),
+        TunableValue::Count(count) => Value::from(count),
+        TunableValue::Flag(flag) => Value::Bool(flag),
+        TunableValue::Choice(name) => Value::from(name),
+    }
+}
+
+/// The session's parameters resolved: every tunable's value, as a client
+/// could send them, so they mean the same under any defaults.
+pub fn resolved_params_json(params: &SessionParams) -> Map<String, Value> {
+    let setup = LearnerSetup {
+        learner: params.learner,
+        sim: params.sim,
+        max_hold_steps: params.max_hold_steps,
+    };
+    let mut map = Map::new();
+    map.insert("profile".into(), params.profile.name().into());
+    map.insert(
+        "actions".into(),
+        action_mode_name(params.learner.action_mode).into(),
+    );
+    map.insert("seed".into(), params.seed.into());
+    for (key, value) in resolved_tunables(&LEARNER_TUNABLES, &setup) {
+        map.insert(key.into(), json_of(value));
+    }
+    map
+}
+
+/// What a session stores: its resolved parameters and [`PARAMS_VERSION`].
+pub fn stored_params_json(params: &SessionParams) -> Map<String, Value> {
+    let mut map = resolved_params_json(params);
+    map.insert("params_version".into(), PARAMS_VERSION.into());
+    map
+}
+
+/// Reads a session's stored parameters back: resolved ones (with
+/// `params_version`) or, from before versions, the object its client sent.
+pub fn session_params_from_stored(
+    stored: &Map<String, Value>,
+) -> Result<SessionParams, ParamsError> {
+    let mut params = stored.clone();
+    match params.remove("params_version") {
+        None => {}
+        Some(version) if version.as_u64() == Some(PARAMS_VERSION) => {}
+        Some(version) => {
+            return Err(ParamsError::BadValue(format!(
+                "stored parameters of version {version}; this server reads version {PARAMS_VERSION}"
+            )))
+        }
+    }
+    session_params_from_json(Some(&params))
 }
 
 #[cfg(test)]
@@ -187,10 +242,59 @@ mod tests {
     #[test]
     fn no_params_give_the_experiment_defaults() {
         let defaults = params(json!({})).expect("defaults");
-        let spec = ExperimentSpec::new(Vec::new(), Vec::new(), Vec::new(), 1);
+        let spec = crate::experiment::ExperimentSpec::new(Vec::new(), Vec::new(), Vec::new(), 1);
         assert_eq!(defaults.learner, spec.learner);
         assert_eq!(defaults.sim, spec.sim);
+        assert_eq!(defaults.max_hold_steps, spec.schedule.max_hold_steps);
         assert_eq!(defaults.seed, 0);
+    }
+
+    #[test]
+    fn a_session_stored_under_other_defaults_keeps_its_learner() {
+        // Stored today with the paper's profile and two changes...
+        let created =
+            params(json!({"profile": "paper", "alpha": 0.2, "actions": "discrete", "seed": 9}))
+                .expect("valid");
+        let stored = stored_params_json(&created);
+        assert_eq!(stored["params_version"], json!(PARAMS_VERSION));
+        assert_eq!(stored["alpha"], json!(0.2));
+        assert_eq!(stored["epsilon"], json!(0.05));
+        // ...and read back by a server whose defaults differ: every stored
+        // value wins over them, so the learner is the same.
+        let mut under_other_defaults = stored.clone();
+        under_other_defaults.remove("profile");
+        let loaded = session_params_from_stored(&under_other_defaults).expect("stored");
+        assert_eq!(loaded.learner, created.learner);
+        assert_eq!(loaded.sim, created.sim);
+        assert_eq!(loaded.max_hold_steps, created.max_hold_steps);
+        assert_eq!(loaded.seed, 9);
+        // The object a client sent, stored before versions, still loads,
+        // against today's defaults.
+        let legacy = session_params_from_stored(json!({"alpha": 0.1}).as_object().unwrap())
+            .expect("a legacy row");
+        assert_eq!(legacy.learner.sarsa.alpha, 0.1);
+        assert_eq!(
+            legacy.learner.exploration_rate,
+            LearnerProfile::Teachbot.learner().exploration_rate
+        );
+        // A version this server does not know is refused, not guessed at.
+        let mut future = stored;
+        future.insert("params_version".into(), json!(PARAMS_VERSION + 1));
+        assert!(session_params_from_stored(&future).is_err());
+    }
+
+    #[test]
+    fn the_resolved_params_are_what_a_client_could_send() {
+        let created = params(json!({"novelty": false, "max_hold_steps": 4})).expect("valid");
+        let resolved = resolved_params_json(&created);
+        assert!(resolved.get("params_version").is_none());
+        assert_eq!(resolved["max_hold_steps"], json!(4));
+        assert_eq!(resolved["novelty"], json!(false));
+        assert_eq!(resolved["laser_noise_m"], json!(0.01));
+        assert_eq!(
+            params(Value::Object(resolved)).expect("sent again"),
+            created
+        );
     }
 
     #[test]
@@ -229,6 +333,8 @@ mod tests {
         assert_eq!(set.learner.initial_q, -2.5);
         let error = params(json!({"initial_q": "high"})).expect_err("not a number");
         assert!(error.to_string().contains("initial_q"), "{error}");
+        let error = params(json!({"alpha": "0.3"})).expect_err("a number as text");
+        assert!(error.to_string().contains("a number in (0, 1]"), "{error}");
         let error = params(json!({"gamma": [1]})).expect_err("an array");
         assert!(error.to_string().contains("gamma"), "{error}");
         let error = params(json!({"seed": -1})).expect_err("negative seed");

@@ -16,7 +16,10 @@ use crate::service::clock::now_rfc3339;
 use crate::service::convert::learner_from_rows;
 use crate::service::error::ApiError;
 use crate::service::metrics::{Gauges, Metrics};
-use crate::service::params::{session_params_from_json, SessionParams};
+use crate::service::params::{
+    resolved_params_json, session_params_from_json, session_params_from_stored, stored_params_json,
+    SessionParams,
+};
 use crate::service::session::{spawn_session, SessionCommand, SessionHandle, SessionSetup};
 use crate::service::voice::VoiceEngines;
 use crate::service::wire::{CreateSessionRequest, SessionCreated};
@@ -275,8 +278,7 @@ impl Registry {
                 ),
             ));
         }
-        let params_map = request.params.unwrap_or_default();
-        let params = session_params_from_json(Some(&params_map))
+        let params = session_params_from_json(request.params.as_ref())
             .map_err(|error| ApiError::bad_request("invalid_params", error.to_string()))?;
         let token = new_token();
         let row = SessionRow {
@@ -284,7 +286,7 @@ impl Registry {
             token_sha256: token_sha256(&token),
             world: world.name.clone(),
             language: language.clone(),
-            params_json: Value::Object(params_map.clone()).to_string(),
+            params_json: Value::Object(stored_params_json(&params)).to_string(),
             n_beams: params.sim.laser.n_beams as i64,
             created_at: now_rfc3339(),
         };
@@ -308,7 +310,7 @@ impl Registry {
             world: row.world,
             voice: self.voice.engine_name(&language).map(str::to_string),
             language,
-            params: params_map,
+            params: resolved_params_json(&params),
             created_at: row.created_at,
         })
     }
@@ -417,7 +419,7 @@ impl Registry {
             .ok_or_else(|| broken(format!("unknown language {:?}", row.language)))?;
         let params_map: Map<String, Value> = serde_json::from_str(&row.params_json)
             .map_err(|error| broken(format!("stored params: {error}")))?;
-        let params: SessionParams = session_params_from_json(Some(&params_map))
+        let params: SessionParams = session_params_from_stored(&params_map)
             .map_err(|error| broken(format!("stored params: {error}")))?;
         let state_rows = self.store.states(&row.id).await?;
         let (learner, state_created_in) = if state_rows.is_empty() {
