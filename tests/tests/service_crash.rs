@@ -59,7 +59,20 @@ async fn a_killed_server_restarts_with_every_ended_episode_and_the_last_q_table(
         &episodes_before[..],
         "ended episodes are intact"
     );
-    assert_eq!(episodes_after[3]["status"], "interrupted");
+    // The interrupted episode reports what it committed before the kill.
+    let interrupted = &episodes_after[3];
+    assert_eq!(interrupted["status"], "interrupted");
+    assert_eq!(interrupted["end_reason"], "interrupted", "{interrupted}");
+    let committed = client.steps(&session, 4).await.expect("steps");
+    assert!(committed.len() >= 5, "{}", committed.len());
+    assert_eq!(interrupted["steps"], committed.len(), "{interrupted}");
+    let ended_at = interrupted["ended_at"].as_str().expect("an end time");
+    let started_at = interrupted["started_at"].as_str().expect("a start time");
+    assert!(ended_at > started_at, "{interrupted}");
+    assert!(
+        interrupted["feedback_events"].as_i64() >= Some(1),
+        "the qualifiers said in it: {interrupted}"
+    );
     for number in 1..=3 {
         let steps = client.steps(&session, number).await.expect("steps");
         assert_eq!(

@@ -96,15 +96,79 @@ impl Store {
     }
 
     /// Marks every running episode interrupted and returns how many there
-    /// were. Called at start-up: no episode survives its process.
-    pub async fn mark_running_episodes_interrupted(&self) -> Result<u64, StoreError> {
-        let done = sqlx::query("UPDATE episodes SET status = ? WHERE status = ?")
-            .bind(EpisodeStatus::Interrupted.as_str())
-            .bind(EpisodeStatus::Running.as_str())
-            .execute(&self.pool)
+    /// were. None survives its process: at start-up, every episode still
+    /// running was left by a process that stopped. Each gets a summary made
+    /// from what it committed: its steps and their rewards, the distance
+    /// between their poses, the words said in it, `steps * control_step_s`
+    /// simulated seconds, `end_reason` "interrupted", and as `ended_at` the
+    /// time its last steps committed (its start if it had none). Episodes
+    /// interrupted before summaries were made get theirs too.
+    pub async fn mark_running_episodes_interrupted(
+        &self,
+        control_step_s: f64,
+    ) -> Result<u64, StoreError> {
+        let mut tx = self
+            .pool
+            .begin_with(BEGIN_WRITE)
             .await
-            .map_err(StoreError::sql("mark running episodes interrupted"))?;
-        Ok(done.rows_affected())
+            .map_err(StoreError::sql("begin mark interrupted"))?;
+        let left: Vec<(String, i64, String, Option<String>)> = sqlx::query_as(
+            "SELECT session_id, number, started_at, last_step_at FROM episodes \
+             WHERE status = ? OR (status = ? AND end_reason IS NULL)",
+        )
+        .bind(EpisodeStatus::Running.as_str())
+        .bind(EpisodeStatus::Interrupted.as_str())
+        .fetch_all(&mut *tx)
+        .await
+        .map_err(StoreError::sql("find running episodes"))?;
+        for (session_id, number, started_at, last_step_at) in &left {
+            let steps: Vec<(f64, f64, bool, f64, f64)> = sqlx::query_as(
+                "SELECT x_m, y_m, state_is_new, reward, user_reward FROM steps \
+                 WHERE session_id = ? AND episode_number = ? ORDER BY step_idx",
+            )
+            .bind(session_id)
+            .bind(number)
+            .fetch_all(&mut *tx)
+            .await
+            .map_err(StoreError::sql("read an interrupted episode's steps"))?;
+            let words: i64 = sqlx::query_scalar(
+                "SELECT COUNT(*) FROM utterances WHERE session_id = ? AND episode_number = ?",
+            )
+            .bind(session_id)
+            .bind(number)
+            .fetch_one(&mut *tx)
+            .await
+            .map_err(StoreError::sql("count an interrupted episode's words"))?;
+            let path_length_m: f64 = steps
+                .windows(2)
+                .map(|pair| (pair[1].0 - pair[0].0).hypot(pair[1].1 - pair[0].1))
+                .sum();
+            sqlx::query(
+                "UPDATE episodes SET status = ?, steps = ?, total_reward = ?, user_reward = ?, \
+                 reached_goal = 0, collided = 0, end_reason = ?, sim_seconds = ?, \
+                 path_length_m = ?, feedback_events = ?, states_created = ?, ended_at = ? \
+                 WHERE session_id = ? AND number = ?",
+            )
+            .bind(EpisodeStatus::Interrupted.as_str())
+            .bind(steps.len() as i64)
+            .bind(steps.iter().map(|step| step.3).sum::<f64>())
+            .bind(steps.iter().map(|step| step.4).sum::<f64>())
+            .bind(INTERRUPTED_END_REASON)
+            .bind(steps.len() as f64 * control_step_s)
+            .bind(path_length_m)
+            .bind(words)
+            .bind(steps.iter().filter(|step| step.2).count() as i64)
+            .bind(last_step_at.as_ref().unwrap_or(started_at))
+            .bind(session_id)
+            .bind(number)
+            .execute(&mut *tx)
+            .await
+            .map_err(StoreError::sql("mark an episode interrupted"))?;
+        }
+        tx.commit()
+            .await
+            .map_err(StoreError::sql("commit mark interrupted"))?;
+        Ok(left.len() as u64)
     }
 
     /// The episodes of a session, by number.
@@ -132,7 +196,11 @@ impl Store {
     }
 }
 
-/// Reads a row of `episodes`; the summary only if the episode ended.
+/// The `end_reason` of an episode a stopped process left running.
+pub const INTERRUPTED_END_REASON: &str = "interrupted";
+
+/// Reads a row of `episodes`; the summary only if the episode ended or was
+/// interrupted (and then made from its committed steps).
 fn episode_from_row(row: &SqliteRow) -> Result<EpisodeRow, StoreError> {
     let read = |source| StoreError::Sql {
         operation: "read episode",
@@ -145,8 +213,10 @@ fn episode_from_row(row: &SqliteRow) -> Result<EpisodeRow, StoreError> {
         })?;
     let start = episode_start_from_row(row).map_err(read)?;
     let end = match status {
-        EpisodeStatus::Ended => Some(episode_end_from_row(row, &start).map_err(read)?),
-        EpisodeStatus::Running | EpisodeStatus::Interrupted => None,
+        EpisodeStatus::Ended | EpisodeStatus::Interrupted => {
+            Some(episode_end_from_row(row, &start).map_err(read)?)
+        }
+        EpisodeStatus::Running => None,
     };
     Ok(EpisodeRow { start, status, end })
 }
@@ -163,8 +233,9 @@ fn episode_start_from_row(row: &SqliteRow) -> Result<EpisodeStartRow, sqlx::Erro
     })
 }
 
-/// Reads the summary columns of an ended episode; the schema's check makes
-/// them all non-NULL.
+/// Reads the summary columns of an ended episode (the schema's check makes
+/// them all non-NULL) or of an interrupted one (all set together when it was
+/// marked).
 fn episode_end_from_row(
     row: &SqliteRow,
     start: &EpisodeStartRow,
@@ -290,8 +361,14 @@ mod tests {
         store.insert_session(&session_row("s2")).await.unwrap();
         store.start_episode(&episode_start("s2", 1)).await.unwrap();
 
-        assert_eq!(store.mark_running_episodes_interrupted().await.unwrap(), 2);
-        assert_eq!(store.mark_running_episodes_interrupted().await.unwrap(), 0);
+        assert_eq!(
+            store.mark_running_episodes_interrupted(0.25).await.unwrap(),
+            2
+        );
+        assert_eq!(
+            store.mark_running_episodes_interrupted(0.25).await.unwrap(),
+            0
+        );
 
         let statuses: Vec<EpisodeStatus> = store
             .episodes("s1")
@@ -306,7 +383,13 @@ mod tests {
         );
         let s2 = store.episodes("s2").await.unwrap();
         assert_eq!(s2[0].status, EpisodeStatus::Interrupted);
-        assert_eq!(s2[0].end, None);
+        // It committed nothing: a summary of no steps, ended when it began.
+        let end = s2[0].end.clone().expect("a summary");
+        assert_eq!(
+            (end.steps, end.end_reason.as_str()),
+            (0, INTERRUPTED_END_REASON)
+        );
+        assert_eq!(end.ended_at, s2[0].start.started_at);
     }
 
     #[tokio::test]

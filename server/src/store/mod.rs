@@ -219,12 +219,35 @@ mod tests {
     /// Checks that `store` holds what `write_a_session` wrote, the running
     /// episode marked interrupted as a restart does.
     async fn check_the_session_after_a_restart(store: &Store) {
-        assert_eq!(store.mark_running_episodes_interrupted().await.unwrap(), 1);
+        assert_eq!(
+            store.mark_running_episodes_interrupted(0.25).await.unwrap(),
+            1
+        );
         assert_eq!(store.sessions().await.unwrap(), vec![session_row("s1")]);
         let episodes = store.episodes("s1").await.unwrap();
         assert_eq!(episodes[0].status, EpisodeStatus::Ended);
         assert_eq!(episodes[0].end, Some(episode_end("s1", 1)));
         assert_eq!(episodes[1].status, EpisodeStatus::Interrupted);
+        // The interrupted episode's summary is what it committed: two steps
+        // (rewards -1 and 0, the teacher's 1 and 0, one new state), the
+        // words said in it, and the time its last steps committed.
+        let interrupted = episodes[1].end.clone().expect("a summary");
+        assert_eq!(interrupted.steps, 2);
+        assert_eq!(interrupted.total_reward, -1.0);
+        assert_eq!(interrupted.user_reward, 1.0);
+        assert_eq!(interrupted.states_created, 1);
+        assert_eq!(interrupted.feedback_events, 1);
+        assert_eq!(interrupted.sim_seconds, 0.5);
+        assert!((interrupted.path_length_m - 0.01f64.hypot(0.02)).abs() < 1e-9);
+        assert_eq!(interrupted.end_reason, episodes::INTERRUPTED_END_REASON);
+        assert!(!interrupted.reached_goal && !interrupted.collided);
+        assert!(
+            interrupted.ended_at.ends_with('Z')
+                && interrupted.ended_at > episodes[1].start.started_at,
+            "{} after {}",
+            interrupted.ended_at,
+            episodes[1].start.started_at
+        );
         assert_eq!(
             store.steps("s1", 1).await.unwrap(),
             vec![step_row("s1", 1, 0), step_row("s1", 1, 1)]

@@ -88,6 +88,26 @@ pub(super) async fn insert_steps(
             .await
             .map_err(StoreError::sql("insert steps"))?;
     }
+    // When each episode's latest steps committed: the end of an episode a
+    // crash interrupts (see `mark_running_episodes_interrupted`).
+    let mut episodes: Vec<(&str, i64)> = rows
+        .iter()
+        .map(|row| (row.session_id.as_str(), row.episode_number))
+        .collect();
+    episodes.dedup();
+    episodes.sort_unstable();
+    episodes.dedup();
+    for (session_id, episode_number) in episodes {
+        sqlx::query(
+            "UPDATE episodes SET last_step_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
+             WHERE session_id = ? AND number = ?",
+        )
+        .bind(session_id)
+        .bind(episode_number)
+        .execute(&mut *conn)
+        .await
+        .map_err(StoreError::sql("note the last step's time"))?;
+    }
     Ok(())
 }
 

@@ -85,6 +85,8 @@ pub enum WriteCommand {
     /// Mark every running episode interrupted (at start-up: none survives
     /// its process), with `Store::mark_running_episodes_interrupted`.
     MarkRunningEpisodesInterrupted {
+        /// Simulated seconds of one control step, for the summaries.
+        control_step_s: f64,
         /// Told how many episodes were marked.
         done: oneshot::Sender<Result<u64, StoreError>>,
     },
@@ -180,10 +182,16 @@ impl WriterHandle {
 
     /// Marks every running episode interrupted (see
     /// `WriteCommand::MarkRunningEpisodesInterrupted`) and waits until done.
-    pub async fn mark_running_episodes_interrupted(&self) -> Result<u64, StoreError> {
+    pub async fn mark_running_episodes_interrupted(
+        &self,
+        control_step_s: f64,
+    ) -> Result<u64, StoreError> {
         let (done, answer) = oneshot::channel();
-        self.send(WriteCommand::MarkRunningEpisodesInterrupted { done })
-            .await?;
+        self.send(WriteCommand::MarkRunningEpisodesInterrupted {
+            control_step_s,
+            done,
+        })
+        .await?;
         answer.await.map_err(|_| StoreError::WriterClosed)?
     }
 
@@ -374,10 +382,13 @@ async fn run_writer(
                 // The caller may have stopped waiting; the result is logged anyway.
                 let _ = done.send(result);
             }
-            WriteCommand::MarkRunningEpisodesInterrupted { done } => {
+            WriteCommand::MarkRunningEpisodesInterrupted {
+                control_step_s,
+                done,
+            } => {
                 let _ = write_steps(&store, &health, &buffer.take()).await;
                 let marked = until_stored(&health, "mark running episodes interrupted", || {
-                    store.mark_running_episodes_interrupted()
+                    store.mark_running_episodes_interrupted(control_step_s)
                 })
                 .await;
                 let _ = done.send(marked);
