@@ -78,6 +78,30 @@ impl TestServer {
         addr: &str,
         extra_args: &[&str],
     ) -> anyhow::Result<TestServer> {
+        TestServer::start_process(wrapper, db_path, addr, extra_args, "teachbot=warn").await
+    }
+
+    /// [`TestServer::start_fresh`] with `RUST_LOG` set to `rust_log`
+    /// (`trace`, say) instead of the quiet `teachbot=warn`.
+    pub async fn start_fresh_logging(
+        rust_log: &str,
+        extra_args: &[&str],
+    ) -> anyhow::Result<TestServer> {
+        let dir = tempfile::tempdir().context("temp dir")?;
+        let db_path = dir.path().join("teachbot.db");
+        let mut server =
+            TestServer::start_process(&[], &db_path, "127.0.0.1:0", extra_args, rust_log).await?;
+        server._temp_dir = Some(dir);
+        Ok(server)
+    }
+
+    async fn start_process(
+        wrapper: &[&str],
+        db_path: &Path,
+        addr: &str,
+        extra_args: &[&str],
+        rust_log: &str,
+    ) -> anyhow::Result<TestServer> {
         let binary = teachbot_binary();
         let mut command = match wrapper.split_first() {
             Some((program, wrapper_args)) => {
@@ -92,7 +116,7 @@ impl TestServer {
             .args(["serve", "--addr", addr, "--db"])
             .arg(format!("sqlite://{}", db_path.display()))
             .args(extra_args)
-            .env("RUST_LOG", "teachbot=warn")
+            .env("RUST_LOG", rust_log)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()

@@ -204,3 +204,61 @@ async fn a_listen_config_cannot_name_a_model_or_file() {
     let last = listen.next_json(WAIT).await.expect("final");
     assert!(last.get("text").is_some(), "{last}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn no_token_reaches_the_log_even_at_trace_level() {
+    // Every crate at trace: request spans, hyper, the sockets, sqlx.
+    let server = TestServer::start_fresh_logging("trace", &[])
+        .await
+        .expect("server starts");
+    let client = server.client();
+    let session = client
+        .create_session(json!({"world": "t1", "language": "en"}))
+        .await
+        .expect("session");
+    client
+        .start_episode(&session, "trace", 4.0, 2000)
+        .await
+        .expect("trace starts");
+    client.say(&session, "forward").await.expect("a command");
+    client.status(&session).await.expect("status");
+    client.policy(&session).await.expect("policy");
+    // Both sockets carry their token in the query, as browsers must.
+    let mut teacher = open_socket(&server, &session.id, "ws", &session.token, None)
+        .await
+        .expect("ws opens");
+    teacher.next_json(WAIT).await.expect("a first message");
+    let mut watcher = open_socket(&server, &session.id, "ws", &session.watch_token, None)
+        .await
+        .expect("watch socket opens");
+    watcher.next_json(WAIT).await.expect("a first message");
+    let mut listen = open_socket(&server, &session.id, "listen", &session.token, None)
+        .await
+        .expect("listen opens");
+    listen
+        .send_json(json!({"config": {"sample_rate": 16000}}))
+        .await
+        .expect("config");
+    listen.send_json(json!({"eof": 1})).await.expect("eof");
+    listen.next_json(WAIT).await.expect("final");
+    client.stop_episode(&session).await.expect("stop");
+    drop((teacher, watcher, listen));
+    tokio::time::sleep(Duration::from_millis(500)).await;
+
+    let lines = server.log_lines();
+    // The requests were logged, by their path...
+    let listen_path = format!("/api/sessions/{}/listen", session.id);
+    assert!(
+        lines.iter().any(|line| line.contains(&listen_path)),
+        "no log line names {listen_path}: is the log at trace level?\n{}",
+        lines.join("\n")
+    );
+    // ...and no secret with them.
+    for secret in [&session.token, &session.watch_token] {
+        let leaks: Vec<&String> = lines
+            .iter()
+            .filter(|line| line.contains(secret.as_str()))
+            .collect();
+        assert!(leaks.is_empty(), "a token in the log:\n{leaks:#?}");
+    }
+}

@@ -103,7 +103,13 @@ pub async fn open_service(
 async fn mark_interrupted_episodes(writer: &WriterHandle) -> anyhow::Result<()> {
     let marking = {
         let writer = writer.clone();
-        tokio::spawn(async move { writer.mark_running_episodes_interrupted().await })
+        // Every session runs the default control step (no tunable sets it).
+        let control_step_s = f64::from(crate::sim::SimParams::default().control_step_s);
+        tokio::spawn(async move {
+            writer
+                .mark_running_episodes_interrupted(control_step_s)
+                .await
+        })
     };
     let mut storage = writer.storage_fault_changes();
     let fault = async {
@@ -195,10 +201,22 @@ pub fn router(state: AppState) -> Router {
         )
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
-        .layer(TraceLayer::new_for_http())
+        // The request's span names its path, never its query: the sockets
+        // carry their token there (`/ws?token=...`), and a log is no place
+        // for a credential.
+        .layer(TraceLayer::new_for_http().make_span_with(request_span))
         // Outermost, so it sees every route's answer, the fallbacks' too.
         .layer(axum::middleware::from_fn(unread_body::drain_unread_body))
         .with_state(state)
+}
+
+/// The span of one request: its method and path, without the query.
+fn request_span(request: &axum::http::Request<axum::body::Body>) -> tracing::Span {
+    tracing::debug_span!(
+        "request",
+        method = %request.method(),
+        path = %request.uri().path(),
+    )
 }
 
 /// Serves on a bound listener until `shutdown` resolves, then flushes the
