@@ -13,7 +13,7 @@
 //! - [`worlds`]: world files (TOML plus an optional Player/Stage bitmap) and the built-in tasks t1-t4.
 //! - [`experiment`]: the headless runner that reproduces Table 2 and Figures 2 and 3.
 //! - [`interpret`]: the teacher's words (Table 1, per-language vocabulary files) into teaching events.
-//! - [`speech`]: streaming speech recognizers (Vosk, PocketSphinx) behind one trait.
+//! - [`speech`]: streaming speech recognizers (Vosk, PocketSphinx; each a cargo feature, on by default) behind one trait.
 //! - [`store`]: SQLite persistence of sessions, states, Q-values, episodes, steps and utterances.
 //! - [`service`]: the axum server: sessions, REST, live WebSocket.
 //! - [`fuzz_entry`]: the fuzz targets' entry points, one per kind of untrusted input.

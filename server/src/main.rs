@@ -20,7 +20,9 @@ use teachbot::interpret::Vocabulary;
 use teachbot::learn::profile::LearnerProfile;
 use teachbot::service::auth::AccessPolicy;
 use teachbot::service::registry::SessionLimits;
-use teachbot::service::voice::{load_voice_engines, RecognizerChoice, VoiceConfig};
+use teachbot::service::voice::{
+    load_voice_engines, no_engine_built_in, RecognizerChoice, VoiceConfig, BUILT_IN_ENGINES,
+};
 use teachbot::worlds::resolve_world;
 
 #[derive(Parser)]
@@ -190,6 +192,9 @@ fn speech_report(
     limit: Option<usize>,
     voice: &VoiceConfig,
 ) -> anyhow::Result<()> {
+    if let Some(why) = no_engine_built_in() {
+        bail!("speech-report needs a speech engine: {why}");
+    }
     let mut reports = Vec::new();
     for language in languages {
         let vocabulary = Arc::new(
@@ -198,7 +203,10 @@ fn speech_report(
         );
         let vocabularies = HashMap::from([(language.clone(), Arc::clone(&vocabulary))]);
         let Some(engine) = load_voice_engines(voice, &vocabularies).engine(language) else {
-            println!("{language}: no speech engine on this machine; skipped");
+            println!(
+                "{language}: no speech engine for it on this machine (built in: {}); skipped",
+                BUILT_IN_ENGINES.join(", ")
+            );
             continue;
         };
         eprintln!("{language}: measuring {} ...", engine.name());
@@ -232,6 +240,9 @@ fn voice_config(recognizer: &str, vosk_models: &[String]) -> anyhow::Result<Voic
 /// The simulated teacher's real voice in `language`, through the engine
 /// `voice` picks for it.
 fn load_teacher_voice(language: &str, voice: &VoiceConfig) -> anyhow::Result<TeacherVoice> {
+    if let Some(why) = no_engine_built_in() {
+        bail!("--teacher-voice needs a speech engine: {why}");
+    }
     let vocabulary = Arc::new(Vocabulary::builtin(language).with_context(|| {
         format!("no built-in vocabulary for --teacher-voice {language:?}; use en, es or ko")
     })?);
@@ -241,7 +252,9 @@ fn load_teacher_voice(language: &str, voice: &VoiceConfig) -> anyhow::Result<Tea
         .with_context(|| {
             format!(
                 "no speech engine for --teacher-voice {language}: English and Spanish need PocketSphinx's \
-                 model (scripts/setup.sh installs it), other languages a Vosk model (--vosk-model {language}=DIR)"
+                 model (scripts/setup.sh installs it), other languages a Vosk model (--vosk-model {language}=DIR); \
+                 built in: {}",
+                BUILT_IN_ENGINES.join(", ")
             )
         })?;
     TeacherVoice::new(engine, vocabulary)

@@ -1,15 +1,101 @@
 //! Which speech engine serves which language, chosen once at start-up from
-//! what is installed, and said in the log.
+//! what is built in and installed, and said in the log.
+//!
+//! Invariant: the engines' cargo features are tested here and in `speech`
+//! only: [`BUILT_IN_ENGINES`], and one loader per engine that answers
+//! [`SpeechError::NotBuiltIn`] when its feature is off. The rest of the
+//! server sees a language with no engine, as when no model is installed:
+//! the session's `voice` is null, and `/listen` and `/audio` answer 409.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::interpret::Vocabulary;
-use crate::speech::pocketsphinx::{PocketSphinxEngine, DEBIAN_EN_US_MODEL};
-use crate::speech::vosk::VoskEngine;
-use crate::speech::vosk_endpointing::{endpoint_tuned_model, COMMAND_TRAILING_SILENCE_S};
-use crate::speech::Engine;
+use crate::speech::{Engine, SpeechError};
+
+/// The speech engines compiled into this build. Each is a cargo feature of
+/// its name, on by default; `--no-default-features` builds none, and the
+/// server then takes transcripts only.
+pub const BUILT_IN_ENGINES: &[&str] = &[
+    #[cfg(feature = "vosk")]
+    "vosk",
+    #[cfg(feature = "pocketsphinx")]
+    "pocketsphinx",
+];
+
+/// Why nothing can be heard at all in this build, when it has no engine:
+/// for the commands that need one to stop with.
+pub fn no_engine_built_in() -> Option<&'static str> {
+    BUILT_IN_ENGINES.is_empty().then_some(
+        "this teachbot was built without speech engines (cargo features `vosk` and \
+         `pocketsphinx`, on by default: build without --no-default-features)",
+    )
+}
+
+/// Loads the Vosk model in `model_dir` for `language`, through an overlay in
+/// `cache_dir` with endpointing for short commands (the model as it is if
+/// the overlay cannot be made).
+#[cfg(feature = "vosk")]
+fn load_vosk(
+    language: &str,
+    model_dir: &Path,
+    cache_dir: Option<&Path>,
+) -> Result<Arc<dyn Engine>, SpeechError> {
+    use crate::speech::vosk::VoskEngine;
+    use crate::speech::vosk_endpointing::{endpoint_tuned_model, COMMAND_TRAILING_SILENCE_S};
+    let tuned = cache_dir.and_then(|cache| {
+        endpoint_tuned_model(
+            model_dir,
+            &cache.join("vosk-endpointing"),
+            COMMAND_TRAILING_SILENCE_S,
+        )
+        .map_err(
+            |error| tracing::warn!(%language, %error, "vosk endpointing left at the model's own"),
+        )
+        .ok()
+    });
+    let engine = VoskEngine::load(language, tuned.as_deref().unwrap_or(model_dir))?;
+    tracing::info!(%language, path = %model_dir.display(), trailing_silence_s = COMMAND_TRAILING_SILENCE_S, "voice: vosk");
+    Ok(Arc::new(engine))
+}
+
+#[cfg(not(feature = "vosk"))]
+fn load_vosk(
+    _language: &str,
+    _model_dir: &Path,
+    _cache_dir: Option<&Path>,
+) -> Result<Arc<dyn Engine>, SpeechError> {
+    Err(SpeechError::NotBuiltIn { engine: "vosk" })
+}
+
+/// Loads PocketSphinx with Debian's en-us model for `language`: English, or
+/// Spanish by pronunciation rules on the English acoustic model.
+#[cfg(feature = "pocketsphinx")]
+fn load_pocketsphinx(language: &str) -> Result<Arc<dyn Engine>, SpeechError> {
+    use crate::speech::pocketsphinx::{PocketSphinxEngine, DEBIAN_EN_US_MODEL};
+    let model = Path::new(DEBIAN_EN_US_MODEL);
+    let engine = if language == "es" {
+        let engine = PocketSphinxEngine::load_spanish(model)?;
+        tracing::info!(
+            language,
+            "voice: pocketsphinx (Debian's en-us acoustic model, Spanish pronunciations by rule)"
+        );
+        engine
+    } else {
+        let engine = PocketSphinxEngine::load(model)?;
+        tracing::info!(language, "voice: pocketsphinx (Debian's en-us model)");
+        engine
+    };
+    Ok(Arc::new(engine))
+}
+
+#[cfg(not(feature = "pocketsphinx"))]
+fn load_pocketsphinx(_language: &str) -> Result<Arc<dyn Engine>, SpeechError> {
+    Err(SpeechError::NotBuiltIn {
+        engine: "pocketsphinx",
+    })
+}
 
 /// The `--recognizer` choice.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,6 +180,17 @@ impl VoiceEngines {
     }
 }
 
+/// Says why an engine did not load for `language`: a build without it is a
+/// choice, a model that would not load a fault.
+fn log_not_loaded(language: &str, error: &SpeechError) {
+    match error {
+        SpeechError::NotBuiltIn { .. } => {
+            tracing::info!(%language, %error, "voice: engine not built in")
+        }
+        _ => tracing::warn!(%language, %error, "speech engine not loaded"),
+    }
+}
+
 /// Loads the engines `config` allows, for the languages sessions may use
 /// (those with a vocabulary), and logs for each language which engine serves
 /// it, or why none does, and the vocabulary words its model does not know.
@@ -126,45 +223,23 @@ pub fn load_voice_engines(
                 tracing::warn!(%language, path = %path.display(), "no vocabulary for this Vosk model's language; skipped");
                 continue;
             }
-            // The model through an overlay with endpointing for short
-            // commands; the model as it is if the overlay cannot be made.
-            let tuned = config.cache_dir.as_ref().and_then(|cache| {
-                endpoint_tuned_model(path, &cache.join("vosk-endpointing"), COMMAND_TRAILING_SILENCE_S)
-                    .map_err(|error| tracing::warn!(%language, %error, "vosk endpointing left at the model's own"))
-                    .ok()
-            });
-            match VoskEngine::load(language, tuned.as_deref().unwrap_or(path)) {
-                Ok(engine) => {
-                    tracing::info!(%language, path = %path.display(), trailing_silence_s = COMMAND_TRAILING_SILENCE_S, "voice: vosk");
-                    engines.insert(Arc::new(engine));
-                }
-                Err(error) => tracing::warn!(%language, %error, "vosk model not loaded"),
+            match load_vosk(language, path, config.cache_dir.as_deref()) {
+                Ok(engine) => engines.insert(engine),
+                Err(error) => log_not_loaded(language, &error),
             }
         }
     }
-    if use_sphinx && engines.engine("en").is_none() && languages.iter().any(|l| l == "en") {
-        match PocketSphinxEngine::load(Path::new(DEBIAN_EN_US_MODEL)) {
-            Ok(engine) => {
-                tracing::info!(
-                    language = "en",
-                    "voice: pocketsphinx (Debian's en-us model)"
-                );
-                engines.insert(Arc::new(engine));
+    // English, and Spanish on the English acoustic model, when no Vosk
+    // model serves them.
+    for language in ["en", "es"] {
+        if use_sphinx
+            && engines.engine(language).is_none()
+            && languages.iter().any(|l| l == language)
+        {
+            match load_pocketsphinx(language) {
+                Ok(engine) => engines.insert(engine),
+                Err(error) => log_not_loaded(language, &error),
             }
-            Err(error) => tracing::warn!(%error, "pocketsphinx not available for en"),
-        }
-    }
-    // Spanish on the English acoustic model, when no Vosk model serves it.
-    if use_sphinx && engines.engine("es").is_none() && languages.iter().any(|l| l == "es") {
-        match PocketSphinxEngine::load_spanish(Path::new(DEBIAN_EN_US_MODEL)) {
-            Ok(engine) => {
-                tracing::info!(
-                    language = "es",
-                    "voice: pocketsphinx (Debian's en-us acoustic model, Spanish pronunciations by rule)"
-                );
-                engines.insert(Arc::new(engine));
-            }
-            Err(error) => tracing::warn!(%error, "pocketsphinx not available for es"),
         }
     }
     for language in languages {
@@ -178,12 +253,78 @@ pub fn load_voice_engines(
             }
         }
         if engines.engine(language).is_none() {
-            let why = match config.recognizer {
-                RecognizerChoice::None => "--recognizer none",
+            let why = match (config.recognizer, no_engine_built_in()) {
+                (RecognizerChoice::None, _) => "--recognizer none",
+                (_, Some(why)) => why,
                 _ => "no engine or model for it (give --vosk-model LANG=DIR)",
             };
             tracing::info!(%language, why, "voice unavailable; transcripts only");
         }
     }
     engines
+}
+
+// Each test is of a build without an engine: `cargo test --no-default-features`
+// (.ci/run runs them).
+#[cfg(all(test, not(all(feature = "vosk", feature = "pocketsphinx"))))]
+mod tests {
+    use super::*;
+
+    #[cfg(not(any(feature = "vosk", feature = "pocketsphinx")))]
+    #[test]
+    fn a_build_without_engines_serves_every_language_transcripts_only() {
+        // A cache holding a Korean Vosk model and a Spanish one on the
+        // command line: a default build would try Vosk for both, and
+        // PocketSphinx for English.
+        let cache = tempfile::tempdir().expect("a temporary folder");
+        let korean_am = cache.path().join("models/vosk-model-small-ko/am");
+        std::fs::create_dir_all(&korean_am).expect("model folder");
+        std::fs::write(korean_am.join("final.mdl"), b"").expect("model file");
+        let config = VoiceConfig {
+            recognizer: RecognizerChoice::Auto,
+            vosk_models: vec![("es".to_string(), cache.path().join("vosk-model-es"))],
+            cache_dir: Some(cache.path().to_path_buf()),
+        };
+        let vocabularies = Vocabulary::BUILTIN_LANGUAGES
+            .iter()
+            .map(|language| {
+                let vocabulary = Vocabulary::builtin(language).expect("a built-in vocabulary");
+                (language.to_string(), Arc::new(vocabulary))
+            })
+            .collect();
+        let engines = load_voice_engines(&config, &vocabularies);
+        for language in Vocabulary::BUILTIN_LANGUAGES {
+            assert_eq!(engines.engine_name(language), None, "{language}");
+        }
+        assert!(BUILT_IN_ENGINES.is_empty());
+        let why = no_engine_built_in().expect("a reason");
+        assert!(why.contains("--no-default-features"), "{why}");
+    }
+
+    #[cfg(not(feature = "vosk"))]
+    #[test]
+    fn without_its_feature_vosk_answers_not_built_in() {
+        let error = load_vosk("ko", Path::new("/nonexistent"), None)
+            .err()
+            .expect("no engine");
+        assert!(matches!(error, SpeechError::NotBuiltIn { engine: "vosk" }));
+        assert!(
+            error.to_string().contains("cargo feature `vosk`"),
+            "{error}"
+        );
+    }
+
+    #[cfg(not(feature = "pocketsphinx"))]
+    #[test]
+    fn without_its_feature_pocketsphinx_answers_not_built_in() {
+        for language in ["en", "es"] {
+            let error = load_pocketsphinx(language).err().expect("no engine");
+            assert!(matches!(
+                error,
+                SpeechError::NotBuiltIn {
+                    engine: "pocketsphinx"
+                }
+            ));
+        }
+    }
 }

@@ -5,14 +5,21 @@
 //! `vosk` crate, any language with a model folder), [`pocketsphinx`] (CMU
 //! PocketSphinx through Debian's library, English offline).
 //!
+//! Each engine is a cargo feature of its name, on by default; a build
+//! without it has no such module, and [`SpeechError::NotBuiltIn`] is what
+//! asking for it answers (`service::voice` is the one place that asks).
+//!
 //! Invariant: a [`Recognizer`] is used by one stream at a time, from a
 //! blocking thread, never on the async runtime; an [`Engine`] (the loaded
 //! model) is shared by every stream of its language.
 
 pub mod audio;
+#[cfg(feature = "pocketsphinx")]
 pub mod pocketsphinx;
 pub mod synthesis;
+#[cfg(feature = "vosk")]
 pub mod vosk;
+#[cfg(feature = "vosk")]
 pub mod vosk_endpointing;
 pub mod wav;
 
@@ -66,6 +73,14 @@ pub enum Recognition {
 /// Why recognition failed.
 #[derive(Debug, thiserror::Error)]
 pub enum SpeechError {
+    /// This build has no such engine: its cargo feature was off.
+    #[error(
+        "{engine} is not built in: this teachbot was compiled without the cargo feature `{engine}`"
+    )]
+    NotBuiltIn {
+        /// Engine name, which is also its feature's.
+        engine: &'static str,
+    },
     /// The model could not be loaded.
     #[error("cannot load the {engine} model at {path}: {reason}")]
     ModelLoad {
