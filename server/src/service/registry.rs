@@ -20,7 +20,9 @@ use crate::service::params::{
     resolved_params_json, session_params_from_json, session_params_from_stored, stored_params_json,
     SessionParams,
 };
-use crate::service::session::{spawn_session, SessionCommand, SessionHandle, SessionSetup};
+use crate::service::session::{
+    spawn_session, CoreSetup, SessionCommand, SessionHandle, SessionSetup,
+};
 use crate::service::voice::VoiceEngines;
 use crate::service::wire::{CreateSessionRequest, SessionCreated};
 use crate::sim::World;
@@ -432,16 +434,18 @@ impl Registry {
         };
         let episodes_started = self.store.last_episode_number(&row.id).await?;
         Ok(SessionSetup {
-            row: row.clone(),
-            world,
-            params,
-            vocabulary,
-            learner,
-            state_created_in,
-            episodes_started,
+            core: CoreSetup {
+                row: row.clone(),
+                world,
+                params,
+                vocabulary,
+                learner,
+                state_created_in,
+                episodes_started,
+                metrics: self.metrics.clone(),
+                voice: self.voice.engine_name(&row.language).map(str::to_string),
+            },
             writer: self.writer.clone(),
-            metrics: self.metrics.clone(),
-            voice: self.voice.engine_name(&row.language).map(str::to_string),
         })
     }
 }

@@ -41,9 +41,8 @@ use crate::store::{EpisodeEndRow, EpisodeStartRow, SessionRow, StepRow, StorageF
 
 use super::effect::{Broadcast, Effect, Effects, EndCommit, Outcome, Outside, Write};
 
-/// Everything the core starts from (a [`super::SessionSetup`] without the
-/// writer, which belongs to the shell).
-pub(crate) struct CoreSetup {
+/// Everything the core starts from.
+pub struct CoreSetup {
     /// The stored session.
     pub row: SessionRow,
     /// Its world.

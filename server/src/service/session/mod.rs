@@ -40,18 +40,16 @@ use tokio::sync::{broadcast, mpsc, oneshot, Notify};
 use tokio::time::Instant;
 
 use crate::episode::EpisodeMode;
-use crate::interpret::{HeardWord, Vocabulary};
-use crate::learn::{Action, Learner};
+use crate::interpret::HeardWord;
+use crate::learn::Action;
 use crate::service::error::ApiError;
-use crate::service::metrics::Metrics;
-use crate::service::params::SessionParams;
 use crate::service::wire::{
     EpisodeSummary, InterpretationWire, PolicyWire, ServerMessage, SessionStatus,
 };
-use crate::sim::World;
-use crate::store::{SessionRow, WriterHandle};
+use crate::store::WriterHandle;
 
-use self::core::{CoreSetup, SessionCore};
+pub use self::core::CoreSetup;
+use self::core::SessionCore;
 use self::task::SessionTask;
 
 /// The end reason of an episode the session ended because the database
@@ -260,28 +258,13 @@ impl SessionHandle {
     }
 }
 
-/// Everything a session task starts from.
+/// Everything a session task starts from: what its core owns, and the
+/// store's writer, which belongs to the shell.
 pub struct SessionSetup {
-    /// The stored session.
-    pub row: SessionRow,
-    /// Its world.
-    pub world: Arc<World>,
-    /// Its robot and learner parameters.
-    pub params: SessionParams,
-    /// The vocabulary of its language.
-    pub vocabulary: Arc<Vocabulary>,
-    /// Its learner, fresh or rebuilt from the store.
-    pub learner: Learner,
-    /// For each state, the episode that created it.
-    pub state_created_in: Vec<i64>,
-    /// Episodes started before (interrupted ones included).
-    pub episodes_started: i64,
+    /// The session's world, learner and what else the core starts from.
+    pub core: CoreSetup,
     /// The store's writer.
     pub writer: WriterHandle,
-    /// The server's counters.
-    pub metrics: Arc<Metrics>,
-    /// The speech engine that serves its language, if any.
-    pub voice: Option<String>,
 }
 
 /// Starts a session's task and returns its handle.
@@ -289,29 +272,8 @@ pub fn spawn_session(setup: SessionSetup) -> SessionHandle {
     let (commands, mailbox) = mpsc::channel(64);
     let (events, _) = broadcast::channel(BROADCAST_CAPACITY);
     let teachers = Arc::new(TeacherPresence::default());
-    let SessionSetup {
-        row,
-        world,
-        params,
-        vocabulary,
-        learner,
-        state_created_in,
-        episodes_started,
-        writer,
-        metrics,
-        voice,
-    } = setup;
-    let core = SessionCore::new(CoreSetup {
-        row,
-        world,
-        params,
-        vocabulary,
-        learner,
-        state_created_in,
-        episodes_started,
-        metrics,
-        voice,
-    });
+    let SessionSetup { core, writer } = setup;
+    let core = SessionCore::new(core);
     let task = SessionTask::new(core, writer, events.clone(), teachers.clone());
     tokio::spawn(task.run(mailbox));
     SessionHandle {
