@@ -47,7 +47,7 @@ use crate::service::wire::{
         InterpretationWire, InterpretationKindWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
         VocabularyWire, VocabularyEntryWire
     )),
-    modifiers(&BearerToken, &SessionParamsSchema)
+    modifiers(&BearerToken, &SessionParamsSchema, &SessionRouteAnswers)
 )]
 pub struct ApiDoc;
 
@@ -169,6 +169,49 @@ impl Modify for SessionParamsSchema {
     }
 }
 
+/// Documents what every route of one session answers besides its own
+/// statuses: 401 for a token that opens no session and 404 for a session
+/// that does not exist or is not the token's (`registry::authorize`), so no
+/// route of a session can leave them out.
+struct SessionRouteAnswers;
+
+impl Modify for SessionRouteAnswers {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::content::Content;
+        use utoipa::openapi::path::Operation;
+        use utoipa::openapi::response::ResponseBuilder;
+        let error = |description: &str| {
+            ResponseBuilder::new()
+                .description(description)
+                .content(
+                    "application/json",
+                    Content::new(Some(Ref::from_schema_name("ErrorBody"))),
+                )
+                .build()
+        };
+        for (path, item) in openapi.paths.paths.iter_mut() {
+            if !path.starts_with("/api/sessions/{id}") {
+                continue;
+            }
+            let operations: [&mut Option<Operation>; 4] = [
+                &mut item.get,
+                &mut item.post,
+                &mut item.put,
+                &mut item.delete,
+            ];
+            for operation in operations.into_iter().flatten() {
+                let answers = &mut operation.responses.responses;
+                answers
+                    .entry("401".into())
+                    .or_insert_with(|| error("no token, or one that opens no session").into());
+                answers
+                    .entry("404".into())
+                    .or_insert_with(|| error("no such session for this token").into());
+            }
+        }
+    }
+}
+
 /// The document as JSON.
 pub fn openapi_json() -> utoipa::openapi::OpenApi {
     ApiDoc::openapi()
@@ -178,6 +221,28 @@ pub fn openapi_json() -> utoipa::openapi::OpenApi {
 mod tests {
     use super::*;
     use crate::interpret::InterpretationKind;
+
+    #[test]
+    fn every_route_of_a_session_documents_401_and_404() {
+        let document = serde_json::to_value(openapi_json()).expect("the document as JSON");
+        let paths = document["paths"].as_object().expect("paths");
+        let mut operations = 0;
+        for (path, item) in paths
+            .iter()
+            .filter(|(path, _)| path.starts_with("/api/sessions/{id}"))
+        {
+            for (method, operation) in item.as_object().expect("a path item") {
+                for status in ["401", "404"] {
+                    assert!(
+                        operation["responses"].get(status).is_some(),
+                        "{method} {path} does not document {status}"
+                    );
+                }
+                operations += 1;
+            }
+        }
+        assert!(operations >= 9, "{operations} session operations");
+    }
 
     #[test]
     fn the_params_schema_is_the_table_of_tunables() {
