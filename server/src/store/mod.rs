@@ -367,7 +367,8 @@ mod tests {
             .fetch_one(&again.pool)
             .await
             .unwrap();
-        assert_eq!(applied, 1);
+        assert!(MIGRATOR.migrations.len() >= 2, "the migrations are embedded");
+        assert_eq!(applied, MIGRATOR.migrations.len() as i64);
     }
 
     #[tokio::test]
