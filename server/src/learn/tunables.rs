@@ -241,8 +241,9 @@ impl<T> Tunable<T> {
             (TunableKind::Flag, GivenValue::Flag(flag)) => Ok(TunableValue::Flag(flag)),
             (TunableKind::Choice(names), GivenValue::Text(text)) => names
                 .iter()
-                .find(|name| **name == text)
-                .map(|name| TunableValue::Choice(*name))
+                .copied()
+                .find(|name| *name == text)
+                .map(TunableValue::Choice)
                 .ok_or_else(refused),
             _ => Err(refused()),
         }
@@ -744,10 +745,9 @@ mod tests {
                     vec![TunableValue::Count(min), TunableValue::Count(max)]
                 }
                 TunableKind::Flag => vec![TunableValue::Flag(true), TunableValue::Flag(false)],
-                TunableKind::Choice(names) => names
-                    .iter()
-                    .map(|name| TunableValue::Choice(*name))
-                    .collect(),
+                TunableKind::Choice(names) => {
+                    names.iter().copied().map(TunableValue::Choice).collect()
+                }
             };
             for value in samples {
                 let mut setup = LearnerSetup::for_profile(LearnerProfile::Teachbot);

@@ -367,7 +367,10 @@ mod tests {
             .fetch_one(&again.pool)
             .await
             .unwrap();
-        assert!(MIGRATOR.migrations.len() >= 2, "the migrations are embedded");
+        assert!(
+            MIGRATOR.migrations.len() >= 2,
+            "the migrations are embedded"
+        );
         assert_eq!(applied, MIGRATOR.migrations.len() as i64);
     }
 
