@@ -38,7 +38,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         kind: UNIT,
         applies_when: None,
         get: |spec| Some(TunableValue::Number(spec.teacher.feedback_fraction)),
-        set: |spec, value| spec.teacher.feedback_fraction = number(value),
+        set: |spec, value| spec.teacher.feedback_fraction = value.number(),
     },
     Tunable {
         key: "wrong_command_rate",
@@ -46,7 +46,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         kind: UNIT,
         applies_when: None,
         get: |spec| Some(TunableValue::Number(spec.teacher.wrong_command_rate)),
-        set: |spec, value| spec.teacher.wrong_command_rate = number(value),
+        set: |spec, value| spec.teacher.wrong_command_rate = value.number(),
     },
     Tunable {
         key: "wrong_qualifier_rate",
@@ -54,7 +54,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         kind: UNIT,
         applies_when: None,
         get: |spec| Some(TunableValue::Number(spec.teacher.wrong_qualifier_rate)),
-        set: |spec, value| spec.teacher.wrong_qualifier_rate = number(value),
+        set: |spec, value| spec.teacher.wrong_qualifier_rate = value.number(),
     },
     Tunable {
         key: "traces",
@@ -62,7 +62,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         kind: TunableKind::Count { min: 0, max: 1000 },
         applies_when: None,
         get: |spec| Some(TunableValue::Count(u64::from(spec.schedule.n_traces))),
-        set: |spec, value| spec.schedule.n_traces = count(value),
+        set: |spec, value| spec.schedule.n_traces = value.count(),
     },
     Tunable {
         key: "evaluations",
@@ -74,7 +74,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
                 spec.schedule.evaluations_to_pass,
             )))
         },
-        set: |spec, value| spec.schedule.evaluations_to_pass = count(value),
+        set: |spec, value| spec.schedule.evaluations_to_pass = value.count(),
     },
     Tunable {
         key: "max_steps",
@@ -89,7 +89,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
                 spec.schedule.max_steps_per_episode,
             )))
         },
-        set: |spec, value| spec.schedule.max_steps_per_episode = count(value),
+        set: |spec, value| spec.schedule.max_steps_per_episode = value.count(),
     },
     Tunable {
         key: "utterances_per_minute",
@@ -103,7 +103,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         get: |spec| human(spec).map(|human| TunableValue::Number(human.utterances_per_minute)),
         set: |spec, value| {
             if let TeacherKind::Human(human) = &mut spec.teacher_kind {
-                human.utterances_per_minute = number(value);
+                human.utterances_per_minute = value.number();
             }
         },
     },
@@ -119,7 +119,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         get: |spec| human(spec).map(|human| TunableValue::Number(human.delay.median_s)),
         set: |spec, value| {
             if let TeacherKind::Human(human) = &mut spec.teacher_kind {
-                human.delay.median_s = number(value);
+                human.delay.median_s = value.number();
             }
         },
     },
@@ -131,7 +131,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         get: |spec| human(spec).map(|human| TunableValue::Number(human.miss_rate)),
         set: |spec, value| {
             if let TeacherKind::Human(human) = &mut spec.teacher_kind {
-                human.miss_rate = number(value);
+                human.miss_rate = value.number();
             }
         },
     },
@@ -151,7 +151,7 @@ pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [
         },
         set: |spec, value| {
             if let TeacherKind::Human(human) = &mut spec.teacher_kind {
-                human.steer_heading_rad = (number(value) as f32).to_radians();
+                human.steer_heading_rad = (value.number() as f32).to_radians();
             }
         },
     },
@@ -161,22 +161,6 @@ fn human(spec: &ExperimentSpec) -> Option<&crate::teacher::HumanParams> {
     match &spec.teacher_kind {
         TeacherKind::Human(human) => Some(human),
         TeacherKind::Oracle => None,
-    }
-}
-
-// The setters read values already checked against their row's kind.
-fn number(value: TunableValue) -> f64 {
-    match value {
-        TunableValue::Number(number) => number,
-        TunableValue::Count(count) => count as f64,
-        _ => 0.0,
-    }
-}
-
-fn count(value: TunableValue) -> u32 {
-    match value {
-        TunableValue::Count(count) => u32::try_from(count).unwrap_or(u32::MAX),
-        _ => 0,
     }
 }
 

@@ -105,7 +105,8 @@ impl TunableValue {
     // The setters below read a value already checked against their row's
     // kind (`Tunable::accept`), so the fallbacks are never taken; the table's
     // round-trip test would catch a row whose setter reads the wrong kind.
-    fn number(self) -> f64 {
+    /// A number's or a count's value (0 for another kind).
+    pub fn number(self) -> f64 {
         match self {
             TunableValue::Number(number) => number,
             TunableValue::Count(count) => count as f64,
@@ -113,7 +114,8 @@ impl TunableValue {
         }
     }
 
-    fn count(self) -> u32 {
+    /// A count's value, saturated to `u32` (0 for another kind).
+    pub fn count(self) -> u32 {
         match self {
             TunableValue::Count(count) => u32::try_from(count).unwrap_or(u32::MAX),
             _ => 0,
