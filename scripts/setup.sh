@@ -40,6 +40,7 @@ TEST_PACKAGES=(
     chromium-driver   # ChromeDriver, which the page tests drive it through
     firefox-esr       # the second browser the page is tested in
     fonts-noto-cjk    # Korean labels on the page in the headless browsers
+    python3-venv      # a virtual environment for schemathesis, which tests the API document
 )
 
 # Rust components the CI gate uses (cargo fmt, cargo clippy); serving needs
@@ -162,4 +163,18 @@ if [ ! -x "$GECKODRIVER_BIN" ]; then
         --root "$CACHE_DIR/geckodriver-$GECKODRIVER_VERSION"
 else
     log "geckodriver present: $GECKODRIVER_BIN"
+fi
+
+# schemathesis (PyPI) tests the server against its own OpenAPI document
+# (tests/tests/e2e/api_document.rs); installed once into a virtual
+# environment in the cache, pinned so its checks do not change under us.
+SCHEMATHESIS_VERSION=4.32.5
+SCHEMATHESIS_DIR="$CACHE_DIR/schemathesis-$SCHEMATHESIS_VERSION"
+if [ ! -x "$SCHEMATHESIS_DIR/bin/st" ]; then
+    log "installing schemathesis $SCHEMATHESIS_VERSION from PyPI (once)"
+    rm -rf "$SCHEMATHESIS_DIR"
+    python3 -m venv "$SCHEMATHESIS_DIR"
+    "$SCHEMATHESIS_DIR/bin/pip" install --quiet "schemathesis==$SCHEMATHESIS_VERSION"
+else
+    log "schemathesis present: $SCHEMATHESIS_DIR/bin/st"
 fi

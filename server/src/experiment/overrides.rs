@@ -7,8 +7,8 @@
 use super::spec::{ExperimentSpec, TeacherKind};
 use crate::learn::profile::LearnerProfile;
 use crate::learn::tunables::{
-    apply_tunables, find_tunable, LearnerSetup, Tunable, TunableError, TunableKind, TunableValue,
-    LEARNER_TUNABLES,
+    apply_tunables, find_tunable, AppliesWhen, LearnerSetup, Tunable, TunableError, TunableKind,
+    TunableValue, LEARNER_TUNABLES,
 };
 
 /// Why an override was refused.
@@ -28,7 +28,9 @@ const UNIT: TunableKind = TunableKind::Number {
     min_exclusive: false,
 };
 
-const HUMAN_TEACHER_ONLY: Option<&str> = Some("with the human-paced teacher (--teacher human)");
+const HUMAN_TEACHER_ONLY: Option<AppliesWhen> = Some(AppliesWhen::Described(
+    "with the human-paced teacher (--teacher human)",
+));
 
 /// The simulated teacher's and the schedule's tunables: `--set` only.
 pub const EXPERIMENT_TUNABLES: [Tunable<ExperimentSpec>; 10] = [

@@ -184,8 +184,34 @@ pub enum TunableError {
         /// The key.
         key: String,
         /// When it applies.
-        when: &'static str,
+        when: String,
     },
+}
+
+/// When a tunable means something, if not always.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AppliesWhen {
+    /// When another row of the same table has this value: machine-readable,
+    /// so the API document can say it (`openapi::session_params_schema`).
+    Tunable {
+        /// The other row's key.
+        key: &'static str,
+        /// The value it must have.
+        value: TunableValue,
+    },
+    /// In a setup said in words (the experiment's human-paced teacher, which
+    /// is a flag of the command line, not a tunable).
+    Described(&'static str),
+}
+
+impl AppliesWhen {
+    /// How the refusal says it: "with shield=true".
+    pub fn describe(&self) -> String {
+        match self {
+            AppliesWhen::Tunable { key, value } => format!("with {key}={}", value.to_text()),
+            AppliesWhen::Described(words) => words.to_string(),
+        }
+    }
 }
 
 /// One row of a table of tunables over a target `T`.
@@ -197,7 +223,7 @@ pub struct Tunable<T: 'static> {
     /// Which values it takes.
     pub kind: TunableKind,
     /// When it means something, if not always: said when it is refused.
-    pub applies_when: Option<&'static str>,
+    pub applies_when: Option<AppliesWhen>,
     /// Its value in `target`; `None` when it means nothing there.
     pub get: fn(&T) -> Option<TunableValue>,
     /// Sets it in `target` to a value checked against `kind`.
@@ -297,7 +323,9 @@ pub fn apply_tunables<T: Clone>(
         if (row.get)(&changed).is_none() {
             return Err(TunableError::DoesNotApply {
                 key: row.key.to_string(),
-                when: row.applies_when.unwrap_or("in another setup"),
+                when: row
+                    .applies_when
+                    .map_or_else(|| "in another setup".to_string(), |when| when.describe()),
             });
         }
         (row.set)(&mut changed, value);
@@ -402,7 +430,10 @@ pub const LEARNER_TUNABLES: [Tunable<LearnerSetup>; 27] = [
         key: "nearest_reading_tolerance",
         meaning: "ratio gate on the nearest reading for Pearson states; 0 turns it off",
         kind: number(0.0, 100.0),
-        applies_when: Some("with states=pearson"),
+        applies_when: Some(AppliesWhen::Tunable {
+            key: "states",
+            value: TunableValue::Choice("pearson"),
+        }),
         get: |setup| match setup.learner.representation {
             StateRepresentation::Pearson {
                 nearest_reading_tolerance,
@@ -569,7 +600,10 @@ pub const LEARNER_TUNABLES: [Tunable<LearnerSetup>; 27] = [
         key: "shield_chosen",
         meaning: "the shield also replaces a chosen action that is unsafe",
         kind: FLAG,
-        applies_when: Some("with shield=true"),
+        applies_when: Some(AppliesWhen::Tunable {
+            key: "shield",
+            value: TunableValue::Flag(true),
+        }),
         get: |setup| {
             setup
                 .learner
@@ -586,7 +620,10 @@ pub const LEARNER_TUNABLES: [Tunable<LearnerSetup>; 27] = [
         key: "shield_horizon_s",
         meaning: "seconds of motion an action must be able to go on without touching a wall to count as safe",
         kind: number(0.0, 10.0),
-        applies_when: Some("with shield=true"),
+        applies_when: Some(AppliesWhen::Tunable {
+            key: "shield",
+            value: TunableValue::Flag(true),
+        }),
         get: |setup| {
             setup
                 .learner
@@ -703,6 +740,58 @@ pub const LEARNER_TUNABLES: [Tunable<LearnerSetup>; 27] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The values a row of a finite kind takes.
+    fn every_value(kind: TunableKind) -> Vec<TunableValue> {
+        match kind {
+            TunableKind::Flag => vec![TunableValue::Flag(false), TunableValue::Flag(true)],
+            TunableKind::Choice(names) => names
+                .iter()
+                .map(|&name| TunableValue::Choice(name))
+                .collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_rows_condition_is_exactly_when_it_applies() {
+        // The API document says when a row applies from `applies_when`
+        // alone; it must be the truth in every profile, and the row it
+        // depends on must come first, since rows apply in table order.
+        let mut conditional = 0;
+        for (index, row) in LEARNER_TUNABLES.iter().enumerate() {
+            let Some(AppliesWhen::Tunable { key, value }) = row.applies_when else {
+                continue;
+            };
+            conditional += 1;
+            let condition_index = LEARNER_TUNABLES
+                .iter()
+                .position(|other| other.key == key)
+                .expect("the condition is a row");
+            assert!(
+                condition_index < index,
+                "{key} must come before {}",
+                row.key
+            );
+            let condition = &LEARNER_TUNABLES[condition_index];
+            for profile in LearnerProfile::ALL {
+                for given in every_value(condition.kind) {
+                    let mut setup = LearnerSetup::for_profile(profile);
+                    apply_tunables(&LEARNER_TUNABLES, &mut setup, &[(key, given)])
+                        .expect("the condition applies");
+                    assert_eq!(
+                        (row.get)(&setup).is_some(),
+                        given == value,
+                        "{} under {key}={} in {}",
+                        row.key,
+                        given.to_text(),
+                        profile.name()
+                    );
+                }
+            }
+        }
+        assert!(conditional >= 3, "{conditional} conditional rows");
+    }
 
     fn set(setup: &mut LearnerSetup, assignments: &[(&str, &str)]) -> Result<(), TunableError> {
         let mut values = Vec::new();

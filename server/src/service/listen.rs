@@ -48,9 +48,12 @@ pub struct ListenQuery {
 
 /// Upgrades to the audio stream of a session whose language has an engine.
 #[utoipa::path(get, path = "/api/sessions/{id}/listen",
-    params(("id" = String, Path), ("token" = Option<String>, Query)),
+    params(("id" = String, Path)),
+    security(("token_query" = []), ("bearer" = [])),
     responses((status = 101, description = "switching to the vosk-server WebSocket protocol"),
+        (status = 400, body = crate::service::error::ErrorBody, description = "not a WebSocket upgrade, or a bad query"),
         (status = 401, body = crate::service::error::ErrorBody),
+        (status = 403, body = crate::service::error::ErrorBody, description = "a page of another origin"),
         (status = 409, body = crate::service::error::ErrorBody, description = "no speech engine for the session's language")))]
 pub async fn session_listen(
     State(registry): State<AppState>,

@@ -34,7 +34,7 @@ use anyhow::Context;
 use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
 use axum::serve::ListenerExt;
-use axum::{Json, Router};
+use axum::Router;
 use tokio::net::TcpListener;
 use tower_http::trace::TraceLayer;
 
@@ -169,10 +169,7 @@ pub fn router(state: AppState) -> Router {
         .route("/api/vocabularies/{language}", get(routes::get_vocabulary))
         .route("/healthz", get(routes::healthz))
         .route("/metrics", get(routes::metrics))
-        .route(
-            "/api/openapi.json",
-            get(|| async { Json(openapi::openapi_json()) }),
-        )
+        .route("/api/openapi.json", get(routes::openapi_document))
         .route("/api/worlds", get(routes::list_worlds))
         .route("/api/sessions", post(routes::create_session))
         .route("/api/sessions/{id}", get(routes::get_session))

@@ -1,18 +1,26 @@
 //! The OpenAPI document, generated from the handlers' annotations and the
 //! wire types, so it cannot drift from the code.
 
+use utoipa::openapi::path::{Operation, Parameter, PathItem};
 use utoipa::openapi::schema::{
-    AdditionalProperties, Object, ObjectBuilder, OneOfBuilder, Ref, Schema, Type,
+    AdditionalProperties, Object, ObjectBuilder, OneOfBuilder, Ref, Schema, SchemaType, Type,
 };
-use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
+use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::openapi::RefOr;
 use utoipa::{Modify, OpenApi};
 
 use crate::learn::profile::LearnerProfile;
-use crate::learn::tunables::{TunableKind, LEARNER_TUNABLES};
-use crate::service::params::{ACTION_MODE_NAMES, SESSION_ONLY_KEYS};
+use crate::learn::tunables::{AppliesWhen, LearnerSetup, TunableKind, LEARNER_TUNABLES};
+use crate::service::params::{json_of, ACTION_MODE_NAMES, MAX_SEED, SESSION_ONLY_KEYS};
+use crate::service::routes::{
+    not_only_blanks_pattern, EPISODE_MODE_NAMES, MAX_EPISODE_STEPS, MAX_SPEED, MAX_UTTERANCE_CHARS,
+};
 
-use crate::service::audio_file::AudioRecognitionWire;
+use crate::service::audio_file::{AudioRecognitionWire, MAX_WAV_BYTES};
+
+/// The shortest WAV file with a sample: a 44-byte PCM header and one 16-bit
+/// sample.
+const SHORTEST_WAV_BYTES: usize = 46;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
     ComponentWire, CreateSessionRequest, EpisodeSummary, GuessWire, Health, InterpretationKindWire,
@@ -47,20 +55,298 @@ use crate::service::wire::{
         InterpretationWire, InterpretationKindWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
         VocabularyWire, VocabularyEntryWire
     )),
-    modifiers(&BearerToken, &SessionParamsSchema, &SessionRouteAnswers)
+    modifiers(
+        &TokenSchemes,
+        &SessionParamsSchema,
+        &RequestLimits,
+        &SessionRouteAnswers
+    )
 )]
 pub struct ApiDoc;
 
-/// Declares the bearer-token scheme the session endpoints use.
-struct BearerToken;
+/// Declares how a session's token is carried: `Authorization: Bearer` on
+/// every route, or `?token=` on the two WebSockets, since a browser cannot
+/// set a header on a WebSocket.
+struct TokenSchemes;
 
-impl Modify for BearerToken {
+impl Modify for TokenSchemes {
     fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
         let components = openapi.components.get_or_insert_with(Default::default);
         components.add_security_scheme(
             "bearer",
-            SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
+            SecurityScheme::Http(
+                HttpBuilder::new()
+                    .scheme(HttpAuthScheme::Bearer)
+                    .description(Some("the `token` of `POST /api/sessions`"))
+                    .build(),
+            ),
         );
+        components.add_security_scheme(
+            "token_query",
+            SecurityScheme::ApiKey(ApiKey::Query(ApiKeyValue::with_description(
+                "token",
+                "the session's `token`, or on `/ws` its `watch_token`",
+            ))),
+        );
+    }
+}
+
+/// What one server offers: the only worlds and languages its requests may
+/// name, so its document is as strict as its validation.
+#[derive(Clone, Debug)]
+pub struct ServerOffer {
+    /// World names, as `GET /api/worlds` lists them.
+    pub worlds: Vec<String>,
+    /// Languages sessions may use (those with a vocabulary).
+    pub languages: Vec<String>,
+}
+
+impl Modify for ServerOffer {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let components = openapi.components.get_or_insert_with(Default::default);
+        if let Some(RefOr::T(Schema::Object(request))) =
+            components.schemas.get_mut("CreateSessionRequest")
+        {
+            if let Some(RefOr::T(Schema::Object(world))) = request.properties.get_mut("world") {
+                world.enum_values = Some(
+                    self.worlds
+                        .iter()
+                        .map(|name| name.as_str().into())
+                        .collect(),
+                );
+            }
+            if let Some(RefOr::T(Schema::Object(language))) = request.properties.get_mut("language")
+            {
+                language.schema_type = SchemaType::from_iter([Type::String, Type::Null]);
+                let mut names: Vec<serde_json::Value> = self
+                    .languages
+                    .iter()
+                    .map(|name| name.as_str().into())
+                    .collect();
+                names.push(serde_json::Value::Null);
+                language.enum_values = Some(names);
+            }
+        }
+        let languages = ObjectBuilder::new()
+            .schema_type(Type::String)
+            .enum_values(Some(self.languages.iter().map(String::as_str)))
+            .build();
+        if let Some(operation) = openapi
+            .paths
+            .paths
+            .get_mut("/api/vocabularies/{language}")
+            .and_then(|item| item.get.as_mut())
+        {
+            set_parameter_schema(operation, "language", Schema::Object(languages));
+        }
+    }
+}
+
+/// The document of a server that offers `offer`, as JSON.
+pub fn openapi_document(offer: &ServerOffer) -> serde_json::Value {
+    let mut document = ApiDoc::openapi();
+    offer.modify(&mut document);
+    // Cannot fail: the document is strings, numbers and maps keyed by strings.
+    let mut json = serde_json::to_value(document).unwrap_or_default();
+    add_session_links(&mut json);
+    add_tunable_conditions(&mut json);
+    describe_wav_body(&mut json);
+    json
+}
+
+/// `POST /audio` takes a file: bytes, which utoipa would write as an array
+/// of integers for the handler's `Vec<u8>`. The shortest WAV with a sample
+/// is 46 bytes (a 44-byte PCM header and one 16-bit sample); the longest the
+/// server reads is [`MAX_WAV_BYTES`].
+fn describe_wav_body(document: &mut serde_json::Value) {
+    if let Some(schema) = document
+        .pointer_mut("/paths/~1api~1sessions~1{id}~1audio/post/requestBody/content/audio~1wav")
+    {
+        schema["schema"] = serde_json::json!({
+            "type": "string",
+            "format": "binary",
+            "minLength": SHORTEST_WAV_BYTES,
+            "maxLength": MAX_WAV_BYTES,
+            "description": "a WAV file of 16-bit PCM, 8 to 48 kHz, any channels, at most 60 s",
+        });
+    }
+}
+
+/// Says in `SessionParams` when a tunable that does not always apply may be
+/// given (`applies_when` in [`LEARNER_TUNABLES`]): with its condition's key
+/// given that value, or not given while the profile's default has it. In
+/// the JSON, since utoipa's schemas have no `if`, `then` or `not`.
+fn add_tunable_conditions(document: &mut serde_json::Value) {
+    use serde_json::{json, Value};
+    let mut conditions = Vec::new();
+    for row in &LEARNER_TUNABLES {
+        let Some(AppliesWhen::Tunable { key, value }) = row.applies_when else {
+            continue;
+        };
+        let Some(condition) = LEARNER_TUNABLES.iter().find(|other| other.key == key) else {
+            continue;
+        };
+        // Profiles whose default meets the condition, as `profile` says them.
+        let mut by_default = Vec::new();
+        for profile in LearnerProfile::ALL {
+            if (condition.get)(&LearnerSetup::for_profile(profile)) != Some(value) {
+                continue;
+            }
+            by_default.push(json!({"required": ["profile"], "properties": {"profile": {"const": profile.name()}}}));
+            if profile == LearnerProfile::Teachbot {
+                by_default.push(json!({"not": {"required": ["profile"]}}));
+            }
+        }
+        let mut allowed =
+            vec![json!({"required": [key], "properties": {key: {"const": json_of(value)}}})];
+        if !by_default.is_empty() {
+            allowed.push(json!({"not": {"required": [key]}, "anyOf": by_default}));
+        }
+        conditions.push(json!({
+            "if": {"required": [row.key]},
+            "then": {"anyOf": allowed},
+        }));
+    }
+    if let Some(schema) = document
+        .pointer_mut("/components/schemas/SessionParams")
+        .and_then(Value::as_object_mut)
+    {
+        schema.insert("allOf".into(), Value::Array(conditions));
+    }
+}
+
+fn set_parameter_schema(operation: &mut Operation, name: &str, schema: Schema) {
+    if let Some(parameter) = operation
+        .parameters
+        .iter_mut()
+        .flatten()
+        .find(|parameter: &&mut Parameter| parameter.name == name)
+    {
+        parameter.schema = Some(schema.into());
+    }
+}
+
+fn operations_mut(item: &mut PathItem) -> impl Iterator<Item = &mut Operation> {
+    [
+        &mut item.get,
+        &mut item.post,
+        &mut item.put,
+        &mut item.delete,
+    ]
+    .into_iter()
+    .flatten()
+}
+
+fn object_property<'a>(
+    components: &'a mut utoipa::openapi::Components,
+    schema: &str,
+    property: &str,
+) -> Option<&'a mut Object> {
+    match components.schemas.get_mut(schema) {
+        Some(RefOr::T(Schema::Object(object))) => match object.properties.get_mut(property) {
+            Some(RefOr::T(Schema::Object(field))) => Some(field),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// The ranges and names the handlers check, written into the request
+/// schemas from the same constants, so a request the document allows is one
+/// the server takes.
+struct RequestLimits;
+
+impl Modify for RequestLimits {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let components = openapi.components.get_or_insert_with(Default::default);
+        if let Some(mode) = object_property(components, "StartEpisodeRequest", "mode") {
+            mode.enum_values = Some(EPISODE_MODE_NAMES.iter().map(|&name| name.into()).collect());
+        }
+        if let Some(speed) = object_property(components, "StartEpisodeRequest", "speed") {
+            speed.minimum = Some(0.0.into());
+            speed.maximum = Some(MAX_SPEED.into());
+        }
+        if let Some(max_steps) = object_property(components, "StartEpisodeRequest", "max_steps") {
+            max_steps.minimum = Some(1.0.into());
+            max_steps.maximum = Some((MAX_EPISODE_STEPS as f64).into());
+        }
+        if let Some(text) = object_property(components, "UtteranceRequest", "text") {
+            text.max_length = Some(MAX_UTTERANCE_CHARS);
+            text.pattern = Some(not_only_blanks_pattern());
+        }
+        let whole = |min: f64, max: f64| {
+            ObjectBuilder::new()
+                .schema_type(Type::Integer)
+                .minimum(Some(min))
+                .maximum(Some(max))
+                .build()
+        };
+        for (path, parameter, schema) in [
+            (
+                "/api/sessions/{id}/ws",
+                "laser_every",
+                whole(0.0, u32::MAX as f64),
+            ),
+            (
+                "/api/sessions/{id}/episodes/{n}/steps",
+                "n",
+                whole(1.0, MAX_SEED as f64),
+            ),
+        ] {
+            if let Some(operation) = openapi
+                .paths
+                .paths
+                .get_mut(path)
+                .and_then(|item| item.get.as_mut())
+            {
+                set_parameter_schema(operation, parameter, Schema::Object(schema));
+            }
+        }
+    }
+}
+
+/// Adds links from `POST /api/sessions` to every route of the session it
+/// made: the `id` into the path and the `token` into the header (or the
+/// query, on the WebSockets), so a client that follows the document, or
+/// schemathesis's stateful phase, reaches a real session. Written into the
+/// JSON because utoipa's `Link` spells its fields `operation_id` and
+/// `request_body` where OpenAPI says `operationId` and `requestBody`.
+fn add_session_links(document: &mut serde_json::Value) {
+    use serde_json::{json, Map, Value};
+    let mut links = Map::new();
+    for (path, item) in document["paths"].as_object().into_iter().flatten() {
+        if !path.starts_with("/api/sessions/{id}") {
+            continue;
+        }
+        for operation in item.as_object().into_iter().flatten().map(|(_, op)| op) {
+            let Some(operation_id) = operation["operationId"].as_str() else {
+                continue;
+            };
+            let token_in_query = operation["security"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .any(|requirement| requirement.get("token_query").is_some());
+            let token = if token_in_query {
+                ("query.token", "$response.body#/token")
+            } else {
+                ("header.Authorization", "Bearer {$response.body#/token}")
+            };
+            links.insert(
+                operation_id.to_string(),
+                json!({
+                    "operationId": operation_id,
+                    "description": format!("{path} of the session just made"),
+                    "parameters": {"path.id": "$response.body#/id", token.0: token.1},
+                }),
+            );
+        }
+    }
+    if let Some(created) = document
+        .pointer_mut("/paths/~1api~1sessions/post/responses/201")
+        .and_then(Value::as_object_mut)
+    {
+        created.insert("links".into(), Value::Object(links));
     }
 }
 
@@ -129,6 +415,7 @@ fn session_params_schema() -> Schema {
             ObjectBuilder::new()
                 .schema_type(Type::Integer)
                 .minimum(Some(0.0))
+                .maximum(Some(MAX_SEED as f64))
                 .description(Some(meaning_of("seed")))
                 .build(),
         );
@@ -170,15 +457,16 @@ impl Modify for SessionParamsSchema {
 }
 
 /// Documents what every route of one session answers besides its own
-/// statuses: 401 for a token that opens no session and 404 for a session
-/// that does not exist or is not the token's (`registry::authorize`), so no
-/// route of a session can leave them out.
+/// statuses: 401 for a token that opens no session, 404 for a session that
+/// does not exist or is not the token's (`registry::authorize`) and 503 when
+/// it must be loaded while every loaded session is busy or the database
+/// takes no writes; and on every route with a JSON body, 413 for one over
+/// the body limit. So no route can leave them out.
 struct SessionRouteAnswers;
 
 impl Modify for SessionRouteAnswers {
     fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
         use utoipa::openapi::content::Content;
-        use utoipa::openapi::path::Operation;
         use utoipa::openapi::response::ResponseBuilder;
         let error = |description: &str| {
             ResponseBuilder::new()
@@ -190,41 +478,127 @@ impl Modify for SessionRouteAnswers {
                 .build()
         };
         for (path, item) in openapi.paths.paths.iter_mut() {
-            if !path.starts_with("/api/sessions/{id}") {
-                continue;
-            }
-            let operations: [&mut Option<Operation>; 4] = [
-                &mut item.get,
-                &mut item.post,
-                &mut item.put,
-                &mut item.delete,
-            ];
-            for operation in operations.into_iter().flatten() {
+            let of_a_session = path.starts_with("/api/sessions/{id}");
+            for operation in operations_mut(item) {
+                let takes_json = operation
+                    .request_body
+                    .as_ref()
+                    .is_some_and(|body| body.content.contains_key("application/json"));
                 let answers = &mut operation.responses.responses;
+                if takes_json {
+                    answers
+                        .entry("413".into())
+                        .or_insert_with(|| error("the body is over the route's size limit").into());
+                }
+                if !of_a_session {
+                    continue;
+                }
                 answers
                     .entry("401".into())
                     .or_insert_with(|| error("no token, or one that opens no session").into());
                 answers
                     .entry("404".into())
                     .or_insert_with(|| error("no such session for this token").into());
+                answers.entry("503".into()).or_insert_with(|| {
+                    error(
+                        "the session must be loaded while every loaded session is busy, \
+                         or the database takes no writes",
+                    )
+                    .into()
+                });
             }
         }
     }
-}
-
-/// The document as JSON.
-pub fn openapi_json() -> utoipa::openapi::OpenApi {
-    ApiDoc::openapi()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::interpret::InterpretationKind;
+    use crate::worlds::BUILTIN_WORLD_NAMES;
+
+    fn openapi_json() -> serde_json::Value {
+        openapi_document(&ServerOffer {
+            worlds: BUILTIN_WORLD_NAMES
+                .iter()
+                .map(|name| name.to_string())
+                .collect(),
+            languages: vec!["en".into(), "ko".into()],
+        })
+    }
+
+    #[test]
+    fn a_servers_document_names_only_the_worlds_and_languages_it_offers() {
+        let document = openapi_json();
+        let request = &document["components"]["schemas"]["CreateSessionRequest"]["properties"];
+        assert_eq!(
+            request["world"]["enum"],
+            serde_json::json!(BUILTIN_WORLD_NAMES)
+        );
+        assert_eq!(
+            request["language"]["enum"],
+            serde_json::json!(["en", "ko", null])
+        );
+        let vocabulary = &document["paths"]["/api/vocabularies/{language}"]["get"];
+        assert_eq!(
+            vocabulary["parameters"][0]["schema"]["enum"],
+            serde_json::json!(["en", "ko"]),
+            "{vocabulary}"
+        );
+    }
+
+    #[test]
+    fn creating_a_session_links_to_every_route_of_it_with_its_token() {
+        let document = openapi_json();
+        let links = document["paths"]["/api/sessions"]["post"]["responses"]["201"]["links"]
+            .as_object()
+            .expect("links on 201")
+            .clone();
+        let paths = document["paths"].as_object().expect("paths");
+        let mut session_operations = 0;
+        for (path, item) in paths
+            .iter()
+            .filter(|(path, _)| path.starts_with("/api/sessions/{id}"))
+        {
+            for operation in item.as_object().expect("a path item").values() {
+                let id = operation["operationId"].as_str().expect("an operationId");
+                let link = &links[id];
+                assert_eq!(link["operationId"], id, "{path}: {link}");
+                assert_eq!(
+                    link["parameters"]["path.id"], "$response.body#/id",
+                    "{link}"
+                );
+                let token_in_query = path.ends_with("/ws") || path.ends_with("/listen");
+                if token_in_query {
+                    assert_eq!(link["parameters"]["query.token"], "$response.body#/token");
+                } else {
+                    assert_eq!(
+                        link["parameters"]["header.Authorization"],
+                        "Bearer {$response.body#/token}"
+                    );
+                }
+                session_operations += 1;
+            }
+        }
+        assert_eq!(links.len(), session_operations);
+        let schemes = &document["components"]["securitySchemes"];
+        assert_eq!(schemes["token_query"]["in"], "query", "{schemes}");
+        assert_eq!(schemes["token_query"]["name"], "token", "{schemes}");
+        let socket = &document["paths"]["/api/sessions/{id}/ws"]["get"];
+        assert!(socket["responses"].get("400").is_some(), "{socket}");
+        assert!(
+            socket["parameters"]
+                .as_array()
+                .expect("parameters")
+                .iter()
+                .all(|parameter| parameter["name"] != "token"),
+            "the token is a security scheme, not a parameter: {socket}"
+        );
+    }
 
     #[test]
     fn every_route_of_a_session_documents_401_and_404() {
-        let document = serde_json::to_value(openapi_json()).expect("the document as JSON");
+        let document = openapi_json();
         let paths = document["paths"].as_object().expect("paths");
         let mut operations = 0;
         for (path, item) in paths
@@ -246,7 +620,7 @@ mod tests {
 
     #[test]
     fn the_params_schema_is_the_table_of_tunables() {
-        let document = serde_json::to_value(openapi_json()).expect("the document as JSON");
+        let document = openapi_json();
         let schema = &document["components"]["schemas"]["SessionParams"];
         assert_eq!(schema["additionalProperties"], false, "{schema}");
         let alpha = &schema["properties"]["alpha"];
@@ -277,7 +651,7 @@ mod tests {
 
     #[test]
     fn the_document_lists_every_interpretation_kind_the_interpreter_has() {
-        let document = serde_json::to_value(openapi_json()).expect("the document as JSON");
+        let document = openapi_json();
         let kinds = &document["components"]["schemas"]["InterpretationKindWire"]["enum"];
         let expected: Vec<&str> = InterpretationKind::ALL
             .into_iter()

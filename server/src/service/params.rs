@@ -37,10 +37,18 @@ pub struct SessionParams {
 /// defaults, as it was then.
 pub const PARAMS_VERSION: u64 = 1;
 
+/// The largest seed a session takes: 2^53 - 1, the largest integer every
+/// JSON reader (JavaScript's numbers, the page's) holds exactly, so a seed
+/// read back from an answer is the seed that was given.
+pub const MAX_SEED: u64 = (1 << 53) - 1;
+
 /// The keys a session takes besides the tunables, with their meaning.
 pub const SESSION_ONLY_KEYS: [(&str, &str); 3] = [
     ("actions", "continuous or discrete"),
-    ("seed", "a non-negative integer: the session's random seed"),
+    (
+        "seed",
+        "an integer from 0 to 2^53 - 1: the session's random seed",
+    ),
     (
         "profile",
         "teachbot (the default) or paper: the learner the other parameters apply on top of",
@@ -84,6 +92,17 @@ fn given(value: &Value) -> Option<GivenValue<'_>> {
     }
 }
 
+/// A non-negative integer, written `7` or `7.0`: JSON Schema counts both as
+/// the integer 7, and so do clients that hold every number as a float.
+fn whole_number(value: &Value) -> Option<u64> {
+    value.as_u64().or_else(|| {
+        value
+            .as_f64()
+            .filter(|number| number.fract() == 0.0 && (0.0..=MAX_SEED as f64).contains(number))
+            .map(|number| number as u64)
+    })
+}
+
 /// Builds a session's parameters from its JSON object (`None`: the defaults).
 pub fn session_params_from_json(
     params: Option<&Map<String, Value>>,
@@ -117,11 +136,13 @@ pub fn session_params_from_json(
                 )?);
             }
             "seed" => {
-                seed = value.as_u64().ok_or_else(|| {
-                    ParamsError::BadValue(format!(
-                        "parameter seed: expected a non-negative integer (got {value})"
-                    ))
-                })?;
+                seed = whole_number(value)
+                    .filter(|seed| *seed <= MAX_SEED)
+                    .ok_or_else(|| {
+                        ParamsError::BadValue(format!(
+                            "parameter seed: expected an integer from 0 to {MAX_SEED} (got {value})"
+                        ))
+                    })?;
             }
             _ => {
                 let row = find_tunable(&LEARNER_TUNABLES, key).ok_or_else(|| {
@@ -160,7 +181,8 @@ fn action_mode_name(mode: ActionMode) -> &'static str {
     }
 }
 
-fn json_of(value: TunableValue) -> Value {
+/// A tunable's value as JSON, as a client sends it.
+pub fn json_of(value: TunableValue) -> Value {
     match value {
         TunableValue::Number(number) => Number::from_f64(number).map_or(Value::Null, Value::Number),
         TunableValue::Count(count) => Value::from(count),

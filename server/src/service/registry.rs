@@ -258,6 +258,18 @@ impl Registry {
         languages
     }
 
+    /// What this server offers, for its API document.
+    pub fn server_offer(&self) -> crate::service::openapi::ServerOffer {
+        crate::service::openapi::ServerOffer {
+            worlds: self
+                .worlds()
+                .iter()
+                .map(|world| world.name.clone())
+                .collect(),
+            languages: self.languages(),
+        }
+    }
+
     /// Creates and stores a session.
     pub async fn create(&self, request: CreateSessionRequest) -> Result<SessionCreated, ApiError> {
         let world = self.worlds.get(&request.world).ok_or_else(|| {

@@ -24,10 +24,13 @@ pub type AppState = Arc<Registry>;
 
 /// Longest episode a request may ask for: 100,000 steps of 0.25 s (almost 7 hours).
 pub const MAX_EPISODE_STEPS: i64 = 100_000;
+/// The modes an episode starts in, as requests name them.
+pub const EPISODE_MODE_NAMES: [&str; 3] = ["trace", "learn", "evaluate"];
 /// Fastest real-time multiple; beyond it, ask for speed 0.
 pub const MAX_SPEED: f64 = 1000.0;
-/// Longest transcript accepted, in bytes.
-pub const MAX_UTTERANCE_BYTES: usize = 2000;
+/// Longest transcript accepted, in characters (Unicode scalar values, what
+/// JSON Schema's `maxLength` counts).
+pub const MAX_UTTERANCE_CHARS: usize = 2000;
 
 async fn authorized(
     registry: &Registry,
@@ -131,7 +134,8 @@ pub async fn metrics(State(registry): State<AppState>) -> impl IntoResponse {
 /// Creates a session: a robot in a world with a fresh learner.
 #[utoipa::path(post, path = "/api/sessions", request_body = CreateSessionRequest,
     params(("X-Admin-Key" = Option<String>, Header, description = "the server's admin key, when it has one")),
-    responses((status = 201, body = SessionCreated), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody)))]
+    responses((status = 201, body = SessionCreated), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
+        (status = 503, body = ErrorBody, description = "the server holds its most sessions, or its database takes no writes")))]
 pub async fn create_session(
     State(registry): State<AppState>,
     headers: HeaderMap,
@@ -180,7 +184,10 @@ pub async fn start_episode(
         other => {
             return Err(ApiError::bad_request(
                 "unknown_mode",
-                format!("unknown mode {other:?}; modes: trace, learn, evaluate"),
+                format!(
+                    "unknown mode {other:?}; modes: {}",
+                    EPISODE_MODE_NAMES.join(", ")
+                ),
             ))
         }
     };
@@ -241,8 +248,9 @@ pub async fn list_episodes(
 /// The step log of one episode, as stored (a running episode's latest steps
 /// appear as they are written, a fraction of a second late).
 #[utoipa::path(get, path = "/api/sessions/{id}/episodes/{n}/steps",
-    params(("id" = String, Path), ("n" = i64, Path)), security(("bearer" = [])),
-    responses((status = 200, body = [StepWire]), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
+    params(("id" = String, Path), ("n" = i64, Path, description = "the episode's number, from 1")), security(("bearer" = [])),
+    responses((status = 200, body = [StepWire]), (status = 400, body = ErrorBody, description = "`n` is not an integer"),
+        (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
 pub async fn episode_steps(
     State(registry): State<AppState>,
     ApiPath((id, number)): ApiPath<(String, String)>,
@@ -302,18 +310,55 @@ pub async fn post_utterance(
     Ok(ApiJson(interpretation))
 }
 
+/// The characters a transcript may not consist of alone: Unicode's
+/// White_Space, which `char::is_whitespace` tests (a unit test holds them
+/// equal), as ranges, so the API document's pattern for a transcript is the
+/// same set in any regular-expression dialect.
+pub const BLANK_RANGES: [(char, char); 10] = [
+    ('\t', '\r'),
+    (' ', ' '),
+    ('\u{85}', '\u{85}'),
+    ('\u{A0}', '\u{A0}'),
+    ('\u{1680}', '\u{1680}'),
+    ('\u{2000}', '\u{200A}'),
+    ('\u{2028}', '\u{2029}'),
+    ('\u{202F}', '\u{202F}'),
+    ('\u{205F}', '\u{205F}'),
+    ('\u{3000}', '\u{3000}'),
+];
+
+/// The pattern of a transcript with at least one character that is not a
+/// blank, in `\uXXXX` escapes that ECMA-262 and Python read alike.
+pub fn not_only_blanks_pattern() -> String {
+    let escaped = |c: char| format!("\\u{:04X}", c as u32);
+    let ranges: String = BLANK_RANGES
+        .iter()
+        .map(|&(first, last)| {
+            if first == last {
+                escaped(first)
+            } else {
+                format!("{}-{}", escaped(first), escaped(last))
+            }
+        })
+        .collect();
+    format!("[^{ranges}]")
+}
+
+fn is_blank(text: &str) -> bool {
+    text.chars().all(char::is_whitespace)
+}
+
 /// Refuses empty or oversized transcripts.
 pub fn check_utterance(text: &str) -> Result<(), ApiError> {
-    if text.trim().is_empty() {
+    if is_blank(text) {
         return Err(ApiError::bad_request("empty_text", "text is empty"));
     }
-    if text.len() > MAX_UTTERANCE_BYTES {
+    // Characters, not bytes: what the API document's `maxLength` counts.
+    let characters = text.chars().count();
+    if characters > MAX_UTTERANCE_CHARS {
         return Err(ApiError::bad_request(
             "text_too_long",
-            format!(
-                "text is {} bytes; at most {MAX_UTTERANCE_BYTES}",
-                text.len()
-            ),
+            format!("text is {characters} characters; at most {MAX_UTTERANCE_CHARS}"),
         ));
     }
     Ok(())
@@ -331,6 +376,14 @@ pub async fn list_worlds(State(registry): State<AppState>) -> ApiJson<Vec<WorldW
     )
 }
 
+/// The OpenAPI document of this server: the worlds and languages it offers
+/// are the only ones its schemas allow.
+pub async fn openapi_document(State(registry): State<AppState>) -> ApiJson<serde_json::Value> {
+    ApiJson(crate::service::openapi::openapi_document(
+        &registry.server_offer(),
+    ))
+}
+
 /// Any other path.
 pub async fn not_found() -> ApiError {
     ApiError::NotFound("no such path".into())
@@ -339,4 +392,31 @@ pub async fn not_found() -> ApiError {
 /// A known path with the wrong method.
 pub async fn method_not_allowed() -> ApiError {
     ApiError::MethodNotAllowed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_blank_ranges_are_the_characters_is_whitespace_takes() {
+        for code in 0..=0x10FFFF_u32 {
+            let Some(character) = char::from_u32(code) else {
+                continue;
+            };
+            let in_ranges = BLANK_RANGES
+                .iter()
+                .any(|&(first, last)| (first..=last).contains(&character));
+            assert_eq!(in_ranges, character.is_whitespace(), "U+{code:04X}");
+        }
+        assert!(not_only_blanks_pattern().starts_with("[^\\u0009-\\u000D\\u0020"));
+    }
+
+    #[test]
+    fn a_transcript_is_limited_in_characters_not_bytes() {
+        assert!(check_utterance(&"ñ".repeat(MAX_UTTERANCE_CHARS)).is_ok());
+        assert!(check_utterance(&"ñ".repeat(MAX_UTTERANCE_CHARS + 1)).is_err());
+        assert!(check_utterance(" \t\u{3000}").is_err());
+        assert!(check_utterance("\u{FEFF}").is_ok());
+    }
 }

@@ -80,8 +80,38 @@ pub struct StartEpisodeRequest {
     #[serde(default)]
     pub speed: Option<f64>,
     /// Step limit (0.25 s steps). Default 2000.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "whole_number")]
     pub max_steps: Option<i64>,
+}
+
+/// An optional integer written `7` or `7.0`: JSON Schema counts both as the
+/// integer 7 (and the API document says `integer`), so the server must take
+/// both; `7.5`, or a number past `i64`, is refused as before.
+fn whole_number<'de, D>(deserializer: D) -> Result<Option<i64>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    use serde::de::Error;
+    // 2^63: the first float past i64::MAX (i64::MAX itself rounds up to it).
+    const PAST_I64: f64 = 9_223_372_036_854_775_808.0;
+    let Some(number) = Option::<serde_json::Number>::deserialize(deserializer)? else {
+        return Ok(None);
+    };
+    if let Some(whole) = number.as_i64() {
+        return Ok(Some(whole));
+    }
+    match number.as_f64() {
+        Some(float)
+            if number.is_f64()
+                && float.fract() == 0.0
+                && (-PAST_I64..PAST_I64).contains(&float) =>
+        {
+            Ok(Some(float as i64))
+        }
+        _ => Err(D::Error::custom(format!(
+            "invalid value: {number}, expected a whole number within i64"
+        ))),
+    }
 }
 
 /// One episode, running or ended.

@@ -41,14 +41,18 @@ pub struct WsQuery {
     /// The session token or its watch token (or use the Authorization header).
     pub token: Option<String>,
     /// Laser readings in step messages: every n-th (default 1: all 180; 0: none).
-    pub laser_every: Option<usize>,
+    pub laser_every: Option<u32>,
 }
 
 /// `GET /api/sessions/{id}/ws`: upgrades to the live WebSocket.
 #[utoipa::path(get, path = "/api/sessions/{id}/ws",
-    params(("id" = String, Path), ("token" = Option<String>, Query), ("laser_every" = Option<usize>, Query)),
-    responses((status = 101, description = "switching to the WebSocket protocol"),
-        (status = 401, body = crate::service::error::ErrorBody)))]
+    params(("id" = String, Path),
+        ("laser_every" = Option<u32>, Query, description = "laser readings in step messages: every n-th (default 1: all; 0: none)")),
+    security(("token_query" = []), ("bearer" = [])),
+    responses((status = 101, description = "switching to the WebSocket protocol; the session token or its watch token opens it"),
+        (status = 400, body = crate::service::error::ErrorBody, description = "not a WebSocket upgrade, or a bad query"),
+        (status = 401, body = crate::service::error::ErrorBody),
+        (status = 403, body = crate::service::error::ErrorBody, description = "a page of another origin")))]
 pub async fn session_socket(
     State(registry): State<AppState>,
     ApiPath(id): ApiPath<String>,
@@ -59,7 +63,7 @@ pub async fn session_socket(
     check_socket_origin(&registry, &headers)?;
     let token = query.token.as_deref().or_else(|| bearer_token(&headers));
     let (session, access) = registry.authorize_with_access(&id, token).await?;
-    let laser_every = query.laser_every.unwrap_or(1);
+    let laser_every = query.laser_every.map_or(1, |every| every as usize);
     // Checked after the token and the session, so a plain GET learns as much
     // as an upgrade would.
     let upgrade = upgrade.map_err(not_a_websocket)?;

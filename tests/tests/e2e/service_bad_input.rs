@@ -1531,13 +1531,13 @@ fn utterance_bodies() -> Vec<(String, Value, &'static str)> {
         ("an empty text".into(), json!({"text": ""}), "empty_text"),
         ("blanks".into(), json!({"text": " \t\n "}), "empty_text"),
         (
-            "2,001 bytes".into(),
+            "2,001 letters".into(),
             json!({"text": long(2001)}),
             "text_too_long",
         ),
         (
-            "2,000 two-byte letters".into(),
-            json!({"text": "ñ".repeat(2000)}),
+            "2,001 two-byte letters".into(),
+            json!({"text": "ñ".repeat(2001)}),
             "text_too_long",
         ),
     ]
@@ -1609,7 +1609,7 @@ async fn ws_barrage(
             "{\"type\": \"transcript\", \"text\": \"  \"}".into(),
             "empty_text",
         ),
-        ("a 2,001-byte transcript", too_long_text, "text_too_long"),
+        ("a 2,001-letter transcript", too_long_text, "text_too_long"),
         (
             "a message over 8 KiB",
             over_message_limit,
