@@ -230,11 +230,13 @@ fn voice_config(recognizer: &str, vosk_models: &[String]) -> anyhow::Result<Voic
                 .with_context(|| format!("--vosk-model {pair:?} is not LANG=DIR"))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    Ok(VoiceConfig {
+    let config = VoiceConfig {
         recognizer,
         vosk_models,
         ..VoiceConfig::default()
-    })
+    };
+    config.check_built_in().map_err(anyhow::Error::msg)?;
+    Ok(config)
 }
 
 /// The simulated teacher's real voice in `language`, through the engine

@@ -19,7 +19,8 @@ use super::table::render_table2;
 use super::voice_channel::TeacherVoice;
 use crate::teacher::{plan_route, Route};
 
-/// The definition of "learned", written into summary.json and the README.
+/// The definition of "learned", written into summary.json and explained in
+/// docs/experiments.md ("What \"learned\" means").
 pub fn learned_definition(spec: &ExperimentSpec) -> String {
     format!(
         "after a training episode, the greedy policy (no exploration, no learning) reaches the goal \

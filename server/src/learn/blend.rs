@@ -33,7 +33,7 @@ pub enum OppositeRule {
     /// the coin stays, because a greedy robot that always turned the same
     /// way there was caught turning back and forth between two alike states
     /// until the step limit. Discrete actions, which never blend, keep the
-    /// coin (README, "Opposite best actions").
+    /// coin (docs/learning.md, "Opposite best actions").
     NextCompatible,
 }
 

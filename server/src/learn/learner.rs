@@ -79,7 +79,7 @@ pub struct LearnerParams {
     /// Well above what the robot can expect (optimism), each action it has
     /// tried falls below the untried ones, so it tries them all in turn
     /// (systematic exploration); measured, it does not help learning alone
-    /// (README, "Learning alone"), so the paper's 0 stays.
+    /// (docs/learning.md, "Learning alone"), so the paper's 0 stays.
     pub initial_q: f64,
     /// The transform applied to each scan before matching.
     pub scan_transform: ScanTransform,

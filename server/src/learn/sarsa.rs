@@ -31,7 +31,7 @@ pub struct SarsaParams {
     /// [`decision_discount`]), instead of one gamma per decision. Off by
     /// default: it lets RL+T+F learn t3 in half the episodes and discrete
     /// actions learn t3/t4 for most seeds, but continuous actions then no
-    /// longer give shorter paths than discrete ones (README, "Discounting by
+    /// longer give shorter paths than discrete ones (docs/learning.md, "Discounting by
     /// duration").
     pub discount_by_duration: bool,
     /// Eq. 8 raises the trace of each of a blend's two actions by its weight
@@ -41,7 +41,7 @@ pub struct SarsaParams {
     /// good blends ends up nearly as valued as the move that did the work.
     /// Single actions (commands, random and discrete actions) weigh 1
     /// either way. On by default: RL+F learns in 1.6 to 2.8 times less
-    /// simulated time (README, "Crediting a blend by its weights").
+    /// simulated time (docs/learning.md, "Crediting a blend by its weights").
     pub weighted_traces: bool,
 }
 

@@ -68,7 +68,8 @@ impl SessionEntry {
     }
 }
 
-/// Limits that protect the server's memory; documented in the README.
+/// Limits that protect the server's memory; documented in docs/operations.md
+/// ("Limits").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SessionLimits {
     /// Sessions the database may hold; creating one more is 503.

@@ -145,6 +145,36 @@ impl Default for VoiceConfig {
     }
 }
 
+impl VoiceConfig {
+    /// Refuses a set-up that asks by name for an engine this build lacks
+    /// (`--recognizer vosk`, or a `--vosk-model`, without the `vosk`
+    /// feature): the operator asked for voice, so starting without it
+    /// would be a surprise. `auto` takes what the build has.
+    pub fn check_built_in(&self) -> Result<(), String> {
+        let named = match self.recognizer {
+            RecognizerChoice::Vosk => Some("vosk"),
+            RecognizerChoice::PocketSphinx => Some("pocketsphinx"),
+            RecognizerChoice::Auto | RecognizerChoice::None => None,
+        };
+        let not_built_in = |engine: &str| !BUILT_IN_ENGINES.contains(&engine);
+        if let Some(engine) = named.filter(|engine| not_built_in(engine)) {
+            return Err(format!(
+                "--recognizer {engine}: this teachbot was built without the `{engine}` \
+                 cargo feature (on by default: build without --no-default-features)"
+            ));
+        }
+        let uses_vosk = self.recognizer != RecognizerChoice::None;
+        if uses_vosk && !self.vosk_models.is_empty() && not_built_in("vosk") {
+            return Err(
+                "--vosk-model: this teachbot was built without the `vosk` cargo feature \
+                 (on by default: build without --no-default-features)"
+                    .to_string(),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// `$TEACHBOT_CACHE`, else `~/.cache/teachbot`.
 pub fn default_cache_dir() -> Option<PathBuf> {
     std::env::var_os("TEACHBOT_CACHE")
@@ -299,6 +329,31 @@ mod tests {
         assert!(BUILT_IN_ENGINES.is_empty());
         let why = no_engine_built_in().expect("a reason");
         assert!(why.contains("--no-default-features"), "{why}");
+    }
+
+    #[cfg(not(feature = "vosk"))]
+    #[test]
+    fn a_set_up_that_names_vosk_is_refused_without_its_feature() {
+        let named = VoiceConfig {
+            recognizer: RecognizerChoice::Vosk,
+            vosk_models: Vec::new(),
+            cache_dir: None,
+        };
+        let why = named.check_built_in().expect_err("refused");
+        assert!(why.contains("`vosk` cargo feature"), "{why}");
+        let with_model = VoiceConfig {
+            recognizer: RecognizerChoice::Auto,
+            vosk_models: vec![("es".to_string(), "/models/es".into())],
+            cache_dir: None,
+        };
+        let why = with_model.check_built_in().expect_err("refused");
+        assert!(why.contains("--vosk-model"), "{why}");
+        let automatic = VoiceConfig {
+            recognizer: RecognizerChoice::Auto,
+            vosk_models: Vec::new(),
+            cache_dir: None,
+        };
+        assert_eq!(automatic.check_built_in(), Ok(()));
     }
 
     #[cfg(not(feature = "vosk"))]

@@ -59,8 +59,8 @@ pub struct TeacherParams {
     pub min_steps_between_commands: u32,
     /// Fraction of learning steps on which the teacher judges the robot aloud.
     /// Default 0.5: two short words a second of robot time ("bien", "mal"),
-    /// an eager teacher. Measured on t1-t4 (README): at 0.25 traces plus
-    /// feedback learn 2 of 4 worlds for every seed, at 0.5 all 4 in 2-3 episodes.
+    /// an eager teacher. What the rate does to learning is measured in
+    /// docs/learning.md ("Earlier results", the teacher's feedback rate).
     pub feedback_fraction: f64,
     /// Share of excellent-grade steps (fast, well aligned progress) that are
     /// called "excellent" rather than "good". Default 0.3: praise is kept
