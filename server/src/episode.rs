@@ -548,8 +548,6 @@ pub fn finish_episode<R: Rng>(
 mod tests {
     use super::*;
     use crate::learn::{LearnerParams, Qualifier};
-    use crate::sim::{Goal, Segment};
-    use nalgebra::Point2;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -567,21 +565,7 @@ mod tests {
 
     fn corridor() -> World {
         // A corridor 2 m wide, closed at both ends; the goal 3 m ahead of the start.
-        World::new(
-            "corridor",
-            vec![
-                Segment::new(-5.0, -1.0, 5.0, -1.0),
-                Segment::new(-5.0, 1.0, 5.0, 1.0),
-                Segment::new(5.0, -1.0, 5.0, 1.0),
-                Segment::new(-5.0, -1.0, -5.0, 1.0),
-            ],
-            Pose::new(0.0, 0.0, 0.0),
-            Goal {
-                center: Point2::new(3.0, 0.0),
-                radius_m: 0.5,
-            },
-        )
-        .expect("valid world")
+        crate::sim::world::test_corridor(3.0, true)
     }
 
     /// The corridor, a fresh learner with `params`, a generator seeded with

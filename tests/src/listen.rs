@@ -60,23 +60,39 @@ pub async fn open_listen(
     listen
 }
 
+/// Streams `audio` in frames of `frame_bytes`, then ends the utterance with
+/// `end` (`reset` for push-to-talk, `eof` for a client that streamed
+/// continuously). Returns the answer to every frame, none of them an error,
+/// and the last result, which must be a final one.
+pub async fn stream_answers(
+    listen: &mut WsClient,
+    audio: &[u8],
+    frame_bytes: usize,
+    end: &str,
+) -> (Vec<Value>, Value) {
+    let mut answers = Vec::new();
+    for frame in audio.chunks(frame_bytes) {
+        listen.send_binary(frame.to_vec()).await.expect("frame");
+        let answer = listen.next_json(WAIT).await.expect("an answer per frame");
+        assert!(answer.get("error").is_none(), "{answer}");
+        answers.push(answer);
+    }
+    listen.send_json(json!({ end: 1 })).await.expect("end");
+    let last = listen.next_json(WAIT).await.expect("the last result");
+    assert!(last.get("text").is_some(), "{last}");
+    (answers, last)
+}
+
 /// Streams `audio` in 0.2 s frames as vosk-server's `test.py` does, then
 /// ends the utterance with `end` (`reset` for push-to-talk, `eof` for a
 /// client that streamed continuously); every final result, in order.
 pub async fn stream(listen: &mut WsClient, audio: &[u8], rate_hz: u32, end: &str) -> Vec<Value> {
     let frame_bytes = (rate_hz / 5 * 2) as usize;
-    let mut finals = Vec::new();
-    for frame in audio.chunks(frame_bytes) {
-        listen.send_binary(frame.to_vec()).await.expect("frame");
-        let answer = listen.next_json(WAIT).await.expect("an answer per frame");
-        assert!(answer.get("error").is_none(), "{answer}");
-        if answer.get("text").is_some() {
-            finals.push(answer);
-        }
-    }
-    listen.send_json(json!({ end: 1 })).await.expect("end");
-    let last = listen.next_json(WAIT).await.expect("the last result");
-    assert!(last.get("text").is_some(), "{last}");
+    let (answers, last) = stream_answers(listen, audio, frame_bytes, end).await;
+    let mut finals: Vec<Value> = answers
+        .into_iter()
+        .filter(|answer| answer.get("text").is_some())
+        .collect();
     finals.push(last);
     finals
 }

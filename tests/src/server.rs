@@ -45,6 +45,28 @@ impl TestServer {
         Ok(server)
     }
 
+    /// [`TestServer::start_fresh`], a client for it and a session created
+    /// with `body` (the `POST /api/sessions` JSON): the set-up most tests
+    /// begin with, written once.
+    pub async fn start_fresh_with_session(
+        extra_args: &[&str],
+        body: Value,
+    ) -> anyhow::Result<(TestServer, TestClient, TestSession)> {
+        let server = TestServer::start_fresh(extra_args).await?;
+        let client = server.client();
+        let session = client.create_session(body).await?;
+        Ok((server, client, session))
+    }
+
+    /// [`TestServer::start_fresh_with_session`] with an English session in
+    /// world `t1`, the session most tests teach in.
+    pub async fn start_fresh_with_english_session(
+        extra_args: &[&str],
+    ) -> anyhow::Result<(TestServer, TestClient, TestSession)> {
+        TestServer::start_fresh_with_session(extra_args, json!({"world": "t1", "language": "en"}))
+            .await
+    }
+
     /// Starts `teachbot serve` on port 0 with the database at `db_path` and
     /// waits until it says where it listens and answers `/healthz`.
     pub async fn start(db_path: &Path) -> anyhow::Result<TestServer> {
@@ -452,6 +474,20 @@ impl TestClient {
             token: field("token")?,
             watch_token: field("watch_token")?,
         })
+    }
+
+    /// `POST /api/sessions` with `body`, whatever the answer: for tests of
+    /// a refusal, which [`TestClient::create_session`] would fail on.
+    pub async fn post_session(&self, body: Value) -> anyhow::Result<JsonResponse> {
+        self.send(reqwest::Method::POST, "/api/sessions", None, Some(body))
+            .await
+    }
+
+    /// `POST /api/sessions` for an English session in world `t1`, the
+    /// session most tests teach in.
+    pub async fn create_english_session(&self) -> anyhow::Result<TestSession> {
+        self.create_session(json!({"world": "t1", "language": "en"}))
+            .await
     }
 
     /// `GET /api/sessions/{id}`.

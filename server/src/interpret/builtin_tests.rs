@@ -544,6 +544,21 @@ fn kind_and_events(
     (heard.kind, heard.events)
 }
 
+/// What a forget phrase followed by the unqualified command `action`
+/// yields: the forget, then the command.
+fn forget_then_command(action: Action) -> (InterpretationKind, Vec<TeachingEvent>) {
+    (
+        InterpretationKind::Forget,
+        vec![
+            TeachingEvent::Forget,
+            TeachingEvent::Command {
+                action,
+                qualifier: None,
+            },
+        ],
+    )
+}
+
 #[test]
 fn every_forget_phrase_of_every_language_undoes_the_last_event() {
     let forget = (InterpretationKind::Forget, vec![TeachingEvent::Forget]);
@@ -585,16 +600,7 @@ fn olvida_eso_inside_a_sentence_is_found_and_a_command_after_it_follows() {
     assert_eq!(kind_and_events(&spanish, "no, no, olvídalo"), forget);
     assert_eq!(
         kind_and_events(&spanish, "olvida eso y gira a la izquierda"),
-        (
-            InterpretationKind::Forget,
-            vec![
-                TeachingEvent::Forget,
-                TeachingEvent::Command {
-                    action: Action::Left,
-                    qualifier: None
-                }
-            ]
-        )
+        forget_then_command(Action::Left)
     );
     // A command said just before is what it takes back.
     assert_eq!(
@@ -610,16 +616,7 @@ fn forget_that_in_english_and_korean_follows_the_same_rules() {
     assert_eq!(kind_and_events(&english, "no no no, forget that"), forget);
     assert_eq!(
         kind_and_events(&english, "scratch that, turn right"),
-        (
-            InterpretationKind::Forget,
-            vec![
-                TeachingEvent::Forget,
-                TeachingEvent::Command {
-                    action: Action::Right,
-                    qualifier: None
-                }
-            ]
-        )
+        forget_then_command(Action::Right)
     );
     assert_eq!(
         kind_and_events(&english, "turn left... forget it"),
@@ -634,15 +631,6 @@ fn forget_that_in_english_and_korean_follows_the_same_rules() {
     assert_eq!(kind_and_events(&korean, "아니야, 잊어버려"), forget);
     assert_eq!(
         kind_and_events(&korean, "잊어버려, 왼쪽"),
-        (
-            InterpretationKind::Forget,
-            vec![
-                TeachingEvent::Forget,
-                TeachingEvent::Command {
-                    action: Action::Left,
-                    qualifier: None
-                }
-            ]
-        )
+        forget_then_command(Action::Left)
     );
 }

@@ -508,6 +508,15 @@ mod tests {
         }
     }
 
+    /// Fails unless parsing `text` fails with an error that matches
+    /// `pattern`; the message names the error it got.
+    macro_rules! assert_rejected {
+        ($text:expr, $pattern:pat) => {{
+            let error = parse_error($text);
+            assert!(matches!(error, $pattern), "{error}");
+        }};
+    }
+
     #[test]
     fn every_builtin_vocabulary_parses_and_names_its_own_language() {
         for &language in Vocabulary::BUILTIN_LANGUAGES {
@@ -625,18 +634,14 @@ mod tests {
     #[test]
     fn rejects_an_empty_phrase_and_a_phrase_of_only_punctuation() {
         for phrase in ["", "  ", "¡!"] {
-            let error = parse_error(&format!(
-                "language = \"es\"\n[[entry]]\nmeaning = \"good\"\nphrases = [\"bien\", \"{phrase}\"]\n"
-            ));
-            assert!(
-                matches!(
-                    &error,
-                    VocabularyError::EmptyPhrase {
-                        meaning: "good",
-                        ..
-                    }
+            assert_rejected!(
+                &format!(
+                    "language = \"es\"\n[[entry]]\nmeaning = \"good\"\nphrases = [\"bien\", \"{phrase}\"]\n"
                 ),
-                "{error}"
+                VocabularyError::EmptyPhrase {
+                    meaning: "good",
+                    ..
+                }
             );
         }
     }
@@ -670,7 +675,7 @@ mod tests {
 
     #[test]
     fn rejects_one_phrase_listed_twice_with_different_rewards() {
-        let error = parse_error(
+        assert_rejected!(
             r#"
             language = "es"
             [[entry]]
@@ -681,16 +686,13 @@ mod tests {
             phrases = ["bien"]
             reward = 5.0
             "#,
-        );
-        assert!(
-            matches!(error, VocabularyError::PhraseListedTwiceDifferently { .. }),
-            "{error}"
+            VocabularyError::PhraseListedTwiceDifferently { .. }
         );
     }
 
     #[test]
     fn rejects_a_reward_on_a_command_and_a_reward_that_is_not_finite() {
-        let error = parse_error(
+        assert_rejected!(
             r#"
             language = "es"
             [[entry]]
@@ -698,18 +700,12 @@ mod tests {
             phrases = ["fin"]
             reward = 10.0
             "#,
+            VocabularyError::RewardOnCommand {
+                meaning: "stop",
+                ..
+            }
         );
-        assert!(
-            matches!(
-                error,
-                VocabularyError::RewardOnCommand {
-                    meaning: "stop",
-                    ..
-                }
-            ),
-            "{error}"
-        );
-        let error = parse_error(
+        assert_rejected!(
             r#"
             language = "es"
             [[entry]]
@@ -717,75 +713,62 @@ mod tests {
             phrases = ["bien"]
             reward = nan
             "#,
-        );
-        assert!(
-            matches!(
-                error,
-                VocabularyError::BadReward {
-                    meaning: "good",
-                    ..
-                }
-            ),
-            "{error}"
+            VocabularyError::BadReward {
+                meaning: "good",
+                ..
+            }
         );
     }
 
     #[test]
     fn rejects_malformed_files_with_the_parsers_message() {
-        // Not TOML at all.
-        let error = parse_error("language = ");
-        assert!(matches!(error, VocabularyError::BadToml { .. }), "{error}");
-        // A misspelt key is an error rather than silently ignored.
-        let error =
-            parse_error("language = \"es\"\n[[entry]]\nmeaning = \"good\"\nphrase = [\"bien\"]\n");
-        assert!(matches!(error, VocabularyError::BadToml { .. }), "{error}");
-        // No language.
-        let error = parse_error("[[entry]]\nmeaning = \"good\"\nphrases = [\"bien\"]\n");
-        assert!(matches!(error, VocabularyError::BadToml { .. }), "{error}");
+        for text in [
+            // Not TOML at all.
+            "language = ",
+            // A misspelt key is an error rather than silently ignored.
+            "language = \"es\"\n[[entry]]\nmeaning = \"good\"\nphrase = [\"bien\"]\n",
+            // No language.
+            "[[entry]]\nmeaning = \"good\"\nphrases = [\"bien\"]\n",
+        ] {
+            assert_rejected!(text, VocabularyError::BadToml { .. });
+        }
     }
 
     #[test]
     fn rejects_an_empty_language_no_entries_no_phrases_and_multiword_negations() {
-        let error =
-            parse_error("language = \" \"\n[[entry]]\nmeaning = \"good\"\nphrases = [\"bien\"]\n");
-        assert!(
-            matches!(error, VocabularyError::EmptyLanguage { .. }),
-            "{error}"
+        assert_rejected!(
+            "language = \" \"\n[[entry]]\nmeaning = \"good\"\nphrases = [\"bien\"]\n",
+            VocabularyError::EmptyLanguage { .. }
         );
-        let error = parse_error("language = \"es\"\n");
-        assert!(
-            matches!(error, VocabularyError::NoEntries { .. }),
-            "{error}"
+        assert_rejected!("language = \"es\"\n", VocabularyError::NoEntries { .. });
+        assert_rejected!(
+            "language = \"es\"\n[[entry]]\nmeaning = \"good\"\nphrases = []\n",
+            VocabularyError::NoPhrases {
+                meaning: "good",
+                ..
+            }
         );
-        let error = parse_error("language = \"es\"\n[[entry]]\nmeaning = \"good\"\nphrases = []\n");
-        assert!(
-            matches!(
-                error,
-                VocabularyError::NoPhrases {
-                    meaning: "good",
-                    ..
-                }
-            ),
-            "{error}"
-        );
-        let error = parse_error(
+        assert_rejected!(
             "language = \"es\"\nnegations = [\"de ninguna manera\"]\n[[entry]]\nmeaning = \"good\"\nphrases = [\"bien\"]\n",
+            VocabularyError::NegationNotOneWord { .. }
         );
-        assert!(
-            matches!(error, VocabularyError::NegationNotOneWord { .. }),
-            "{error}"
-        );
+    }
+
+    /// Writes `text` to the file `name` in `dir` and returns its path.
+    fn write_vocabulary_file(dir: &tempfile::TempDir, name: &str, text: &str) -> PathBuf {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).expect("write vocabulary");
+        path
     }
 
     #[test]
     fn loads_a_file_from_a_path_and_names_a_missing_one() {
         let dir = tempfile::tempdir().expect("temporary directory");
-        let path = dir.path().join("fr.toml");
-        std::fs::write(
-            &path,
+        let path = write_vocabulary_file(
+            &dir,
+            "fr.toml",
             "language = \"fr\"\n[[entry]]\nmeaning = \"left\"\nphrases = [\"à gauche\"]\n",
-        )
-        .expect("write vocabulary");
+        );
         let vocabulary = Vocabulary::load_file(&path).expect("valid vocabulary");
         assert_eq!(vocabulary.language(), "fr");
         assert_eq!(vocabulary.phrases()[0].text, "a gauche");
@@ -799,12 +782,11 @@ mod tests {
     #[test]
     fn errors_in_a_loaded_file_name_the_file() {
         let dir = tempfile::tempdir().expect("temporary directory");
-        let path = dir.path().join("bad.toml");
-        std::fs::write(
-            &path,
+        let path = write_vocabulary_file(
+            &dir,
+            "bad.toml",
             "language = \"es\"\n[[entry]]\nmeaning = \"up\"\nphrases = [\"arriba\"]\n",
-        )
-        .expect("write vocabulary");
+        );
         let error = Vocabulary::load_file(&path).expect_err("unknown meaning");
         assert!(error.to_string().contains("bad.toml"), "{error}");
     }
@@ -847,18 +829,19 @@ mod tests {
         assert_eq!(phrase.meaning, Meaning::Command(CommandWord::Stop));
     }
 
+    /// A vocabulary of one English entry, "right", whose `other_senses` are
+    /// the TOML list `other_senses`.
+    fn right_with_other_senses(other_senses: &str) -> String {
+        format!(
+            "language = \"en\"\nother_senses = {other_senses}\n[[entry]]\nmeaning = \"right\"\nphrases = [\"right\"]\n"
+        )
+    }
+
     #[test]
     fn other_senses_are_matched_longest_first_and_must_not_be_phrases() {
-        let vocabulary = Vocabulary::parse(
-            r#"
-            language = "en"
-            other_senses = ["right now", "Right now!"]
-            [[entry]]
-            meaning = "right"
-            phrases = ["right"]
-            "#,
-        )
-        .expect("valid vocabulary");
+        let vocabulary =
+            Vocabulary::parse(&right_with_other_senses(r#"["right now", "Right now!"]"#))
+                .expect("valid vocabulary");
         assert_eq!(vocabulary.other_senses(), ["right now"]);
         let clause: Vec<String> = ["right", "now"].map(str::to_owned).to_vec();
         assert_eq!(
@@ -868,31 +851,13 @@ mod tests {
         assert!(vocabulary
             .grammar_phrases()
             .contains(&"right now".to_owned()));
-        let error = parse_error(
-            r#"
-            language = "en"
-            other_senses = ["right"]
-            [[entry]]
-            meaning = "right"
-            phrases = ["right"]
-            "#,
+        assert_rejected!(
+            &right_with_other_senses(r#"["right"]"#),
+            VocabularyError::OtherSenseWithMeaning { .. }
         );
-        assert!(
-            matches!(error, VocabularyError::OtherSenseWithMeaning { .. }),
-            "{error}"
-        );
-        let error = parse_error(
-            r#"
-            language = "en"
-            other_senses = ["¡!"]
-            [[entry]]
-            meaning = "right"
-            phrases = ["right"]
-            "#,
-        );
-        assert!(
-            matches!(error, VocabularyError::EmptyOtherSense { .. }),
-            "{error}"
+        assert_rejected!(
+            &right_with_other_senses(r#"["¡!"]"#),
+            VocabularyError::EmptyOtherSense { .. }
         );
     }
 }

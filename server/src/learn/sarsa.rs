@@ -299,6 +299,31 @@ pub fn sarsa_lambda_update(
 mod tests {
     use super::*;
 
+    /// The parameters of the worked examples: alpha 0.5, gamma 0.9 and
+    /// `lambda`, accumulating traces discounted by duration, none of the
+    /// other options.
+    fn hand_worked_params(lambda: f64) -> SarsaParams {
+        SarsaParams {
+            alpha: 0.5,
+            gamma: 0.9,
+            lambda,
+            min_trace: 1e-6,
+            replacing_traces: false,
+            cut_traces_after_random_actions: false,
+            discount_by_duration: true,
+            weighted_traces: false,
+        }
+    }
+
+    /// Fails unless `actual` is `expected` to 1e-12, as hand-computed
+    /// values are.
+    fn assert_near(actual: f64, expected: f64) {
+        assert!(
+            (actual - expected).abs() < 1e-12,
+            "{actual} is not {expected}"
+        );
+    }
+
     #[test]
     fn one_update_by_hand() {
         // alpha 0.5, gamma 0.9, lambda 0.8. Before the step:
@@ -307,16 +332,7 @@ mod tests {
         // r = -1 and Q(s', a') = 3: delta = -1 + 0.9*3 - 1.6 = 0.1.
         // Traces: e(1, right) = 0.72; e(0, forward) = e(0, left) = 1.
         // Q(0, forward) = 2 + 0.5*0.1*1 = 2.05; Q(0, left) = 1.05; Q(1, right) = 0 + 0.5*0.1*0.72 = 0.036.
-        let params = SarsaParams {
-            alpha: 0.5,
-            gamma: 0.9,
-            lambda: 0.8,
-            min_trace: 1e-6,
-            replacing_traces: false,
-            cut_traces_after_random_actions: false,
-            discount_by_duration: true,
-            weighted_traces: false,
-        };
+        let params = hand_worked_params(0.8);
         let mut q = QTable::new();
         q.set(0, Action::Forward, 2.0);
         q.set(0, Action::Left, 1.0);
@@ -341,12 +357,12 @@ mod tests {
             reward: -1.0,
         };
         let delta = sarsa_lambda_update(&params, &mut q, &mut traces, decision, q_current, 3.0);
-        assert!((delta - 0.1).abs() < 1e-12);
-        assert!((traces.get(1, Action::Right) - 0.72).abs() < 1e-12);
-        assert!((traces.get(0, Action::Forward) - 1.0).abs() < 1e-12);
-        assert!((q.get(0, Action::Forward) - 2.05).abs() < 1e-12);
-        assert!((q.get(0, Action::Left) - 1.05).abs() < 1e-12);
-        assert!((q.get(1, Action::Right) - 0.036).abs() < 1e-12);
+        assert_near(delta, 0.1);
+        assert_near(traces.get(1, Action::Right), 0.72);
+        assert_near(traces.get(0, Action::Forward), 1.0);
+        assert_near(q.get(0, Action::Forward), 2.05);
+        assert_near(q.get(0, Action::Left), 1.05);
+        assert_near(q.get(1, Action::Right), 0.036);
         assert_eq!(q.get(0, Action::Backward), 0.0);
     }
 
@@ -358,17 +374,8 @@ mod tests {
         // Q(s', a') = 10: delta = -2.71 + 0.9^3 * 10 - 2 = -2.71 + 7.29 - 2 = 2.58.
         // Traces decay by (0.9 * 0.5)^3 = 0.091125: e(1, right) = 0.091125; e(0, forward) = 1.
         // Q(0, forward) = 2 + 0.5 * 2.58 = 3.29; Q(1, right) = 0.5 * 2.58 * 0.091125 = 0.11755125.
-        let params = SarsaParams {
-            alpha: 0.5,
-            gamma: 0.9,
-            lambda: 0.5,
-            min_trace: 1e-6,
-            replacing_traces: false,
-            cut_traces_after_random_actions: false,
-            discount_by_duration: true,
-            weighted_traces: false,
-        };
-        assert!((decision_discount(0.9, 3) - 0.729).abs() < 1e-12);
+        let params = hand_worked_params(0.5);
+        assert_near(decision_discount(0.9, 3), 0.729);
         assert_eq!(
             decision_discount(0.9, 0),
             0.9,
@@ -386,10 +393,10 @@ mod tests {
             reward: -1.0 - 0.9 - 0.81,
         };
         let delta = sarsa_lambda_update(&params, &mut q, &mut traces, decision, 2.0, 10.0);
-        assert!((delta - 2.58).abs() < 1e-12, "{delta}");
-        assert!((traces.get(1, Action::Right) - 0.091125).abs() < 1e-12);
-        assert!((q.get(0, Action::Forward) - 3.29).abs() < 1e-12);
-        assert!((q.get(1, Action::Right) - 0.11755125).abs() < 1e-12);
+        assert_near(delta, 2.58);
+        assert_near(traces.get(1, Action::Right), 0.091125);
+        assert_near(q.get(0, Action::Forward), 3.29);
+        assert_near(q.get(1, Action::Right), 0.11755125);
     }
 
     #[test]
@@ -401,14 +408,9 @@ mod tests {
         // Traces: e(0, forward) = 0.75, e(0, left) = 0.25 (the paper: 1 and 1).
         // Q(0, forward) = 2 + 0.5*-0.05*0.75 = 1.98125; Q(0, left) = 1 + 0.5*-0.05*0.25 = 0.99375.
         let params = SarsaParams {
-            alpha: 0.5,
-            gamma: 0.9,
-            lambda: 0.8,
-            min_trace: 1e-6,
-            replacing_traces: false,
-            cut_traces_after_random_actions: false,
             discount_by_duration: false,
             weighted_traces: true,
+            ..hand_worked_params(0.8)
         };
         assert_eq!(trace_increment(&params, 0.25), 0.25);
         assert_eq!(
@@ -432,18 +434,18 @@ mod tests {
             reward: -1.0,
         };
         let delta = sarsa_lambda_update(&params, &mut q, &mut traces, decision, 1.75, 3.0);
-        assert!((delta + 0.05).abs() < 1e-12, "{delta}");
-        assert!((traces.get(0, Action::Forward) - 0.75).abs() < 1e-12);
-        assert!((traces.get(0, Action::Left) - 0.25).abs() < 1e-12);
-        assert!((q.get(0, Action::Forward) - 1.98125).abs() < 1e-12);
-        assert!((q.get(0, Action::Left) - 0.99375).abs() < 1e-12);
+        assert_near(delta, -0.05);
+        assert_near(traces.get(0, Action::Forward), 0.75);
+        assert_near(traces.get(0, Action::Left), 0.25);
+        assert_near(q.get(0, Action::Forward), 1.98125);
+        assert_near(q.get(0, Action::Left), 0.99375);
         // A replacing trace is reset to the weight, not to 1.
         let replacing = SarsaParams {
             replacing_traces: true,
             ..params
         };
         update_traces_eq8_eq9(&replacing, &mut traces, 0, &[(Action::Left, 0.4)], 1);
-        assert!((traces.get(0, Action::Left) - 0.4).abs() < 1e-12);
+        assert_near(traces.get(0, Action::Left), 0.4);
     }
 
     #[test]
@@ -457,7 +459,7 @@ mod tests {
         update_traces_eq8_eq9(&params, &mut traces, 3, &[(Action::Left, 1.0)], 1);
         update_traces_eq8_eq9(&params, &mut traces, 3, &[(Action::Left, 1.0)], 1);
         // 1 * 0.25 + 1.
-        assert!((traces.get(3, Action::Left) - 1.25).abs() < 1e-12);
+        assert_near(traces.get(3, Action::Left), 1.25);
     }
 
     #[test]

@@ -152,25 +152,10 @@ pub fn sense<R: Rng>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::world::{Goal, Segment};
-    use nalgebra::Point2;
 
     fn corridor() -> World {
         // A corridor 2 m wide along x, closed at x = 5.
-        World::new(
-            "corridor",
-            vec![
-                Segment::new(-5.0, -1.0, 5.0, -1.0),
-                Segment::new(-5.0, 1.0, 5.0, 1.0),
-                Segment::new(5.0, -1.0, 5.0, 1.0),
-            ],
-            Pose::new(0.0, 0.0, 0.0),
-            Goal {
-                center: Point2::new(-3.0, 0.0),
-                radius_m: 0.5,
-            },
-        )
-        .expect("valid world")
+        crate::sim::world::test_corridor(-3.0, false)
     }
 
     #[test]

@@ -199,6 +199,32 @@ impl World {
     }
 }
 
+/// A corridor 2 m wide along x from -5 to 5 m, closed at x = 5 and, where
+/// `closed_at_both_ends`, at x = -5 too; the robot starts at the origin
+/// facing +x and the goal, 0.5 m in radius, is on the axis at `goal_x_m`.
+/// The step's and the episode's tests share it, so the world is written once.
+#[cfg(test)]
+pub(crate) fn test_corridor(goal_x_m: f32, closed_at_both_ends: bool) -> World {
+    let mut walls = vec![
+        Segment::new(-5.0, -1.0, 5.0, -1.0),
+        Segment::new(-5.0, 1.0, 5.0, 1.0),
+        Segment::new(5.0, -1.0, 5.0, 1.0),
+    ];
+    if closed_at_both_ends {
+        walls.push(Segment::new(-5.0, -1.0, -5.0, 1.0));
+    }
+    World::new(
+        "corridor",
+        walls,
+        Pose::new(0.0, 0.0, 0.0),
+        Goal {
+            center: Point2::new(goal_x_m, 0.0),
+            radius_m: 0.5,
+        },
+    )
+    .expect("valid world")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

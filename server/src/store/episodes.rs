@@ -260,8 +260,8 @@ fn episode_end_from_row(
 #[cfg(test)]
 mod tests {
     use super::super::fixtures::{
-        episode_end, episode_start, open_fresh, open_with_running_episode, session_row, state_rows,
-        step_row,
+        assert_refused_whole_as_not_running, episode_end, episode_start, first_episode_status,
+        open_fresh, open_with_running_episode, session_row, state_rows, step_row,
     };
     use super::*;
 
@@ -410,10 +410,7 @@ mod tests {
         ];
         assert_eq!(store.steps("s1", 1).await.unwrap(), expected_steps);
         assert_eq!(store.states("s1").await.unwrap(), states);
-        assert_eq!(
-            store.episodes("s1").await.unwrap()[0].status,
-            EpisodeStatus::Ended
-        );
+        assert_eq!(first_episode_status(&store).await, EpisodeStatus::Ended);
     }
 
     #[tokio::test]
@@ -465,12 +462,7 @@ mod tests {
             )
             .await
             .unwrap_err();
-        assert!(matches!(
-            error,
-            StoreError::EpisodeNotRunning { number: 1, .. }
-        ));
-        assert!(store.steps("s1", 1).await.unwrap().is_empty());
-        assert!(store.states("s1").await.unwrap().is_empty());
+        assert_refused_whole_as_not_running(&store, error).await;
 
         let unknown = store
             .finish_episode(&episode_end("s1", 4), &[], &[])

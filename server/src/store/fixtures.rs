@@ -2,10 +2,30 @@
 
 use tempfile::TempDir;
 
-use super::{EpisodeEndRow, EpisodeStartRow, SessionRow, StateRow, StepRow, Store, UtteranceRow};
+use super::{
+    EpisodeEndRow, EpisodeStartRow, EpisodeStatus, SessionRow, StateRow, StepRow, Store,
+    StoreError, UtteranceRow,
+};
 
 /// Readings per scan in the sample rows, as many as the Pioneer's laser has.
 pub(super) const N_BEAMS: usize = 180;
+
+/// The status of the first episode of session `"s1"`, the one
+/// [`open_with_running_episode`] starts.
+pub(super) async fn first_episode_status(store: &Store) -> EpisodeStatus {
+    store.episodes("s1").await.unwrap()[0].status
+}
+
+/// Fails unless `error` says that episode 1 was not running and nothing
+/// of the refused end was stored: no steps of it, no states of `"s1"`.
+pub(super) async fn assert_refused_whole_as_not_running(store: &Store, error: StoreError) {
+    assert!(matches!(
+        error,
+        StoreError::EpisodeNotRunning { number: 1, .. }
+    ));
+    assert!(store.steps("s1", 1).await.unwrap().is_empty());
+    assert!(store.states("s1").await.unwrap().is_empty());
+}
 
 /// The URL of the database file in `dir`.
 pub(super) fn url_of(dir: &TempDir) -> String {

@@ -504,8 +504,9 @@ impl fmt::Display for ErrorChain<'_> {
 #[cfg(test)]
 mod tests {
     use super::super::fixtures::{
-        episode_end, episode_start, open_fresh, open_with_running_episode, session_row, state_rows,
-        step_row, url_of, utterance_row,
+        assert_refused_whole_as_not_running, episode_end, episode_start, first_episode_status,
+        open_fresh, open_with_running_episode, session_row, state_rows, step_row, url_of,
+        utterance_row,
     };
     use super::super::EpisodeStatus;
     use super::*;
@@ -524,6 +525,15 @@ mod tests {
     /// Waits until episode `number` of `"s1"` has at least `n` stored steps
     /// and returns them. The bound only keeps a broken writer from hanging
     /// the test; nothing here measures time.
+    /// Sends step `step_idx` of episode `number` of `session_id` and fails
+    /// the test if the writer refuses it.
+    async fn send_step(writer: &WriterHandle, session_id: &str, number: i64, step_idx: i64) {
+        writer
+            .send(WriteCommand::Step(step_row(session_id, number, step_idx)))
+            .await
+            .unwrap();
+    }
+
     async fn wait_for_steps(store: &Store, number: i64, n: usize) -> Vec<StepRow> {
         for _ in 0..1000 {
             let steps = store.steps("s1", number).await.unwrap();
@@ -540,10 +550,7 @@ mod tests {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(4, NEVER));
         for step_idx in 0..5 {
-            writer
-                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
-                .await
-                .unwrap();
+            send_step(&writer, "s1", 1, step_idx).await;
         }
         let steps = wait_for_steps(&store, 1, 4).await;
         // The fifth waits for the next batch, an hour away.
@@ -557,10 +564,7 @@ mod tests {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(512, Duration::from_millis(20)));
         for step_idx in 0..3 {
-            writer
-                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
-                .await
-                .unwrap();
+            send_step(&writer, "s1", 1, step_idx).await;
         }
         let steps = wait_for_steps(&store, 1, 3).await;
         assert_eq!(
@@ -589,10 +593,7 @@ mod tests {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         let stopped = writer.stopped.clone();
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 0).await;
         writer.close().await.unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 1);
         // The task has exited, dropping the sender of `stopped`.
@@ -604,15 +605,9 @@ mod tests {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         let other = writer.clone();
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 0).await;
         writer.close().await.unwrap();
-        other
-            .send(WriteCommand::Step(step_row("s1", 1, 1)))
-            .await
-            .unwrap();
+        send_step(&other, "s1", 1, 1).await;
         other.close().await.unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 2);
     }
@@ -621,14 +616,8 @@ mod tests {
     async fn dropping_every_handle_writes_the_buffer() {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 0)))
-            .await
-            .unwrap();
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 1)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 0).await;
+        send_step(&writer, "s1", 1, 1).await;
         drop(writer);
         assert_eq!(wait_for_steps(&store, 1, 2).await.len(), 2);
     }
@@ -646,10 +635,7 @@ mod tests {
             .await
             .unwrap();
         for step_idx in 0..10 {
-            writer
-                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
-                .await
-                .unwrap();
+            send_step(&writer, "s1", 1, step_idx).await;
         }
         writer
             .send(WriteCommand::Utterance(utterance_row(
@@ -670,10 +656,7 @@ mod tests {
             .send(WriteCommand::StartEpisode(episode_start("s1", 2)))
             .await
             .unwrap();
-        writer
-            .send(WriteCommand::Step(step_row("s1", 2, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 2, 0).await;
         writer.close().await.unwrap();
 
         first_end.await.unwrap().unwrap();
@@ -691,10 +674,7 @@ mod tests {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         for step_idx in 0..3 {
-            writer
-                .send(WriteCommand::Step(step_row("s1", 1, step_idx)))
-                .await
-                .unwrap();
+            send_step(&writer, "s1", 1, step_idx).await;
         }
         // Episode 1 is already ended when the writer gets to it, so its end
         // fails and its buffered steps go with it.
@@ -706,31 +686,17 @@ mod tests {
             .finish_episode(episode_end("s1", 1), state_rows("s1", 2, 1.0))
             .await
             .unwrap_err();
-        assert!(matches!(
-            error,
-            StoreError::EpisodeNotRunning { number: 1, .. }
-        ));
-        assert!(store.steps("s1", 1).await.unwrap().is_empty());
-        assert!(store.states("s1").await.unwrap().is_empty());
+        assert_refused_whole_as_not_running(&store, error).await;
     }
 
     #[tokio::test]
     async fn a_bad_step_loses_only_itself_and_the_writer_carries_on() {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 0).await;
         // Episode 9 was never started.
-        writer
-            .send(WriteCommand::Step(step_row("s1", 9, 0)))
-            .await
-            .unwrap();
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 1)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 9, 0).await;
+        send_step(&writer, "s1", 1, 1).await;
         assert!(writer.flush().await.is_err());
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 2);
 
@@ -739,19 +705,13 @@ mod tests {
             .send(WriteCommand::StartEpisode(episode_start("s1", 1)))
             .await
             .unwrap();
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 2)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 2).await;
         writer
             .finish_episode(episode_end("s1", 1), state_rows("s1", 1, 1.0))
             .await
             .unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 3);
-        assert_eq!(
-            store.episodes("s1").await.unwrap()[0].status,
-            EpisodeStatus::Ended
-        );
+        assert_eq!(first_episode_status(&store).await, EpisodeStatus::Ended);
     }
 
     #[tokio::test]
@@ -759,15 +719,9 @@ mod tests {
         let (_dir, store) = open_with_running_episode().await;
         store.insert_session(&session_row("s2")).await.unwrap();
         let writer = spawn_writer(store.clone(), params(512, NEVER));
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 0).await;
         // Session s2 has no episode 1.
-        writer
-            .send(WriteCommand::Step(step_row("s2", 1, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s2", 1, 0).await;
         writer
             .finish_episode(episode_end("s1", 1), state_rows("s1", 2, 1.0))
             .await
@@ -786,10 +740,7 @@ mod tests {
             .unwrap();
         let writer = spawn_writer(read_only, params(512, NEVER));
         assert_eq!(writer.storage_fault(), None);
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 0).await;
         let (done, mut flushed) = oneshot::channel();
         writer.send(WriteCommand::Flush { done }).await.unwrap();
         writer
@@ -830,10 +781,7 @@ mod tests {
         let (_dir, store) = open_with_running_episode().await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         store.close().await;
-        writer
-            .send(WriteCommand::Step(step_row("s1", 1, 0)))
-            .await
-            .unwrap();
+        send_step(&writer, "s1", 1, 0).await;
         assert!(matches!(writer.flush().await, Err(StoreError::Sql { .. })));
         writer.close().await.unwrap();
     }

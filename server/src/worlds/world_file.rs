@@ -362,6 +362,15 @@ mod tests {
         assert_eq!(world.name, "world");
     }
 
+    /// A world whose walls are the floor plan `bitmap` of `size` metres (a
+    /// TOML pair), with the start at the origin and a goal of 0.5 m radius at
+    /// `goal_center`: the bitmap tests differ only in these.
+    fn bitmap_world_toml(bitmap: &str, size: &str, goal_center: &str) -> String {
+        format!(
+            "[floorplan]\nbitmap = \"{bitmap}\"\nsize = {size}\n[start]\npose = [0.0, 0.0, 0.0]\n[goal]\ncenter = {goal_center}\nradius = 0.5\n"
+        )
+    }
+
     /// Writes a 40 x 30 pixel room over 8 x 6 m (0.2 m pixels) with two-pixel walls
     /// and a six-pixel doorway in the east wall, and a world file that uses it.
     fn write_bitmap_world(dir: &Path) -> PathBuf {
@@ -386,16 +395,7 @@ mod tests {
         let world_path = dir.join("room.toml");
         std::fs::write(
             &world_path,
-            r#"
-                [floorplan]
-                bitmap = "maps/room.png"
-                size = [8.0, 6.0]
-                [start]
-                pose = [0.0, 0.0, 0.0]
-                [goal]
-                center = [-2.0, 1.0]
-                radius = 0.5
-            "#,
+            &bitmap_world_toml("maps/room.png", "[8.0, 6.0]", "[-2.0, 1.0]"),
         )
         .expect("write world file");
         world_path
@@ -438,16 +438,7 @@ mod tests {
         let world_path = dir.path().join("lost.toml");
         std::fs::write(
             &world_path,
-            r#"
-                [floorplan]
-                bitmap = "nowhere.png"
-                size = [4.0, 4.0]
-                [start]
-                pose = [0.0, 0.0, 0.0]
-                [goal]
-                center = [1.0, 1.0]
-                radius = 0.5
-            "#,
+            &bitmap_world_toml("nowhere.png", "[4.0, 4.0]", "[1.0, 1.0]"),
         )
         .expect("write world file");
         let error = load_world_file(&world_path).expect_err("bitmap is missing");
@@ -466,17 +457,8 @@ mod tests {
     fn undecodable_bitmap_is_reported() {
         let dir = tempfile::tempdir().expect("temp dir");
         std::fs::write(dir.path().join("bad.png"), b"GIF89a").expect("write fake png");
-        let text = r#"
-            [floorplan]
-            bitmap = "bad.png"
-            size = [4.0, 4.0]
-            [start]
-            pose = [0.0, 0.0, 0.0]
-            [goal]
-            center = [1.0, 1.0]
-            radius = 0.5
-        "#;
-        let error = parse_world_toml(text, Some(dir.path())).expect_err("not a png");
+        let text = bitmap_world_toml("bad.png", "[4.0, 4.0]", "[1.0, 1.0]");
+        let error = parse_world_toml(&text, Some(dir.path())).expect_err("not a png");
         assert!(
             matches!(error, WorldFileError::UndecodableBitmap { .. }),
             "{error}"

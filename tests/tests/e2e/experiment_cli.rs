@@ -200,13 +200,13 @@ fn experiment_is_deterministic_for_a_seed() -> anyhow::Result<()> {
     Ok(())
 }
 
-#[test]
-fn unknown_world_is_rejected_with_a_clear_message() -> anyhow::Result<()> {
+/// Runs the experiment with `args` and checks that it fails, that its
+/// stderr holds every one of `expected`, and that it wrote no summary.
+fn assert_refused_with_message(args: &[&str], expected: &[&str]) -> anyhow::Result<()> {
     let out = tempfile::tempdir()?;
-    let run = run_experiment(&["--world", "t9", "--seeds", "1"], out.path())?;
+    let run = run_experiment(args, out.path())?;
     assert!(!run.succeeded, "{}", run.transcript());
-    // The message names the world, says it is unknown and lists the built-ins.
-    for expected in ["unknown world", "\"t9\"", "t1, t2, t3, t4"] {
+    for expected in expected {
         assert!(run.stderr.contains(expected), "{}", run.transcript());
     }
     assert!(!out.path().join("summary.json").exists());
@@ -214,19 +214,21 @@ fn unknown_world_is_rejected_with_a_clear_message() -> anyhow::Result<()> {
 }
 
 #[test]
+fn unknown_world_is_rejected_with_a_clear_message() -> anyhow::Result<()> {
+    // The message names the world, says it is unknown and lists the built-ins.
+    assert_refused_with_message(
+        &["--world", "t9", "--seeds", "1"],
+        &["unknown world", "\"t9\"", "t1, t2, t3, t4"],
+    )
+}
+
+#[test]
 fn unknown_mode_is_rejected_with_a_clear_message() -> anyhow::Result<()> {
-    let out = tempfile::tempdir()?;
-    let run = run_experiment(
-        &["--world", "t1", "--mode", "rl-x", "--seeds", "1"],
-        out.path(),
-    )?;
-    assert!(!run.succeeded, "{}", run.transcript());
     // The message names the mode and lists the valid ones.
-    for expected in ["unknown mode", "\"rl-x\"", "rl, rl-f or rl-t-f"] {
-        assert!(run.stderr.contains(expected), "{}", run.transcript());
-    }
-    assert!(!out.path().join("summary.json").exists());
-    Ok(())
+    assert_refused_with_message(
+        &["--world", "t1", "--mode", "rl-x", "--seeds", "1"],
+        &["unknown mode", "\"rl-x\"", "rl, rl-f or rl-t-f"],
+    )
 }
 
 #[test]

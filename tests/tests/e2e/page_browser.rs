@@ -63,6 +63,37 @@ async fn start_trace_going_forward(browser: &Browser) {
     robot_line_with(browser, "forward", "the robot goes forward").await;
 }
 
+/// The text of the page's element at CSS `selector`.
+async fn text_content(browser: &Browser, selector: &str) -> Value {
+    browser
+        .execute(
+            "return document.querySelector(arguments[0]).textContent;",
+            json!([selector]),
+        )
+        .await
+        .unwrap_or_else(|error| panic!("the text of {selector}: {error}"))
+}
+
+/// Stops the running trace with the page's button and waits until the
+/// episode list shows it.
+async fn stop_and_see_the_trace_listed(browser: &Browser) {
+    browser.click("#stop").await.expect("stop");
+    browser
+        .wait_until(
+            "the trace in the episode list",
+            "return document.querySelectorAll('#episode-table tbody tr').length >= 1;",
+            WAIT,
+        )
+        .await
+        .expect("the trace is listed");
+}
+
+/// Fails if the page shows its error banner.
+async fn assert_no_error_banner(browser: &Browser) {
+    let banner = text_content(browser, "#page-errors").await;
+    assert_eq!(banner, "", "the page reported errors");
+}
+
 /// Fails if the browser logged an error (Chromium's console) or the page
 /// showed its error banner (every browser).
 async fn assert_no_page_errors(browser: &Browser) {
@@ -87,14 +118,7 @@ async fn assert_no_page_errors_but_refused_connections(
         })
         .collect();
     assert!(severe.is_empty(), "console errors: {severe:?}");
-    let banner = browser
-        .execute(
-            "return document.getElementById('page-errors').textContent;",
-            json!([]),
-        )
-        .await
-        .expect("banner");
-    assert_eq!(banner, "", "the page reported errors");
+    assert_no_error_banner(browser).await;
 }
 
 /// The whole teaching flow with buttons in one browser.
@@ -106,13 +130,7 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
     create_session_on_page(&browser, &server, "es").await;
 
     // The quick buttons carry the language's own words.
-    let left_label = browser
-        .execute(
-            "return document.querySelector('[data-action=left]').textContent;",
-            json!([]),
-        )
-        .await
-        .expect("label");
+    let left_label = text_content(&browser, "[data-action=left]").await;
     assert_eq!(left_label, "← izquierda", "{left_label}");
 
     let before = canvas(&browser, "world-canvas").await;
@@ -127,26 +145,14 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
     // The keyboard shortcut for right.
     browser.press_key("\u{E014}").await.expect("right arrow");
     robot_line_with(&browser, "right", "the right arrow turns the robot right").await;
-    let heard = browser
-        .execute(
-            "return document.getElementById('heard').textContent;",
-            json!([]),
-        )
-        .await
-        .expect("heard");
+    let heard = text_content(&browser, "#heard").await;
     assert!(
         heard.as_str().is_some_and(|t| t.contains("left")),
         "{heard}"
     );
     // F (the "forget that" button's shortcut) takes the command back: the
     // heard list says so, and the trace waits for the next command.
-    let forget_label = browser
-        .execute(
-            "return document.getElementById('forget').textContent;",
-            json!([]),
-        )
-        .await
-        .expect("label");
+    let forget_label = text_content(&browser, "#forget").await;
     assert_eq!(forget_label, "↶ olvida eso", "{forget_label}");
     browser.press_key("f").await.expect("F");
     browser
@@ -165,15 +171,7 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         )
         .await
         .expect("the forgotten command no longer drives the robot");
-    browser.click("#stop").await.expect("stop");
-    browser
-        .wait_until(
-            "the trace in the episode list",
-            "return document.querySelectorAll('#episode-table tbody tr').length >= 1;",
-            WAIT,
-        )
-        .await
-        .expect("the trace is listed");
+    stop_and_see_the_trace_listed(&browser).await;
 
     // A batch of three learning episodes at full speed grows the charts.
     let chart_before = canvas(&browser, "chart-steps").await;
@@ -323,13 +321,7 @@ async fn the_page_fits_a_tablet_upright_and_sideways() {
         .expect("layout");
     assert_eq!(stacked, true, "the charts sit below the world when upright");
     // The Korean buttons carry Korean words.
-    let left_label = browser
-        .execute(
-            "return document.querySelector('[data-action=left]').textContent;",
-            json!([]),
-        )
-        .await
-        .expect("label");
+    let left_label = text_content(&browser, "[data-action=left]").await;
     assert!(
         left_label
             .as_str()
@@ -392,15 +384,7 @@ async fn the_page_says_when_the_server_is_gone_and_reconnects_when_it_is_back() 
         .await
         .expect("the page reconnects");
     start_trace_going_forward(&browser).await;
-    browser.click("#stop").await.expect("stop");
-    browser
-        .wait_until(
-            "the trace in the episode list",
-            "return document.querySelectorAll('#episode-table tbody tr').length >= 1;",
-            WAIT,
-        )
-        .await
-        .expect("the trace is listed");
+    stop_and_see_the_trace_listed(&browser).await;
     // A lost connection is a message, not a page error.
     assert_no_page_errors_but_refused_connections(&browser, true).await;
 }
@@ -441,13 +425,7 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
         level.as_f64().is_some_and(|l| l > 0.0),
         "the meter moved: {level}"
     );
-    let mic_label = browser
-        .execute(
-            "return document.getElementById('mic-label').textContent;",
-            json!([]),
-        )
-        .await
-        .expect("mic label");
+    let mic_label = text_content(&browser, "#mic-label").await;
     assert_eq!(
         mic_label, "hold to talk",
         "released, the mic stops listening"
@@ -532,14 +510,7 @@ async fn a_server_with_an_admin_key_asks_for_it_on_the_page() {
         .expect("the session opens");
     // The refused attempt is a message on the form, not a page error (the
     // browser itself logs the 401 response).
-    let banner = browser
-        .execute(
-            "return document.getElementById('page-errors').textContent;",
-            json!([]),
-        )
-        .await
-        .expect("banner");
-    assert_eq!(banner, "", "the page reported errors");
+    assert_no_error_banner(&browser).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

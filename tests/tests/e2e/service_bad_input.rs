@@ -552,14 +552,12 @@ async fn every_route_of_the_server_is_covered() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_input_to_every_route_gets_a_json_4xx_and_changes_nothing() {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
     // Session a (Spanish) has an episode, states and utterances stored;
     // session b (English, which has a speech engine here) takes the audio.
-    let a = client
-        .create_session(json!({"world": "t1", "language": "es"}))
-        .await
-        .expect("session a");
+    let (server, client, a) =
+        TestServer::start_fresh_with_session(&[], json!({"world": "t1", "language": "es"}))
+            .await
+            .expect("server and session a");
     let b = client
         .create_session(json!({"world": "t2", "language": "en"}))
         .await
@@ -1956,12 +1954,10 @@ async fn listen_barrage(listen: &mut Socket, failures: &mut Vec<String>) -> usiz
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_socket_message_the_protocol_refuses_is_answered_before_the_socket_closes() {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "es"}))
-        .await
-        .expect("session");
+    let (server, client, session) =
+        TestServer::start_fresh_with_session(&[], json!({"world": "t1", "language": "es"}))
+            .await
+            .expect("server and session");
     let mut socket = open_socket(&server, &session.id, "ws", &session.token).await;
     assert_eq!(
         next_json(&mut socket).await.expect("hello")["type"],

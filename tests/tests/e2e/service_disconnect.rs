@@ -45,12 +45,9 @@ async fn trace_going_forward(server: &TestServer, session: &TestSession) -> WsCl
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_teacher_halts_the_robot_and_ends_the_trace_cleanly() {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
+    let (server, client, session) = TestServer::start_fresh_with_english_session(&[])
         .await
-        .expect("session");
+        .expect("server and session");
     let socket = trace_going_forward(&server, &session).await;
 
     // The page goes away without a word.
@@ -90,12 +87,9 @@ async fn a_lost_teacher_halts_the_robot_and_ends_the_trace_cleanly() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_teacher_back_within_the_grace_period_keeps_the_trace() {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
+    let (server, client, session) = TestServer::start_fresh_with_english_session(&[])
         .await
-        .expect("session");
+        .expect("server and session");
     let socket = trace_going_forward(&server, &session).await;
     drop(socket);
     tokio::time::sleep(Duration::from_millis(500)).await;

@@ -29,7 +29,7 @@ async fn bad_requests_get_json_errors_with_fitting_statuses() {
         .await
         .expect("session");
     let other = client
-        .create_session(json!({"world": "t1", "language": "en"}))
+        .create_english_session()
         .await
         .expect("another session");
     let path = format!("/api/sessions/{}", session.id);
@@ -222,12 +222,10 @@ async fn bad_requests_get_json_errors_with_fitting_statuses() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_socket_messages_get_an_error_and_the_socket_stays_open() {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "es"}))
-        .await
-        .expect("session");
+    let (server, client, session) =
+        TestServer::start_fresh_with_session(&[], json!({"world": "t1", "language": "es"}))
+            .await
+            .expect("server and session");
     let refused = WsClient::connect(&server, &session.id, "token=wrong").await;
     assert!(refused.is_err(), "a wrong token cannot open the socket");
 

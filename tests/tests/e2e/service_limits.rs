@@ -19,14 +19,10 @@ async fn loaded_sessions(server: &TestServer) -> f64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_idle_session_leaves_memory_and_comes_back_whole() {
-    let server = TestServer::start_fresh(&["--idle-evict-secs", "0.5"])
-        .await
-        .expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
-        .await
-        .expect("session");
+    let (server, client, session) =
+        TestServer::start_fresh_with_english_session(&["--idle-evict-secs", "0.5"])
+            .await
+            .expect("server and session");
     client
         .start_episode(&session, "learn", 0.0, 300)
         .await
@@ -93,10 +89,7 @@ async fn the_loaded_sessions_are_bounded_and_busy_ones_are_never_evicted() {
             .await
             .expect("server starts");
     let client = server.client();
-    let first = client
-        .create_session(json!({"world": "t1", "language": "en"}))
-        .await
-        .expect("first");
+    let first = client.create_english_session().await.expect("first");
     let second = client
         .create_session(json!({"world": "t2", "language": "en"}))
         .await
@@ -151,12 +144,7 @@ async fn the_stored_sessions_are_bounded() {
             .expect("session");
     }
     let refused = client
-        .send(
-            reqwest::Method::POST,
-            "/api/sessions",
-            None,
-            Some(json!({"world": "t1"})),
-        )
+        .post_session(json!({"world": "t1"}))
         .await
         .expect("answer");
     assert_eq!(refused.status, 503, "{:?}", refused.body);

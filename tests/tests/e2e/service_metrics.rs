@@ -41,10 +41,7 @@ async fn metrics_count_sessions_steps_episodes_utterances_sockets_and_recognitio
     assert_eq!(sample(&empty, "teachbot_steps_total"), 0.0);
 
     let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
-        .await
-        .expect("session");
+    let session = client.create_english_session().await.expect("session");
     client
         .create_session(json!({"world": "t2"}))
         .await

@@ -130,7 +130,7 @@ async fn sockets_refuse_other_sites_pages() {
         .expect("server starts");
     let session = server
         .client()
-        .create_session(json!({"world": "t1", "language": "en"}))
+        .create_english_session()
         .await
         .expect("session");
     let own_origin = server.base_url.clone();
@@ -178,7 +178,7 @@ async fn a_listen_config_cannot_name_a_model_or_file() {
     let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let session = server
         .client()
-        .create_session(json!({"world": "t1", "language": "en"}))
+        .create_english_session()
         .await
         .expect("session");
     let mut listen = open_socket(&server, &session.id, "listen", &session.token, None)
@@ -212,10 +212,7 @@ async fn no_token_reaches_the_log_even_at_trace_level() {
         .await
         .expect("server starts");
     let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
-        .await
-        .expect("session");
+    let session = client.create_english_session().await.expect("session");
     client
         .start_episode(&session, "trace", 4.0, 2000)
         .await

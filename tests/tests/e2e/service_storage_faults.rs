@@ -227,6 +227,33 @@ async fn post_utterance(client: &TestClient, session: &TestSession, text: &str) 
         .expect("POST utterances answers")
 }
 
+/// Fails unless SQLite's checks find nothing wrong with a copy of the
+/// namespace's database, taken once the server is gone.
+async fn assert_database_sound(namespace: &MountNamespace) {
+    let copy = tempfile::tempdir().expect("temp dir");
+    let problems = namespace
+        .problems_of_the_database(copy.path())
+        .await
+        .expect("check the database");
+    assert!(problems.is_empty(), "{problems:?}");
+}
+
+/// Fails unless both a new episode and the utterance `text` are refused
+/// as storage unavailable for `cause`.
+async fn assert_episodes_and_utterances_refused(
+    client: &TestClient,
+    session: &TestSession,
+    text: &str,
+    cause: &str,
+) {
+    assert_storage_unavailable(&post_episode(client, session).await, cause, "a new episode");
+    assert_storage_unavailable(
+        &post_utterance(client, session, text).await,
+        cause,
+        "an utterance",
+    );
+}
+
 /// Runs learning episodes to their end, as a teacher would before trouble.
 async fn learn(client: &TestClient, session: &TestSession, episodes: usize) {
     for _ in 0..episodes {
@@ -263,6 +290,47 @@ where
     }
 }
 
+/// A client of `server` and a session created with `body` that has
+/// learned `episodes` episodes, with what it stored of them and its policy:
+/// what a storage fault afterwards must not lose.
+async fn session_that_has_learned(
+    server: &TestServer,
+    body: Value,
+    episodes: usize,
+) -> (TestClient, TestSession, Vec<(Value, usize)>, Value) {
+    let client = server.client();
+    let session = client.create_session(body).await.expect("session");
+    learn(&client, &session, episodes).await;
+    let before = episodes_with_logs(&client, &session).await;
+    let policy_before = client.policy(&session).await.expect("policy");
+    (client, session, before, policy_before)
+}
+
+/// The `teachbot_storage_available` gauge: 1 while the database takes
+/// writes, 0 while it does not.
+async fn storage_available(server: &TestServer) -> f64 {
+    server
+        .metric("teachbot_storage_available")
+        .await
+        .expect("metrics")
+}
+
+/// The episodes once the storage is back, after checking that the ones
+/// stored `before` the fault are still there unchanged.
+async fn episodes_after_recovery(
+    client: &TestClient,
+    session: &TestSession,
+    before: &[(Value, usize)],
+) -> Vec<(Value, usize)> {
+    let after = episodes_with_logs(client, session).await;
+    assert_eq!(
+        after[..before.len()],
+        before[..],
+        "nothing committed is lost"
+    );
+    after
+}
+
 fn log_has(server: &TestServer, words: &str) -> bool {
     server.log_lines().iter().any(|line| line.contains(words))
 }
@@ -271,14 +339,12 @@ fn log_has(server: &TestServer, words: &str) -> bool {
 async fn a_full_disk_ends_learning_refuses_new_work_and_recovers_once_there_is_room() {
     let namespace = MountNamespace::with_tmpfs("48m").expect("a tmpfs in a mount namespace");
     let server = namespace.start_server().await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "es", "params": {"epsilon": 0.1}}))
-        .await
-        .expect("session");
-    learn(&client, &session, 3).await;
-    let before = episodes_with_logs(&client, &session).await;
-    let policy_before = client.policy(&session).await.expect("policy");
+    let (client, session, before, policy_before) = session_that_has_learned(
+        &server,
+        json!({"world": "t1", "language": "es", "params": {"epsilon": 0.1}}),
+        3,
+    )
+    .await;
     let mut socket = WsClient::connect(
         &server,
         &session.id,
@@ -317,16 +383,7 @@ async fn a_full_disk_ends_learning_refuses_new_work_and_recovers_once_there_is_r
 
     // While the disk is full: new work is refused with the cause, over
     // REST and on the socket, which stays open; reads go on.
-    assert_storage_unavailable(
-        &post_episode(&client, &session).await,
-        "disk is full",
-        "a new episode",
-    );
-    assert_storage_unavailable(
-        &post_utterance(&client, &session, "bien").await,
-        "disk is full",
-        "an utterance",
-    );
+    assert_episodes_and_utterances_refused(&client, &session, "bien", "disk is full").await;
     socket
         .send_json(json!({"type": "transcript", "text": "avanzar"}))
         .await
@@ -344,13 +401,7 @@ async fn a_full_disk_ends_learning_refuses_new_work_and_recovers_once_there_is_r
             .collect::<Vec<_>>()[..],
         "what was stored reads back while the disk is full"
     );
-    assert_eq!(
-        server
-            .metric("teachbot_storage_available")
-            .await
-            .expect("metrics"),
-        0.0
-    );
+    assert_eq!(storage_available(&server).await, 0.0);
     assert!(
         server
             .metric("teachbot_storage_errors_total")
@@ -380,20 +431,9 @@ async fn a_full_disk_ends_learning_refuses_new_work_and_recovers_once_there_is_r
         .expect("the held-up end is stored and announced on the same socket");
     assert_eq!(ended["end_reason"], "storage_unavailable", "{ended}");
     assert!(log_has(&server, "storage writable again"));
-    assert_eq!(
-        server
-            .metric("teachbot_storage_available")
-            .await
-            .expect("metrics"),
-        1.0
-    );
+    assert_eq!(storage_available(&server).await, 1.0);
 
-    let after = episodes_with_logs(&client, &session).await;
-    assert_eq!(
-        after[..before.len()],
-        before[..],
-        "nothing committed is lost"
-    );
+    let after = episodes_after_recovery(&client, &session, &before).await;
     let (stored, logged) = &after[before.len()];
     assert_eq!(stored["number"], number);
     assert_eq!(stored["status"], "ended");
@@ -415,26 +455,19 @@ async fn a_full_disk_ends_learning_refuses_new_work_and_recovers_once_there_is_r
 
     drop(socket);
     drop(server);
-    let copy = tempfile::tempdir().expect("temp dir");
-    let problems = namespace
-        .problems_of_the_database(copy.path())
-        .await
-        .expect("check the database");
-    assert!(problems.is_empty(), "{problems:?}");
+    assert_database_sound(&namespace).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_read_only_database_serves_reads_refuses_writes_and_recovers_once_writable() {
     let namespace = MountNamespace::with_tmpfs("48m").expect("a tmpfs in a mount namespace");
     let mut server = namespace.start_server().await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t2", "language": "en", "params": {"epsilon": 0.1}}))
-        .await
-        .expect("session");
-    learn(&client, &session, 2).await;
-    let before = episodes_with_logs(&client, &session).await;
-    let policy_before = client.policy(&session).await.expect("policy");
+    let (client, session, before, policy_before) = session_that_has_learned(
+        &server,
+        json!({"world": "t2", "language": "en", "params": {"epsilon": 0.1}}),
+        2,
+    )
+    .await;
     // A crash in the middle of an episode; the volume comes back read-only.
     let running = client
         .start_episode(&session, "learn", 4.0, 100_000)
@@ -471,33 +504,13 @@ async fn a_read_only_database_serves_reads_refuses_writes_and_recovers_once_writ
         client.policy(&session).await.expect("the session loads"),
         policy_before
     );
-    assert_storage_unavailable(
-        &post_episode(&client, &session).await,
-        "read-only",
-        "a new episode",
-    );
-    assert_storage_unavailable(
-        &post_utterance(&client, &session, "good").await,
-        "read-only",
-        "an utterance",
-    );
+    assert_episodes_and_utterances_refused(&client, &session, "good", "read-only").await;
     let created = client
-        .send(
-            reqwest::Method::POST,
-            "/api/sessions",
-            None,
-            Some(json!({"world": "t1"})),
-        )
+        .post_session(json!({"world": "t1"}))
         .await
         .expect("POST sessions answers");
     assert_storage_unavailable(&created, "read-only", "a new session");
-    assert_eq!(
-        server
-            .metric("teachbot_storage_available")
-            .await
-            .expect("metrics"),
-        0.0
-    );
+    assert_eq!(storage_available(&server).await, 0.0);
 
     // Writable again: the server finds out by itself, with no restart.
     namespace.remount("rw").expect("remount read-write");
@@ -511,19 +524,8 @@ async fn a_read_only_database_serves_reads_refuses_writes_and_recovers_once_writ
     .await;
     client.wait_until_idle(&session, WAIT).await.expect("idle");
     assert!(log_has(&server, "storage writable again"));
-    assert_eq!(
-        server
-            .metric("teachbot_storage_available")
-            .await
-            .expect("metrics"),
-        1.0
-    );
-    let after = episodes_with_logs(&client, &session).await;
-    assert_eq!(
-        after[..before.len()],
-        before[..],
-        "nothing committed is lost"
-    );
+    assert_eq!(storage_available(&server).await, 1.0);
+    let after = episodes_after_recovery(&client, &session, &before).await;
     assert_eq!(after[before.len()].0["number"], interrupted);
     assert_eq!(
         after[before.len()].0["status"],
@@ -537,10 +539,5 @@ async fn a_read_only_database_serves_reads_refuses_writes_and_recovers_once_writ
         .expect("sessions can be created again");
 
     drop(server);
-    let copy = tempfile::tempdir().expect("temp dir");
-    let problems = namespace
-        .problems_of_the_database(copy.path())
-        .await
-        .expect("check the database");
-    assert!(problems.is_empty(), "{problems:?}");
+    assert_database_sound(&namespace).await;
 }

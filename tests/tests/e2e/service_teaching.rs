@@ -29,12 +29,10 @@ async fn say_expecting(
 
 /// A trace by transcripts, then learning episodes with qualifiers, in one language.
 async fn teach_a_session(language: &str, trace: &[(&str, &str)], end_word: &str, praise: &str) {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": language}))
-        .await
-        .expect("session created");
+    let (server, client, session) =
+        TestServer::start_fresh_with_session(&[], json!({"world": "t1", "language": language}))
+            .await
+            .expect("server and session created");
     let mut socket = WsClient::connect(&server, &session.id, &format!("token={}", session.token))
         .await
         .expect("socket");

@@ -50,20 +50,17 @@ async fn open_listen(server: &TestServer, session: &TestSession, rate_hz: u32) -
 /// (push-to-talk, as the config says); returns every final result, the last one included.
 async fn speak(listen: &mut WsClient, audio: &[u8], rate_hz: u32) -> Vec<Value> {
     let frame_bytes = (rate_hz / 10 * 2) as usize;
+    let (answers, last) =
+        teachbot_e2e::listen::stream_answers(listen, audio, frame_bytes, "reset").await;
     let mut finals = Vec::new();
-    for frame in audio.chunks(frame_bytes) {
-        listen.send_binary(frame.to_vec()).await.expect("frame");
-        let answer = listen.next_json(WAIT).await.expect("an answer per frame");
-        assert!(answer.get("error").is_none(), "{answer}");
+    // Every answer that is not a final result is a partial one.
+    for answer in answers {
         if answer.get("text").is_some() {
             finals.push(answer);
         } else {
             assert!(answer.get("partial").is_some(), "{answer}");
         }
     }
-    listen.send_json(json!({"reset": 1})).await.expect("reset");
-    let last = listen.next_json(WAIT).await.expect("final");
-    assert!(last.get("text").is_some(), "{last}");
     finals.push(last);
     finals
 }
@@ -199,12 +196,9 @@ async fn a_spoken_command_moves_the_robot_in_english_spanish_and_korean() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_audio_gets_clear_errors_and_the_stream_goes_on() {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
+    let (server, client, session) = TestServer::start_fresh_with_english_session(&[])
         .await
-        .expect("session");
+        .expect("server and session");
     let mut listen = WsClient::connect_path(
         &server,
         &session.id,
@@ -353,12 +347,10 @@ fn chunk_offset(wav: &[u8], id: &[u8; 4]) -> usize {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_recorded_wav_is_heard_and_broken_files_get_clear_errors() {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
+    // The server must outlive the test's requests, though none names it.
+    let (_server, client, session) = TestServer::start_fresh_with_english_session(&[])
         .await
-        .expect("session");
+        .expect("server and session");
     let path = format!("/api/sessions/{}/audio", session.id);
     let post = |body: Vec<u8>| client.send_raw(&path, Some(&session.token), "audio/wav", body);
 

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use serde_json::{json, Value};
+use serde_json::Value;
 use teachbot::speech::audio::samples_to_le_bytes;
 use teachbot::speech::wav::read_wav;
 use teachbot_e2e::listen::{first_uncertain_result, open_listen, spoken, stream, RATE_HZ};
@@ -70,12 +70,9 @@ fn taught(finals: &[Value]) -> Vec<String> {
 /// A server, and an English session in a running trace: the phase in which
 /// every command would move the robot and "stop" would end the trace.
 async fn english_session_in_a_trace() -> (TestServer, TestSession) {
-    let server = TestServer::start_fresh(&[]).await.expect("server starts");
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
+    let (server, client, session) = TestServer::start_fresh_with_english_session(&[])
         .await
-        .expect("session");
+        .expect("server and session");
     let status = client.status(&session).await.expect("status");
     assert_eq!(status["voice"], "pocketsphinx", "{status}");
     client
