@@ -395,7 +395,7 @@ mod tests {
         let world_path = dir.join("room.toml");
         std::fs::write(
             &world_path,
-            &bitmap_world_toml("maps/room.png", "[8.0, 6.0]", "[-2.0, 1.0]"),
+            bitmap_world_toml("maps/room.png", "[8.0, 6.0]", "[-2.0, 1.0]"),
         )
         .expect("write world file");
         world_path
@@ -438,7 +438,7 @@ mod tests {
         let world_path = dir.path().join("lost.toml");
         std::fs::write(
             &world_path,
-            &bitmap_world_toml("nowhere.png", "[4.0, 4.0]", "[1.0, 1.0]"),
+            bitmap_world_toml("nowhere.png", "[4.0, 4.0]", "[1.0, 1.0]"),
         )
         .expect("write world file");
         let error = load_world_file(&world_path).expect_err("bitmap is missing");
