@@ -41,6 +41,7 @@ TEST_PACKAGES=(
     firefox-esr       # the second browser the page is tested in
     fonts-noto-cjk    # Korean labels on the page in the headless browsers
     python3-venv      # a virtual environment for schemathesis, which tests the API document
+    nodejs            # runs the page modules' unit tests (web/tests/) and installs axe-core
 )
 
 # Rust components the CI gate uses (cargo fmt, cargo clippy); serving needs
@@ -52,6 +53,12 @@ RUST_COMPONENTS=()
 if [ "$PURPOSE" = test ]; then
     SYSTEM_PACKAGES+=("${TEST_PACKAGES[@]}")
     RUST_COMPONENTS+=("${TEST_RUST_COMPONENTS[@]}")
+    # Debian's npm, unless a Node.js that brings its own npm is installed
+    # (the NodeSource build of the `nodejs` package does; Debian's npm
+    # would conflict with it).
+    if ! command -v npm >/dev/null 2>&1; then
+        SYSTEM_PACKAGES+=(npm)
+    fi
 fi
 
 CACHE_DIR="${TEACHBOT_CACHE:-$HOME/.cache/teachbot}"
@@ -163,6 +170,21 @@ if [ ! -x "$GECKODRIVER_BIN" ]; then
         --root "$CACHE_DIR/geckodriver-$GECKODRIVER_VERSION"
 else
     log "geckodriver present: $GECKODRIVER_BIN"
+fi
+
+# axe-core (npm) checks the page's accessibility in the browser tests,
+# injected through WebDriver (tests/src/browser.rs). Pinned, installed once;
+# --ignore-scripts, so no package may fetch a browser of its own.
+AXE_CORE_VERSION=4.14.1
+AXE_CORE_DIR="$CACHE_DIR/axe-core-$AXE_CORE_VERSION"
+if [ ! -f "$AXE_CORE_DIR/node_modules/axe-core/axe.min.js" ]; then
+    log "installing axe-core $AXE_CORE_VERSION from npm (once)"
+    rm -rf "$AXE_CORE_DIR"
+    mkdir -p "$AXE_CORE_DIR"
+    npm install --prefix "$AXE_CORE_DIR" --ignore-scripts --no-audit --no-fund --silent \
+        "axe-core@$AXE_CORE_VERSION"
+else
+    log "axe-core present: $AXE_CORE_DIR/node_modules/axe-core/axe.min.js"
 fi
 
 # schemathesis (PyPI) tests the server against its own OpenAPI document

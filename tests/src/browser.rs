@@ -20,6 +20,9 @@ const ELEMENT_KEY: &str = "element-6066-11e4-a52e-4f735466cecf";
 /// The geckodriver version `scripts/setup.sh` builds into the cache.
 const GECKODRIVER_VERSION: &str = "0.37.1";
 
+/// The axe-core version `scripts/setup.sh` installs into the cache from npm.
+const AXE_CORE_VERSION: &str = "4.14.1";
+
 /// Which browser.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BrowserKind {
@@ -51,13 +54,30 @@ impl BrowserOptions {
     }
 }
 
-/// The geckodriver `scripts/setup.sh` built, or one on the PATH.
-fn geckodriver_path() -> PathBuf {
-    let cache = std::env::var_os("TEACHBOT_CACHE")
+/// The cache `scripts/setup.sh` installs into.
+fn cache_dir() -> PathBuf {
+    std::env::var_os("TEACHBOT_CACHE")
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|home| Path::new(&home).join(".cache/teachbot")))
-        .unwrap_or_default();
-    let built = cache.join(format!("geckodriver-{GECKODRIVER_VERSION}/bin/geckodriver"));
+        .unwrap_or_default()
+}
+
+/// axe-core's browser script, as `scripts/setup.sh` installed it.
+fn axe_core_script() -> anyhow::Result<String> {
+    let path = cache_dir().join(format!(
+        "axe-core-{AXE_CORE_VERSION}/node_modules/axe-core/axe.min.js"
+    ));
+    std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "read {} (scripts/setup.sh test installs axe-core)",
+            path.display()
+        )
+    })
+}
+
+/// The geckodriver `scripts/setup.sh` built, or one on the PATH.
+fn geckodriver_path() -> PathBuf {
+    let built = cache_dir().join(format!("geckodriver-{GECKODRIVER_VERSION}/bin/geckodriver"));
     if built.is_file() {
         built
     } else {
@@ -266,6 +286,102 @@ impl Browser {
         .await
     }
 
+    /// Runs `script` (a function body whose last argument is the callback
+    /// that ends it) in the page and returns what it passed the callback.
+    pub async fn execute_async(&self, script: &str, args: Value) -> anyhow::Result<Value> {
+        self.command(
+            reqwest::Method::POST,
+            "/execute/async",
+            json!({"script": script, "args": args}),
+        )
+        .await
+    }
+
+    /// The accessibility violations axe-core finds on the page as it is now
+    /// (every rule of axe's default set: WCAG 2 A and AA, and its best
+    /// practices), each as `{id, impact, help, nodes}`.
+    pub async fn accessibility_violations(&self) -> anyhow::Result<Vec<Value>> {
+        let loaded = self
+            .execute("return typeof window.axe === 'object';", json!([]))
+            .await?;
+        if loaded != true {
+            let script = axe_core_script()?;
+            self.execute(&format!("{script}\nreturn true;"), json!([]))
+                .await
+                .context("inject axe-core")?;
+        }
+        let answer = self
+            .execute_async(
+                "const done = arguments[arguments.length - 1];\
+                 window.axe.run(document, {resultTypes: ['violations']})\
+                   .then((result) => done({passed: result.passes.length, violations: result.violations.map((v) => ({id: v.id, impact: v.impact, help: v.help,\
+                     nodes: v.nodes.map((n) => n.target.join(' ') + ': ' + n.failureSummary)}))}))\
+                   .catch((error) => done({error: String(error)}));",
+                json!([]),
+            )
+            .await?;
+        if let Some(error) = answer.get("error") {
+            bail!("axe-core failed: {error}");
+        }
+        // A run that checked nothing would find nothing: a page this size
+        // passes dozens of rules.
+        let passed = answer["passed"].as_u64().unwrap_or(0);
+        if passed < 10 {
+            bail!("axe-core passed only {passed} rules: did it run? {answer}");
+        }
+        Ok(answer["violations"].as_array().cloned().unwrap_or_default())
+    }
+
+    /// The id (or, without one, the tag and name) of the focused element.
+    pub async fn focused(&self) -> anyhow::Result<String> {
+        let value = self
+            .execute(
+                "const e = document.activeElement; if (!e) return ''; \
+                 return e.id || `${e.tagName.toLowerCase()}[name=${e.getAttribute('name') || ''}][value=${e.getAttribute('value') || ''}]`;",
+                json!([]),
+            )
+            .await?;
+        Ok(value.as_str().unwrap_or_default().to_string())
+    }
+
+    /// Presses Tab until the element matching `selector` has the focus, at
+    /// most `most` times; returns what had the focus on the way, in order.
+    pub async fn tab_to(&self, selector: &str, most: usize) -> anyhow::Result<Vec<String>> {
+        let mut path = Vec::new();
+        for _ in 0..most {
+            self.press_key("\u{E004}").await?;
+            path.push(self.focused().await?);
+            let there = self
+                .execute(
+                    "return document.activeElement === document.querySelector(arguments[0]);",
+                    json!([selector]),
+                )
+                .await?;
+            if there == true {
+                return Ok(path);
+            }
+        }
+        bail!("{selector} took no focus in {most} presses of Tab; the focus went {path:?}")
+    }
+
+    /// Holds one key down for `hold`, then releases it, on the focused element.
+    pub async fn hold_key(&self, key: &str, hold: Duration) -> anyhow::Result<()> {
+        let actions = json!({"actions": [{
+            "type": "key",
+            "id": "keyboard",
+            "actions": [
+                {"type": "keyDown", "value": key},
+                {"type": "pause", "duration": hold.as_millis() as u64},
+                {"type": "keyUp", "value": key},
+            ],
+        }]});
+        self.command(reqwest::Method::POST, "/actions", actions)
+            .await?;
+        self.command(reqwest::Method::DELETE, "/actions", Value::Null)
+            .await
+            .map(|_| ())
+    }
+
     /// The WebDriver id of the first element matching `selector`.
     async fn element_id(&self, selector: &str) -> anyhow::Result<String> {
         let element = self
@@ -306,21 +422,28 @@ impl Browser {
         timeout: Duration,
     ) -> anyhow::Result<()> {
         self.open(&format!("{base_url}/")).await?;
-        self.wait_until(
-            "the world list",
-            "return document.getElementById('world').options.length >= 4;",
-            timeout,
-        )
-        .await?;
-        self.execute(
-            "document.getElementById('world').value = arguments[0]; document.getElementById('language').value = arguments[1];",
-            json!([world, language]),
-        )
-        .await?;
+        self.wait_until_first_view(timeout).await?;
+        self.click(&format!("input[name=world][value={world}]"))
+            .await?;
+        self.click(&format!("input[name=language][value={language}]"))
+            .await?;
         self.click("#create").await?;
         self.wait_until(
             "the teaching view",
             "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
+            timeout,
+        )
+        .await
+        .map(|_| ())
+    }
+
+    /// Waits until the first view shows every task with its picture and
+    /// every language.
+    pub async fn wait_until_first_view(&self, timeout: Duration) -> anyhow::Result<()> {
+        self.wait_until(
+            "the first view",
+            "return document.querySelectorAll('input[name=world]').length >= 4 \
+               && document.querySelectorAll('input[name=language]').length >= 3;",
             timeout,
         )
         .await

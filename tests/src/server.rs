@@ -433,7 +433,7 @@ impl TestClient {
     }
 
     /// Expects `expected` status and returns the body.
-    async fn expect(
+    pub async fn expect(
         &self,
         method: reqwest::Method,
         path: &str,

@@ -180,26 +180,30 @@ pub fn learner_from_rows(
 /// The wire form of a learner's states and Q-values.
 pub fn state_wires(learner: &Learner) -> Vec<StateWire> {
     (0..learner.states.len())
-        .map(|state| {
-            let q = learner.q.row(state);
-            StateWire {
-                id: state as i64,
-                prototype: learner.states.prototype(state).to_vec(),
-                q: QValuesWire {
-                    forward: q[Action::Forward.index()],
-                    backward: q[Action::Backward.index()],
-                    left: q[Action::Left.index()],
-                    right: q[Action::Right.index()],
-                },
-            }
-        })
+        .map(|state| state_wire(learner, state))
         .collect()
+}
+
+/// One state's wire form; `state` must be below `learner.states.len()`.
+pub fn state_wire(learner: &Learner, state: usize) -> StateWire {
+    let q = learner.q.row(state);
+    StateWire {
+        id: state as i64,
+        prototype: learner.states.prototype(state).to_vec(),
+        q: QValuesWire {
+            forward: q[Action::Forward.index()],
+            backward: q[Action::Backward.index()],
+            left: q[Action::Left.index()],
+            right: q[Action::Right.index()],
+        },
+    }
 }
 
 /// The wire form of a world.
 pub fn world_wire(world: &World) -> WorldWire {
     WorldWire {
         name: world.name.clone(),
+        description: world.description.clone(),
         walls: world
             .walls
             .iter()

@@ -161,12 +161,13 @@ async fn mark_interrupted_episodes(writer: &WriterHandle) -> anyhow::Result<()> 
 
 /// The router of every endpoint.
 pub fn router(state: AppState) -> Router {
-    Router::new()
-        .route("/", get(routes::index_page))
-        .route("/app.js", get(routes::page_script))
-        .route("/mic-worklet.js", get(routes::mic_worklet))
-        .route("/style.css", get(routes::page_style))
+    let mut router = Router::new();
+    for file in routes::PAGE_FILES {
+        router = router.route(file.path, get(move || async move { routes::page_file_answer(file) }));
+    }
+    router
         .route("/api/vocabularies/{language}", get(routes::get_vocabulary))
+        .route("/api/server", get(routes::server_description))
         .route("/healthz", get(routes::healthz))
         .route("/metrics", get(routes::metrics))
         .route("/api/openapi.json", get(routes::openapi_document))
@@ -186,6 +187,7 @@ pub fn router(state: AppState) -> Router {
             get(routes::episode_steps),
         )
         .route("/api/sessions/{id}/policy", get(routes::policy))
+        .route("/api/sessions/{id}/states/{state}", get(routes::get_state))
         .route(
             "/api/sessions/{id}/utterances",
             post(routes::post_utterance),

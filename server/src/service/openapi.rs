@@ -23,10 +23,10 @@ use crate::service::audio_file::{AudioRecognitionWire, MAX_WAV_BYTES};
 const SHORTEST_WAV_BYTES: usize = 46;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
-    ComponentWire, CreateSessionRequest, EpisodeSummary, GuessWire, Health, InterpretationKindWire,
-    InterpretationWire, PolicyWire, QValuesWire, SessionCreated, SessionStatus,
-    StartEpisodeRequest, StateWire, StepWire, UtteranceRequest, VocabularyEntryWire,
-    VocabularyWire, WorldWire,
+    ComponentWire, CreateSessionRequest, DefaultMaxStepsWire, EpisodeSummary, GuessWire, Health,
+    InterpretationKindWire, InterpretationWire, LanguageWire, LimitsWire, PolicyWire, QValuesWire,
+    RobotWire, ServerWire, SessionCreated, SessionStatus, StartEpisodeRequest, StateWire, StepWire,
+    UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldWire,
 };
 
 /// The API's description.
@@ -35,6 +35,7 @@ use crate::service::wire::{
     info(title = "teachbot", description = "Teach a simulated robot a navigation task by voice"),
     paths(
         crate::service::routes::healthz,
+        crate::service::routes::server_description,
         crate::service::routes::create_session,
         crate::service::routes::get_session,
         crate::service::routes::start_episode,
@@ -42,6 +43,7 @@ use crate::service::wire::{
         crate::service::routes::list_episodes,
         crate::service::routes::episode_steps,
         crate::service::routes::policy,
+        crate::service::routes::get_state,
         crate::service::routes::post_utterance,
         crate::service::routes::list_worlds,
         crate::service::routes::get_vocabulary,
@@ -53,7 +55,8 @@ use crate::service::wire::{
         CreateSessionRequest, SessionCreated, SessionStatus, StartEpisodeRequest, EpisodeSummary,
         StepWire, ComponentWire, PolicyWire, StateWire, QValuesWire, UtteranceRequest,
         InterpretationWire, InterpretationKindWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
-        VocabularyWire, VocabularyEntryWire
+        VocabularyWire, VocabularyEntryWire, ServerWire, LanguageWire, RobotWire, LimitsWire,
+        DefaultMaxStepsWire
     )),
     modifiers(
         &TokenSchemes,
@@ -291,6 +294,11 @@ impl Modify for RequestLimits {
                 "/api/sessions/{id}/episodes/{n}/steps",
                 "n",
                 whole(1.0, MAX_SEED as f64),
+            ),
+            (
+                "/api/sessions/{id}/states/{state}",
+                "state",
+                whole(0.0, MAX_SEED as f64),
             ),
         ] {
             if let Some(operation) = openapi

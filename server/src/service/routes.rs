@@ -14,8 +14,9 @@ use crate::service::error::{ApiError, ApiJson, ApiPath, ErrorBody};
 use crate::service::registry::Registry;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::service::wire::{
-    CreateSessionRequest, EpisodeSummary, Health, InterpretationWire, PolicyWire, SessionCreated,
-    SessionStatus, StartEpisodeRequest, StepWire, UtteranceRequest, VocabularyEntryWire,
+    CreateSessionRequest, DefaultMaxStepsWire, EpisodeSummary, Health, InterpretationWire,
+    LanguageWire, LimitsWire, PolicyWire, RobotWire, ServerWire, SessionCreated, SessionStatus,
+    StartEpisodeRequest, StateWire, StepWire, UtteranceRequest, VocabularyEntryWire,
     VocabularyWire, WorldWire,
 };
 
@@ -40,38 +41,44 @@ async fn authorized(
     registry.authorize(id, bearer_token(headers)).await
 }
 
-/// The page a person opens in the browser, from `web/`, built into the binary.
-pub async fn index_page() -> axum::response::Html<&'static str> {
-    axum::response::Html(include_str!("../../../web/index.html"))
+/// One file of the teaching page, built into the binary.
+pub struct PageFile {
+    /// Where it is served.
+    pub path: &'static str,
+    /// Its `Content-Type`.
+    pub content_type: &'static str,
+    /// Its text, from `web/`.
+    pub text: &'static str,
 }
 
-/// The page's script, built into the binary like the page.
-pub async fn page_script() -> ([(axum::http::HeaderName, &'static str); 1], &'static str) {
-    (
-        [(
-            axum::http::header::CONTENT_TYPE,
-            "text/javascript; charset=utf-8",
-        )],
-        include_str!("../../../web/app.js"),
-    )
-}
+const HTML: &str = "text/html; charset=utf-8";
+const JAVASCRIPT: &str = "text/javascript; charset=utf-8";
+const CSS: &str = "text/css; charset=utf-8";
 
-/// The AudioWorklet that downsamples the microphone to 16 kHz.
-pub async fn mic_worklet() -> ([(axum::http::HeaderName, &'static str); 1], &'static str) {
-    (
-        [(
-            axum::http::header::CONTENT_TYPE,
-            "text/javascript; charset=utf-8",
-        )],
-        include_str!("../../../web/mic-worklet.js"),
-    )
-}
+/// Every file of the teaching page: the one list the router serves them
+/// from, so a module added to `web/` is served by adding its line here.
+pub const PAGE_FILES: &[PageFile] = &[
+    PageFile { path: "/", content_type: HTML, text: include_str!("../../../web/index.html") },
+    PageFile { path: "/style.css", content_type: CSS, text: include_str!("../../../web/style.css") },
+    PageFile { path: "/app.js", content_type: JAVASCRIPT, text: include_str!("../../../web/app.js") },
+    // The AudioWorklet that downsamples the microphone to 16 kHz.
+    PageFile { path: "/mic-worklet.js", content_type: JAVASCRIPT, text: include_str!("../../../web/mic-worklet.js") },
+    PageFile { path: "/modules/api.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/api.js") },
+    PageFile { path: "/modules/first-view.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/first-view.js") },
+    PageFile { path: "/modules/socket.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/socket.js") },
+    PageFile { path: "/modules/canvas.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/canvas.js") },
+    PageFile { path: "/modules/charts.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/charts.js") },
+    PageFile { path: "/modules/mic.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/mic.js") },
+    PageFile { path: "/modules/controls.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/controls.js") },
+    PageFile { path: "/modules/trail.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/trail.js") },
+    PageFile { path: "/modules/describe.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/describe.js") },
+];
 
-/// The page's style sheet.
-pub async fn page_style() -> ([(axum::http::HeaderName, &'static str); 1], &'static str) {
+/// Serves one [`PAGE_FILES`] entry.
+pub fn page_file_answer(file: &'static PageFile) -> impl IntoResponse {
     (
-        [(axum::http::header::CONTENT_TYPE, "text/css; charset=utf-8")],
-        include_str!("../../../web/style.css"),
+        [(axum::http::header::CONTENT_TYPE, file.content_type)],
+        file.text,
     )
 }
 
@@ -108,6 +115,69 @@ pub async fn get_vocabulary(
         language: vocabulary.language().to_string(),
         entries,
     }))
+}
+
+/// What a client needs to know of this server before it makes a session:
+/// its languages and which have voice, the robot, the limits of requests.
+#[utoipa::path(get, path = "/api/server", responses((status = 200, body = ServerWire)))]
+pub async fn server_description(State(registry): State<AppState>) -> ApiJson<ServerWire> {
+    let sim = crate::sim::SimParams::default();
+    let languages = registry
+        .languages()
+        .into_iter()
+        .map(|code| LanguageWire {
+            name: language_name(&code).to_string(),
+            voice: registry.voice().engine_name(&code).map(str::to_string),
+            code,
+        })
+        .collect();
+    ApiJson(ServerWire {
+        languages,
+        robot: RobotWire {
+            length_m: sim.robot.length_m,
+            width_m: sim.robot.width_m,
+            laser_beams: sim.laser.n_beams,
+            laser_field_of_view_deg: sim.laser.fov_rad.to_degrees(),
+            laser_max_range_m: sim.laser.max_range_m,
+            step_s: sim.control_step_s,
+        },
+        limits: LimitsWire {
+            max_episode_steps: MAX_EPISODE_STEPS,
+            default_max_steps: DefaultMaxStepsWire {
+                trace: default_max_steps(EpisodeMode::Trace),
+                learn: default_max_steps(EpisodeMode::Learn),
+                evaluate: default_max_steps(EpisodeMode::Evaluate),
+            },
+            max_speed: MAX_SPEED,
+            max_utterance_chars: MAX_UTTERANCE_CHARS,
+        },
+        admin_key_required: registry.access_policy().requires_admin_key(),
+    })
+}
+
+/// A language's name in itself, for people choosing one; its code where
+/// no name is known (a vocabulary added without one here).
+pub fn language_name(code: &str) -> &str {
+    match code {
+        "en" => "English",
+        "es" => "Español",
+        "ko" => "한국어",
+        other => other,
+    }
+}
+
+/// The step limit of an episode whose request gives none. A trace goes at
+/// a person's pace, a word every few seconds, so it gets the most time
+/// (1,000 simulated seconds); learning and evaluation get the experiment's
+/// limit per episode (`TrainingSchedule::max_steps_per_episode`, 10 simulated
+/// minutes).
+pub fn default_max_steps(mode: EpisodeMode) -> i64 {
+    match mode {
+        EpisodeMode::Trace => 4000,
+        EpisodeMode::Learn | EpisodeMode::Evaluate => {
+            i64::from(crate::experiment::spec::TrainingSchedule::default().max_steps_per_episode)
+        }
+    }
 }
 
 /// Answers once the server is ready.
@@ -198,7 +268,7 @@ pub async fn start_episode(
             format!("speed must be between 0 (as fast as possible) and {MAX_SPEED}, got {speed}"),
         ));
     }
-    let max_steps = request.max_steps.unwrap_or(2000);
+    let max_steps = request.max_steps.unwrap_or(default_max_steps(mode));
     if !(1..=MAX_EPISODE_STEPS).contains(&max_steps) {
         return Err(ApiError::bad_request(
             "invalid_max_steps",
@@ -285,6 +355,32 @@ pub async fn policy(
 ) -> Result<ApiJson<PolicyWire>, ApiError> {
     let session = authorized(&registry, &id, &headers).await?;
     Ok(ApiJson(session.request(SessionCommand::Policy).await?))
+}
+
+/// One state with its Q-values: what a client showing the robot's current
+/// state needs, without every other state's scan.
+#[utoipa::path(get, path = "/api/sessions/{id}/states/{state}",
+    params(("id" = String, Path), ("state" = u64, Path, description = "the state's id, as steps report it")),
+    security(("bearer" = [])),
+    responses((status = 200, body = StateWire), (status = 400, body = ErrorBody, description = "`state` is not a whole number"),
+        (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
+pub async fn get_state(
+    State(registry): State<AppState>,
+    ApiPath((id, state)): ApiPath<(String, String)>,
+    headers: HeaderMap,
+) -> Result<ApiJson<StateWire>, ApiError> {
+    let session = authorized(&registry, &id, &headers).await?;
+    let state_id: u64 = state.parse().map_err(|_| {
+        ApiError::bad_request(
+            "invalid_state_id",
+            format!("a state id is a whole number from 0, got {state:?}"),
+        )
+    })?;
+    session
+        .request(|reply| SessionCommand::State { state_id, reply })
+        .await?
+        .map(ApiJson)
+        .ok_or_else(|| ApiError::NotFound(format!("no state {state_id}")))
 }
 
 /// A transcript of the teacher's words: interpreted and applied to the running episode.

@@ -79,7 +79,8 @@ pub struct StartEpisodeRequest {
     /// Multiple of real time; 0 runs as fast as the CPU allows. Default 1.
     #[serde(default)]
     pub speed: Option<f64>,
-    /// Step limit (0.25 s steps). Default 2000.
+    /// Step limit (0.25 s steps). Default by mode: `limits.default_max_steps`
+    /// of `GET /api/server`.
     #[serde(default, deserialize_with = "whole_number")]
     pub max_steps: Option<i64>,
 }
@@ -316,6 +317,8 @@ pub struct VocabularyEntryWire {
 pub struct WorldWire {
     /// Name.
     pub name: String,
+    /// One line on the task (empty when its world file gives none).
+    pub description: String,
     /// Wall segments `[x1, y1, x2, y2]`, metres.
     pub walls: Vec<[f32; 4]>,
     /// Start pose `[x m, y m, heading degrees]`.
@@ -328,6 +331,75 @@ pub struct WorldWire {
     pub bounds_min: [f32; 2],
     /// Upper-right corner of the walls' bounding box.
     pub bounds_max: [f32; 2],
+}
+
+/// `GET /api/server`: what a client needs to know of this server before it
+/// makes a session, so that nothing of it is written into a client twice.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct ServerWire {
+    /// Every language sessions may use, with whether it has voice here.
+    pub languages: Vec<LanguageWire>,
+    /// The simulated robot every session drives.
+    pub robot: RobotWire,
+    /// The limits of requests.
+    pub limits: LimitsWire,
+    /// Whether creating a session needs the admin key (header `X-Admin-Key`).
+    pub admin_key_required: bool,
+}
+
+/// One language a session may use.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct LanguageWire {
+    /// Its code, as `language` of `POST /api/sessions` takes it.
+    pub code: String,
+    /// Its name in itself ("Español").
+    pub name: String,
+    /// The speech engine that hears it on this server, or null: its
+    /// sessions then take transcripts and buttons only.
+    pub voice: Option<String>,
+}
+
+/// The simulated robot's body and laser.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct RobotWire {
+    /// Footprint length along the heading, metres.
+    pub length_m: f32,
+    /// Footprint width across the heading, metres.
+    pub width_m: f32,
+    /// Readings per laser scan.
+    pub laser_beams: usize,
+    /// The laser's field of view, degrees, centred on the heading; beam 0
+    /// on the right.
+    pub laser_field_of_view_deg: f32,
+    /// The laser's longest reading, metres.
+    pub laser_max_range_m: f32,
+    /// Simulated seconds per step.
+    pub step_s: f32,
+}
+
+/// The limits of requests, and the step limit each episode mode gets when
+/// a request gives none.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct LimitsWire {
+    /// Largest `max_steps` of `POST /api/sessions/{id}/episodes`.
+    pub max_episode_steps: i64,
+    /// The step limit of an episode whose request gives none, by mode.
+    pub default_max_steps: DefaultMaxStepsWire,
+    /// Fastest `speed` (a multiple of real time; 0 is as fast as possible).
+    pub max_speed: f64,
+    /// Longest transcript, in characters.
+    pub max_utterance_chars: usize,
+}
+
+/// The step limit of an episode whose request gives none.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct DefaultMaxStepsWire {
+    /// A trace, driven at a person's pace.
+    pub trace: i64,
+    /// A learning episode.
+    pub learn: i64,
+    /// An evaluation.
+    pub evaluate: i64,
 }
 
 /// `GET /healthz`.

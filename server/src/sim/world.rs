@@ -86,6 +86,9 @@ pub const MAX_WORLD_COORDINATE_M: f32 = 10_000.0;
 pub struct World {
     /// Short name, such as `t1`.
     pub name: String,
+    /// One line on the task, for a person choosing a world (empty if the
+    /// world file gives none).
+    pub description: String,
     /// Every wall segment.
     pub walls: Vec<Segment>,
     /// Where each episode starts.
@@ -171,6 +174,7 @@ impl World {
         let walls_shape = Polyline::new(vertices, Some(indices));
         Ok(World {
             name,
+            description: String::new(),
             walls,
             start,
             goal,

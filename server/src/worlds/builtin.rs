@@ -77,6 +77,18 @@ mod tests {
     }
 
     #[test]
+    fn every_builtin_world_says_its_task_in_one_line() {
+        for world in all_builtins() {
+            let line = &world.description;
+            assert!(
+                line.len() > 20 && !line.contains('\n') && line.ends_with('.'),
+                "{}: {line:?}",
+                world.name
+            );
+        }
+    }
+
+    #[test]
     fn builtin_starts_and_goals_are_clear_of_walls() {
         let robot = RobotParams::default();
         for world in all_builtins() {

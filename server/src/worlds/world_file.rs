@@ -133,6 +133,8 @@ pub enum WorldFileError {
 #[serde(deny_unknown_fields)]
 struct WorldFileToml {
     name: Option<String>,
+    /// One line on the task, shown where a person picks a world.
+    description: Option<String>,
     #[serde(default)]
     walls: Vec<[f32; 4]>,
     floorplan: Option<FloorplanToml>,
@@ -245,11 +247,12 @@ pub(crate) fn parse_world_toml_reading(
         radius_m: parsed.goal.radius,
     };
     let name = parsed.name.unwrap_or_else(|| default_name.to_owned());
-    let world =
+    let mut world =
         World::new(name, walls, start, goal).map_err(|source| WorldFileError::InvalidWorld {
             file: file.to_owned(),
             source,
         })?;
+    world.description = parsed.description.unwrap_or_default();
     // Found by the world_file fuzz target (fuzz/regressions/world_file/):
     // a file whose start lay beyond every wall loaded, and an experiment
     // then ran a robot that could never see a wall or learn a state. The

@@ -5,7 +5,8 @@
 //! cargo run --release -p teachbot-e2e --bin page-screenshots -- docs
 //! ```
 //!
-//! Writes `page-learning.png` (desktop, an English session on t1 after a batch
+//! Writes `page-first-view.png` (what a newcomer meets: the tasks drawn,
+//! the languages with their voice, the three steps), `page-learning.png` (desktop, an English session on t1 after a batch
 //! of learning episodes, one more running live at 1x with a spoken-word
 //! qualifier just heard) and `page-tablet.png` (an upright tablet, a Korean
 //! session on t2 during a trace).
@@ -33,6 +34,16 @@ async fn main() -> anyhow::Result<()> {
         ..BrowserOptions::desktop(BrowserKind::Chromium)
     })
     .await?;
+    // The first view, at a laptop's height, with "advanced" open.
+    desktop.set_viewport(1280, 960).await?;
+    desktop.open(&format!("{}/", server.base_url)).await?;
+    desktop.wait_until_first_view(WAIT).await?;
+    desktop.click("#advanced summary").await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let path = out_dir.join("page-first-view.png");
+    std::fs::write(&path, desktop.screenshot().await?)?;
+    println!("wrote {}", path.display());
+    desktop.set_viewport(1280, 1500).await?;
     desktop
         .create_session_on_page(&server.base_url, "t1", "en", WAIT)
         .await?;

@@ -8,6 +8,7 @@ mod api_document;
 mod experiment_cli;
 mod page_assets;
 mod page_browser;
+mod page_modules;
 mod service_bad_input;
 mod service_crash;
 mod service_crash_rounds;

@@ -1,9 +1,12 @@
 //! The teaching page in Debian's headless Chromium and Firefox ESR against
-//! the real server: create a session, trace with the command buttons and see
-//! the robot move on the canvas, learn a batch and see the charts and the
-//! episode list grow, at desktop and tablet widths; speak a command through
-//! the mic button (held, and "keep listening") with an espeak-ng recording as
-//! Chromium's fake microphone; lose the server and get it back. No console
+//! the real server: a newcomer's path from the first view (every task drawn,
+//! which languages have voice, the sessions to resume) to a trace with the
+//! command buttons and to learning, the charts and the episode list growing;
+//! the same by keyboard alone; axe-core finding no accessibility violation
+//! on the way; desktop and tablet widths; a command spoken through the mic
+//! button (held with the mouse and with the keyboard, and "keep listening")
+//! with an espeak-ng recording as Chromium's fake microphone; an error page
+//! that is not JSON; losing the server and getting it back. No console
 //! errors and no page-error banner along the way.
 
 use std::time::Duration;
@@ -121,13 +124,141 @@ async fn assert_no_page_errors_but_refused_connections(
     assert_no_error_banner(browser).await;
 }
 
-/// The whole teaching flow with buttons in one browser.
-async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
+/// Fails if axe-core finds an accessibility violation on the page as it is
+/// now; `when` says which view it was.
+async fn assert_accessible(browser: &Browser, when: &str) {
+    let violations = browser
+        .accessibility_violations()
+        .await
+        .unwrap_or_else(|error| panic!("axe-core on {when}: {error}"));
+    assert!(
+        violations.is_empty(),
+        "{} accessibility violations on {when} in {:?}: {}",
+        violations.len(),
+        browser.kind,
+        serde_json::to_string_pretty(&violations).unwrap_or_default()
+    );
+}
+
+/// The server's own description, as the page reads it.
+async fn server_description(server: &TestServer) -> Value {
+    server
+        .client()
+        .expect(reqwest::Method::GET, "/api/server", None, None, 200)
+        .await
+        .expect("GET /api/server")
+}
+
+/// The first view as a newcomer meets it: every world drawn with its line,
+/// every language saying whether it has voice here, as the server says.
+async fn check_the_first_view(browser: &Browser, server: &TestServer) {
+    browser
+        .wait_until_first_view(WAIT)
+        .await
+        .expect("the first view shows the tasks and languages");
+    let previews = browser
+        .execute(
+            "return [...document.querySelectorAll('canvas.world-preview')].map((c) => { \
+               const blank = document.createElement('canvas'); blank.width = c.width; blank.height = c.height; \
+               const line = c.closest('label').querySelector('.world-line').textContent; \
+               return [c.dataset.world, c.toDataURL() !== blank.toDataURL(), line]; });",
+            json!([]),
+        )
+        .await
+        .expect("the previews");
+    let previews = previews.as_array().expect("an array");
+    let names: Vec<&str> = previews.iter().filter_map(|p| p[0].as_str()).collect();
+    assert_eq!(names, ["t1", "t2", "t3", "t4"], "{previews:?}");
+    for preview in previews {
+        assert_eq!(preview[1], true, "{} is drawn: {preview}", preview[0]);
+        assert!(
+            preview[2].as_str().is_some_and(|line| line.len() > 20),
+            "{} has a line on its task: {preview}",
+            preview[0]
+        );
+    }
+    let description = server_description(server).await;
+    for language in description["languages"].as_array().expect("languages") {
+        let code = language["code"].as_str().expect("code");
+        let tag = browser
+            .execute(
+                "return document.querySelector(`.voice-tag[data-language=${arguments[0]}]`).textContent;",
+                json!([code]),
+            )
+            .await
+            .expect("the voice tag");
+        let tag = tag.as_str().unwrap_or_default();
+        match language["voice"].as_str() {
+            Some(engine) => assert!(tag.contains(engine), "{code}: {tag:?} names {engine}"),
+            None => assert!(tag.contains("no voice"), "{code}: {tag:?} says it has no voice"),
+        }
+    }
+    // The three steps, in the chosen language's words.
+    let steps = text_content(browser, "#how-steps").await;
+    assert!(
+        steps.as_str().is_some_and(|t| t.contains("Trace") && t.contains("Learn") && t.contains("Evaluate")),
+        "{steps}"
+    );
+}
+
+/// The URLs the page fetched so far, from the browser's own resource timing.
+async fn fetched_urls(browser: &Browser) -> Vec<String> {
+    browser
+        .execute(
+            "return performance.getEntriesByType('resource').map((e) => e.name);",
+            json!([]),
+        )
+        .await
+        .expect("resource timing")
+        .as_array()
+        .map(|urls| urls.iter().filter_map(|u| u.as_str().map(str::to_string)).collect())
+        .unwrap_or_default()
+}
+
+/// A newcomer's whole path in one browser: the first view, a session made
+/// there, a trace with the buttons, learning, and the session resumed from
+/// the first view's list.
+async fn newcomer_path(kind: BrowserKind) {
     let server = TestServer::start_fresh(&[]).await.expect("server starts");
     let browser = Browser::start_with(BrowserOptions::desktop(kind))
         .await
         .expect("the browser starts");
-    create_session_on_page(&browser, &server, "es").await;
+    browser
+        .open(&format!("{}/", server.base_url))
+        .await
+        .expect("open");
+    check_the_first_view(&browser, &server).await;
+    let resume_hidden = browser
+        .execute("return document.getElementById('resume').hidden;", json!([]))
+        .await
+        .expect("resume list");
+    assert_eq!(resume_hidden, true, "a new browser has no sessions to resume");
+    assert_accessible(&browser, "the first view").await;
+    // The learner's parameters wait under "advanced".
+    browser.click("#advanced summary").await.expect("open advanced");
+    assert_accessible(&browser, "the first view with advanced open").await;
+
+    browser
+        .click("input[name=world][value=t1]")
+        .await
+        .expect("choose t1");
+    browser
+        .click("input[name=language][value=es]")
+        .await
+        .expect("choose Spanish");
+    let said = text_content(&browser, "#language-voice").await;
+    assert!(said.as_str().is_some_and(|t| t.contains("Español")), "{said}");
+    let goal_word = text_content(&browser, "#how-goal").await;
+    assert_ne!(goal_word, "goal", "the steps name the Spanish goal word");
+    browser.click("#create").await.expect("start teaching");
+    browser
+        .wait_until(
+            "the teaching view",
+            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
+            WAIT,
+        )
+        .await
+        .expect("the session opens");
 
     // The quick buttons carry the language's own words.
     let left_label = text_content(&browser, "[data-action=left]").await;
@@ -142,6 +273,7 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         canvas(&browser, "world-canvas").await != before,
         "the canvas shows the move"
     );
+    assert_accessible(&browser, "the teaching view during a trace").await;
     // The keyboard shortcut for right.
     browser.press_key("\u{E014}").await.expect("right arrow");
     robot_line_with(&browser, "right", "the right arrow turns the robot right").await;
@@ -172,8 +304,39 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         .await
         .expect("the forgotten command no longer drives the robot");
     stop_and_see_the_trace_listed(&browser).await;
+    // Said politely to screen readers: how the trace ended.
+    let announced = text_content(&browser, "#announcer").await;
+    assert!(announced.as_str().is_some_and(|t| t.contains("Episode 1")), "{announced}");
+
+    // Learning live at 1x: the Q-values of the current state come one state
+    // at a time, never as the whole policy.
+    browser.click("#start-learn").await.expect("learn one");
+    browser
+        .wait_until(
+            "a state's Q-values fetched",
+            "return document.getElementById('phase').textContent === 'learn' \
+               && performance.getEntriesByType('resource').some((e) => e.name.includes('/states/'));",
+            WAIT,
+        )
+        .await
+        .expect("the page fetches the current state's Q-row while learning");
+    assert_accessible(&browser, "the teaching view during learning").await;
+    let urls = fetched_urls(&browser).await;
+    assert!(
+        !urls.iter().any(|url| url.contains("/policy")),
+        "the page fetched the whole policy: {urls:?}"
+    );
+    browser.click("#stop").await.expect("stop learning");
 
     // A batch of three learning episodes at full speed grows the charts.
+    browser
+        .wait_until(
+            "the stopped episode",
+            "return document.getElementById('phase').textContent === 'idle';",
+            WAIT,
+        )
+        .await
+        .expect("idle");
     let chart_before = canvas(&browser, "chart-steps").await;
     let duration_before = canvas(&browser, "chart-duration").await;
     browser
@@ -186,8 +349,8 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
     browser.click("#start-batch").await.expect("batch");
     browser
         .wait_until(
-            "four episodes listed",
-            "return document.querySelectorAll('#episode-table tbody tr').length >= 4 && document.getElementById('phase').textContent === 'idle';",
+            "five episodes listed",
+            "return document.querySelectorAll('#episode-table tbody tr').length >= 5 && document.getElementById('phase').textContent === 'idle';",
             Duration::from_secs(180),
         )
         .await
@@ -200,11 +363,16 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         canvas(&browser, "chart-duration").await != duration_before,
         "the duration chart (Figure 3) grew"
     );
+    let urls = fetched_urls(&browser).await;
+    assert!(
+        !urls.iter().any(|url| url.contains("/policy")),
+        "the page fetched the whole policy: {urls:?}"
+    );
 
     // Choosing an episode replays it on the canvas.
     let before_replay = canvas(&browser, "world-canvas").await;
     browser
-        .click("#episode-table tbody tr:nth-last-child(2) td")
+        .click("#episode-table tbody tr:nth-last-child(2) td:nth-child(2)")
         .await
         .expect("choose the first learning episode");
     browser
@@ -220,23 +388,37 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
         "the replay is drawn"
     );
 
-    // Reopening the link resumes the session. The query makes it a full new
-    // page load (the same address with only its hash would not reload), and
-    // WebDriver's navigation waits for that load; the marker proves the old
-    // page is gone.
-    let link = browser
-        .execute("window.oldPage = true; return location.href;", json!([]))
+    // Back to the first view: the session is in the list to resume, and
+    // its link resumes it.
+    let id = browser
+        .execute("return location.hash.match(/session=([\\w-]+)/)[1];", json!([]))
         .await
-        .expect("link");
-    let reopened = link
-        .as_str()
-        .expect("href")
-        .replacen("/#", "/?reopened#", 1);
-    browser.open(&reopened).await.expect("reopen");
+        .expect("the session id");
+    let id = id.as_str().expect("id").to_string();
+    browser.click("#home-link").await.expect("home");
+    browser
+        .wait_until(
+            "the session in the resume list",
+            &format!("return !document.getElementById('resume').hidden && document.querySelector('#resume-list li[data-session=\"{id}\"] a') !== null;"),
+            WAIT,
+        )
+        .await
+        .expect("the first view lists the session");
+    let entry = text_content(&browser, &format!("#resume-list li[data-session=\"{id}\"]")).await;
+    assert!(
+        entry.as_str().is_some_and(|t| t.contains("t1") && t.contains("Español") && t.contains("5 episodes")),
+        "{entry}"
+    );
+    assert_accessible(&browser, "the first view with a session to resume").await;
+    browser
+        .click(&format!("#resume-list li[data-session=\"{id}\"] a"))
+        .await
+        .expect("resume");
     browser
         .wait_until(
             "the resumed session",
-            "return window.oldPage === undefined && document.querySelectorAll('#episode-table tbody tr').length >= 4;",
+            "return !document.getElementById('teach').hidden && document.querySelectorAll('#episode-table tbody tr').length >= 5 \
+               && document.getElementById('connection').textContent === 'connected';",
             WAIT,
         )
         .await
@@ -245,13 +427,174 @@ async fn teach_with_buttons_and_watch_learning(kind: BrowserKind) {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning_in_chromium() {
-    teach_with_buttons_and_watch_learning(BrowserKind::Chromium).await;
+async fn a_newcomer_goes_from_the_first_view_to_a_trace_and_learning_in_chromium() {
+    newcomer_path(BrowserKind::Chromium).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_teacher_creates_a_session_traces_with_buttons_and_watches_learning_in_firefox() {
-    teach_with_buttons_and_watch_learning(BrowserKind::Firefox).await;
+async fn a_newcomer_goes_from_the_first_view_to_a_trace_and_learning_in_firefox() {
+    newcomer_path(BrowserKind::Firefox).await;
+}
+
+/// Presses Enter on the focused element.
+async fn press_enter(browser: &Browser) {
+    browser.press_key("\u{E007}").await.expect("Enter");
+}
+
+/// Teaching by keyboard alone: Tab to each control, Enter to press it,
+/// arrows to choose and to command, letters to judge.
+async fn teach_by_keyboard_alone(kind: BrowserKind) {
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
+    let browser = Browser::start_with(BrowserOptions::desktop(kind))
+        .await
+        .expect("the browser starts");
+    browser
+        .open(&format!("{}/", server.base_url))
+        .await
+        .expect("open");
+    browser.wait_until_first_view(WAIT).await.expect("the first view");
+    // The task: Tab into the group, the arrow chooses the next one.
+    browser
+        .tab_to("input[name=world]:checked", 20)
+        .await
+        .expect("the tasks take the focus");
+    browser.press_key("\u{E014}").await.expect("right arrow");
+    let world = browser
+        .execute("return document.querySelector('input[name=world]:checked').value;", json!([]))
+        .await
+        .expect("chosen world");
+    assert_eq!(world, "t2", "the arrow chose the next task");
+    browser
+        .tab_to("input[name=language]:checked", 10)
+        .await
+        .expect("the languages take the focus");
+    browser
+        .tab_to("#advanced summary", 10)
+        .await
+        .expect("advanced takes the focus");
+    press_enter(&browser).await;
+    let open = browser
+        .execute("return document.getElementById('advanced').open;", json!([]))
+        .await
+        .expect("advanced");
+    assert_eq!(open, true, "Enter opens the advanced parameters");
+    browser
+        .tab_to("#epsilon", 10)
+        .await
+        .expect("the learner's parameters take the focus");
+    browser.tab_to("#create", 10).await.expect("the start button takes the focus");
+    press_enter(&browser).await;
+    browser
+        .wait_until(
+            "the teaching view",
+            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
+            WAIT,
+        )
+        .await
+        .expect("the session opens from the keyboard");
+
+    browser.tab_to("#start-trace", 20).await.expect("Trace takes the focus");
+    press_enter(&browser).await;
+    browser
+        .wait_until(
+            "the trace",
+            "return document.getElementById('phase').textContent === 'trace';",
+            WAIT,
+        )
+        .await
+        .expect("Enter starts the trace");
+    browser.press_key("\u{E013}").await.expect("up arrow");
+    robot_line_with(&browser, "forward", "the up arrow drives the robot forward").await;
+    browser.press_key("\u{E012}").await.expect("left arrow");
+    robot_line_with(&browser, "left", "the left arrow turns the robot left").await;
+    browser.press_key("g").await.expect("G");
+    browser
+        .wait_until(
+            "the good word heard",
+            "return [...document.querySelectorAll('#heard li')].some((li) => li.textContent.includes('good'));",
+            WAIT,
+        )
+        .await
+        .expect("G judges the robot good");
+    // Every control of the teaching view is on the Tab path: the mic (this
+    // English session has voice), the word buttons, the typed words.
+    for control in ["#mic", "#mic-toggle", "[data-action=right]", "[data-qualifier=bad]", "#say-text"] {
+        browser
+            .tab_to(control, 40)
+            .await
+            .unwrap_or_else(|error| panic!("{control} by keyboard: {error}"));
+    }
+    // Typed words, sent with Enter.
+    browser
+        .press_key("r")
+        .await
+        .expect("type");
+    for letter in "ight".chars() {
+        browser.press_key(&letter.to_string()).await.expect("type");
+    }
+    press_enter(&browser).await;
+    robot_line_with(&browser, "right", "the typed word turns the robot right").await;
+    browser.tab_to("#stop", 40).await.expect("Stop takes the focus");
+    press_enter(&browser).await;
+    browser
+        .wait_until(
+            "the trace listed",
+            "return document.querySelectorAll('#episode-table tbody tr').length >= 1 && document.getElementById('phase').textContent === 'idle';",
+            WAIT,
+        )
+        .await
+        .expect("Enter on Stop ends the trace");
+    browser.tab_to("#start-learn", 40).await.expect("Learn takes the focus");
+    press_enter(&browser).await;
+    browser
+        .wait_until(
+            "learning",
+            "return document.getElementById('phase').textContent === 'learn';",
+            WAIT,
+        )
+        .await
+        .expect("Enter starts learning");
+    browser.press_key("b").await.expect("B");
+    browser
+        .wait_until(
+            "the bad word heard",
+            "return [...document.querySelectorAll('#heard li')].some((li) => li.textContent.includes('bad'));",
+            WAIT,
+        )
+        .await
+        .expect("B judges the robot bad");
+    browser.tab_to("#stop", 40).await.expect("Stop takes the focus");
+    press_enter(&browser).await;
+    browser
+        .wait_until(
+            "two episodes",
+            "return document.querySelectorAll('#episode-table tbody tr').length >= 2 && document.getElementById('phase').textContent === 'idle';",
+            WAIT,
+        )
+        .await
+        .expect("learning stops");
+    // The replay, from the keyboard too.
+    browser.tab_to("button.replay", 60).await.expect("a replay button takes the focus");
+    press_enter(&browser).await;
+    browser
+        .wait_until(
+            "a replay",
+            "return document.getElementById('world-canvas').dataset.replay !== undefined;",
+            WAIT,
+        )
+        .await
+        .expect("Enter replays the episode");
+    assert_no_page_errors(&browser).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_teacher_teaches_by_keyboard_alone_in_chromium() {
+    teach_by_keyboard_alone(BrowserKind::Chromium).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_teacher_teaches_by_keyboard_alone_in_firefox() {
+    teach_by_keyboard_alone(BrowserKind::Firefox).await;
 }
 
 /// Fails if anything of the page sticks out of the window sideways, or the
@@ -292,14 +635,10 @@ async fn the_page_fits_a_tablet_upright_and_sideways() {
         .await
         .expect("open");
     browser
-        .wait_until(
-            "the world list",
-            "return document.getElementById('world').options.length >= 4;",
-            WAIT,
-        )
+        .wait_until_first_view(WAIT)
         .await
-        .expect("worlds load");
-    assert_fits_width(&browser, &["#create-form", "#create"]).await;
+        .expect("the first view");
+    assert_fits_width(&browser, &["#create-form", "#world-choices", "#create"]).await;
     create_session_on_page(&browser, &server, "ko").await;
     let teaching_view = [
         "#world-canvas",
@@ -443,6 +782,36 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
         .await
         .expect("the release's reset is answered");
 
+    // From the keyboard: Space held on the focused mic button talks while
+    // held, as the mouse did. Forward first, so a new "left" shows.
+    browser
+        .click("[data-action=forward]")
+        .await
+        .expect("forward");
+    robot_line_with(&browser, "forward", "the robot goes forward").await;
+    browser
+        .tab_to("#mic", 40)
+        .await
+        .expect("the mic button takes the focus");
+    browser
+        .hold_key(" ", Duration::from_millis(3500))
+        .await
+        .expect("hold Space on the mic button");
+    robot_line_with(
+        &browser,
+        "left",
+        "the robot turns left on the command spoken with Space held",
+    )
+    .await;
+    browser
+        .wait_until(
+            "the released utterance's last result",
+            "return document.getElementById('mic').dataset.finishing === undefined && document.getElementById('mic-label').textContent === 'hold to talk';",
+            WAIT,
+        )
+        .await
+        .expect("released, the mic stops listening");
+
     // "Keep listening": the stream stays open and the engine's endpointing
     // ends each utterance. Forward first, so a new "left" shows.
     browser
@@ -475,7 +844,7 @@ async fn a_server_with_an_admin_key_asks_for_it_on_the_page() {
     browser
         .wait_until(
             "the admin key field",
-            "return !document.getElementById('admin-key-label').hidden && document.getElementById('world').options.length >= 4;",
+            "return !document.getElementById('admin-key-label').hidden && document.querySelectorAll('input[name=world]').length >= 4;",
             WAIT,
         )
         .await
@@ -557,4 +926,87 @@ async fn the_page_says_when_words_were_heard_without_enough_confidence_to_apply(
         "the page names the guess {meant:?}: {shown}"
     );
     assert_no_page_errors(&browser).await;
+}
+
+/// A stand-in for a misconfigured reverse proxy in front of the server: it
+/// answers `GET /api/worlds` with an HTML error page, as nginx does when its
+/// upstream fails, and passes every other request through (one request per
+/// connection, so each is seen). Returns its base URL.
+async fn start_html_error_proxy(upstream: String) -> String {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("bind the proxy");
+    let addr = listener.local_addr().expect("proxy address");
+    tokio::spawn(async move {
+        while let Ok((mut client, _)) = listener.accept().await {
+            let upstream = upstream.clone();
+            tokio::spawn(async move {
+                let mut head = Vec::new();
+                let mut byte = [0u8; 1];
+                while !head.ends_with(b"\r\n\r\n") {
+                    match client.read(&mut byte).await {
+                        Ok(1) => head.push(byte[0]),
+                        _ => return,
+                    }
+                }
+                let text = String::from_utf8_lossy(&head).to_string();
+                if text.starts_with("GET /api/worlds ") {
+                    let page = "<html><head><title>502 Bad Gateway</title></head><body><center><h1>502 Bad Gateway</h1></center><hr><center>nginx</center></body></html>";
+                    let answer = format!(
+                        "HTTP/1.1 502 Bad Gateway\r\nContent-Type: text/html\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{page}",
+                        page.len()
+                    );
+                    let _ = client.write_all(answer.as_bytes()).await;
+                    return;
+                }
+                // One request per connection: the server closes after its answer.
+                let mut lines: Vec<&str> = text
+                    .trim_end()
+                    .split("\r\n")
+                    .filter(|line| !line.to_ascii_lowercase().starts_with("connection:"))
+                    .collect();
+                lines.push("Connection: close");
+                let rewritten = format!("{}\r\n\r\n", lines.join("\r\n"));
+                let Ok(mut server) = tokio::net::TcpStream::connect(&upstream).await else {
+                    return;
+                };
+                if server.write_all(rewritten.as_bytes()).await.is_ok() {
+                    let _ = tokio::io::copy_bidirectional(&mut client, &mut server).await;
+                }
+            });
+        }
+    });
+    format!("http://{addr}")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_error_page_that_is_not_json_is_shown_not_thrown() {
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
+    let proxy = start_html_error_proxy(server.addr().to_string()).await;
+    let browser = Browser::start(None).await.expect("chromium starts");
+    browser.open(&format!("{proxy}/")).await.expect("open");
+    let shown = browser
+        .wait_until(
+            "the error on the page",
+            "const e = document.getElementById('setup-error'); return e.hidden ? '' : e.textContent;",
+            WAIT,
+        )
+        .await
+        .expect("the page says what went wrong");
+    let shown = shown.as_str().unwrap_or_default();
+    assert!(shown.contains("502 Bad Gateway"), "{shown}");
+    assert!(!shown.contains('<'), "the HTML is read as words: {shown}");
+    let badge = text_content(&browser, "#connection").await;
+    assert_eq!(badge, "server error", "{badge}");
+    // Shown, not thrown: no page error, and nothing in the console but the
+    // browser's own line for the 502.
+    assert_no_error_banner(&browser).await;
+    let console = browser.console().await.expect("console");
+    let thrown: Vec<&Value> = console
+        .iter()
+        .filter(|e| e["level"] == "SEVERE")
+        .filter(|e| !e["message"].as_str().is_some_and(|m| m.contains("502")))
+        .collect();
+    assert!(thrown.is_empty(), "console errors: {thrown:?}");
 }

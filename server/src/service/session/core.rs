@@ -31,11 +31,11 @@ use crate::experiment::run::fnv1a;
 use crate::interpret::{Phase, Vocabulary};
 use crate::learn::{FeedbackTiming, Learner, TeachingEvent};
 use crate::service::clock::rfc3339_from_unix_ms;
-use crate::service::convert::{end_reason_name, state_rows, state_wires};
+use crate::service::convert::{end_reason_name, state_rows, state_wire, state_wires};
 use crate::service::error::ApiError;
 use crate::service::metrics::Metrics;
 use crate::service::params::SessionParams;
-use crate::service::wire::{EpisodeSummary, PolicyWire, SessionStatus};
+use crate::service::wire::{EpisodeSummary, PolicyWire, SessionStatus, StateWire};
 use crate::sim::World;
 use crate::store::{EpisodeEndRow, EpisodeStartRow, SessionRow, StepRow, StorageFault};
 
@@ -155,6 +155,13 @@ impl SessionCore {
         PolicyWire {
             states: state_wires(&self.learner),
         }
+    }
+
+    /// One state with its Q-values, if the learner has made it: what a page
+    /// showing the robot's current state needs, without every other state.
+    pub(crate) fn state(&self, state_id: u64) -> Option<StateWire> {
+        let state = usize::try_from(state_id).ok()?;
+        (state < self.learner.states.len()).then(|| state_wire(&self.learner, state))
     }
 
     /// Starts an episode: refused while one runs, and while the storage

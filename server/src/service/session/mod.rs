@@ -44,7 +44,7 @@ use crate::interpret::HeardWord;
 use crate::learn::Action;
 use crate::service::error::ApiError;
 use crate::service::wire::{
-    EpisodeSummary, InterpretationWire, PolicyWire, ServerMessage, SessionStatus,
+    EpisodeSummary, InterpretationWire, PolicyWire, ServerMessage, SessionStatus, StateWire,
 };
 use crate::store::WriterHandle;
 
@@ -152,6 +152,13 @@ pub enum SessionCommand {
     },
     /// The states and Q-values.
     Policy(oneshot::Sender<PolicyWire>),
+    /// One state and its Q-values, or None if there is no such state.
+    State {
+        /// The state's id.
+        state_id: u64,
+        /// The state, if the learner has it.
+        reply: oneshot::Sender<Option<StateWire>>,
+    },
 }
 
 /// A handle on a running session task; cheap to clone.

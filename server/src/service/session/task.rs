@@ -132,6 +132,9 @@ impl SessionTask {
             SessionCommand::Policy(reply) => {
                 let _ = reply.send(self.core.policy());
             }
+            SessionCommand::State { state_id, reply } => {
+                let _ = reply.send(self.core.state(state_id));
+            }
             SessionCommand::StartEpisode {
                 mode,
                 speed,
