@@ -347,9 +347,27 @@ impl Browser {
     /// Presses Tab until the element matching `selector` has the focus, at
     /// most `most` times; returns what had the focus on the way, in order.
     pub async fn tab_to(&self, selector: &str, most: usize) -> anyhow::Result<Vec<String>> {
+        self.move_focus_to(selector, most, false).await
+    }
+
+    /// [`Browser::tab_to`] backwards, with Shift+Tab.
+    pub async fn tab_back_to(&self, selector: &str, most: usize) -> anyhow::Result<Vec<String>> {
+        self.move_focus_to(selector, most, true).await
+    }
+
+    async fn move_focus_to(
+        &self,
+        selector: &str,
+        most: usize,
+        backwards: bool,
+    ) -> anyhow::Result<Vec<String>> {
         let mut path = Vec::new();
         for _ in 0..most {
-            self.press_key("\u{E004}").await?;
+            if backwards {
+                self.press_chord("\u{E008}", "\u{E004}").await?;
+            } else {
+                self.press_key("\u{E004}").await?;
+            }
             path.push(self.focused().await?);
             let there = self
                 .execute(
@@ -361,7 +379,26 @@ impl Browser {
                 return Ok(path);
             }
         }
-        bail!("{selector} took no focus in {most} presses of Tab; the focus went {path:?}")
+        bail!("{selector} took no focus in {most} presses of Tab (backwards: {backwards}); the focus went {path:?}")
+    }
+
+    /// Presses `key` with `modifier` held (Shift is `"\u{E008}"`).
+    pub async fn press_chord(&self, modifier: &str, key: &str) -> anyhow::Result<()> {
+        let actions = json!({"actions": [{
+            "type": "key",
+            "id": "keyboard",
+            "actions": [
+                {"type": "keyDown", "value": modifier},
+                {"type": "keyDown", "value": key},
+                {"type": "keyUp", "value": key},
+                {"type": "keyUp", "value": modifier},
+            ],
+        }]});
+        self.command(reqwest::Method::POST, "/actions", actions)
+            .await?;
+        self.command(reqwest::Method::DELETE, "/actions", Value::Null)
+            .await
+            .map(|_| ())
     }
 
     /// Holds one key down for `hold`, then releases it, on the focused element.

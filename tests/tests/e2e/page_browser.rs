@@ -534,7 +534,12 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
     }
     press_enter(&browser).await;
     robot_line_with(&browser, "right", "the typed word turns the robot right").await;
-    browser.tab_to("#stop", 40).await.expect("Stop takes the focus");
+    // Back with Shift+Tab: past the page's end, headless Firefox keeps the
+    // focus in its own window frame once it wraps around.
+    browser
+        .tab_back_to("#stop", 40)
+        .await
+        .expect("Stop takes the focus");
     press_enter(&browser).await;
     browser
         .wait_until(
@@ -544,7 +549,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         )
         .await
         .expect("Enter on Stop ends the trace");
-    browser.tab_to("#start-learn", 40).await.expect("Learn takes the focus");
+    browser
+        .tab_back_to("#start-learn", 40)
+        .await
+        .expect("Learn takes the focus");
     press_enter(&browser).await;
     browser
         .wait_until(
