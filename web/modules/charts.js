@@ -45,10 +45,15 @@ export function drawQValues(canvas, q) {
   if (!q) return;
   const entries = ['forward', 'backward', 'left', 'right'].map((a) => [a, q[a]]);
   const extent = Math.max(1, ...entries.map(([, value]) => Math.abs(value)));
-  const zero = canvas.width / 2;
+  // Bars to the right of the labels, around a zero in the middle of what is left.
+  const labelWidth = 120;
+  const half = (canvas.width - labelWidth) / 2 - 6;
+  const zero = labelWidth + half;
+  ctx.fillStyle = '#bbb';
+  ctx.fillRect(zero, 4, 1, canvas.height - 8);
   entries.forEach(([action, value], i) => {
     const y = 8 + i * 27;
-    const w = (value / extent) * (canvas.width / 2 - 70);
+    const w = (value / extent) * half;
     ctx.fillStyle = value >= 0 ? '#66bb6a' : '#ef5350';
     ctx.fillRect(w >= 0 ? zero : zero + w, y, Math.abs(w), 18);
     ctx.fillStyle = '#333';

@@ -73,7 +73,7 @@ function renderWorldChoices(worlds, robotShape) {
     const line = document.createElement('span');
     line.className = 'world-line';
     line.textContent = world.description || 'Reach the green goal from the start.';
-    label.append(input, canvas, name, line);
+    label.append(input, name, canvas, line);
     container.append(label);
     drawWorldPreview(canvas, world, robotShape);
   });

@@ -163,7 +163,10 @@ async fn mark_interrupted_episodes(writer: &WriterHandle) -> anyhow::Result<()> 
 pub fn router(state: AppState) -> Router {
     let mut router = Router::new();
     for file in routes::PAGE_FILES {
-        router = router.route(file.path, get(move || async move { routes::page_file_answer(file) }));
+        router = router.route(
+            file.path,
+            get(move || async move { routes::page_file_answer(file) }),
+        );
     }
     router
         .route("/api/vocabularies/{language}", get(routes::get_vocabulary))

@@ -58,20 +58,72 @@ const CSS: &str = "text/css; charset=utf-8";
 /// Every file of the teaching page: the one list the router serves them
 /// from, so a module added to `web/` is served by adding its line here.
 pub const PAGE_FILES: &[PageFile] = &[
-    PageFile { path: "/", content_type: HTML, text: include_str!("../../../web/index.html") },
-    PageFile { path: "/style.css", content_type: CSS, text: include_str!("../../../web/style.css") },
-    PageFile { path: "/app.js", content_type: JAVASCRIPT, text: include_str!("../../../web/app.js") },
+    PageFile {
+        path: "/",
+        content_type: HTML,
+        text: include_str!("../../../web/index.html"),
+    },
+    PageFile {
+        path: "/style.css",
+        content_type: CSS,
+        text: include_str!("../../../web/style.css"),
+    },
+    PageFile {
+        path: "/app.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/app.js"),
+    },
     // The AudioWorklet that downsamples the microphone to 16 kHz.
-    PageFile { path: "/mic-worklet.js", content_type: JAVASCRIPT, text: include_str!("../../../web/mic-worklet.js") },
-    PageFile { path: "/modules/api.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/api.js") },
-    PageFile { path: "/modules/first-view.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/first-view.js") },
-    PageFile { path: "/modules/socket.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/socket.js") },
-    PageFile { path: "/modules/canvas.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/canvas.js") },
-    PageFile { path: "/modules/charts.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/charts.js") },
-    PageFile { path: "/modules/mic.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/mic.js") },
-    PageFile { path: "/modules/controls.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/controls.js") },
-    PageFile { path: "/modules/trail.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/trail.js") },
-    PageFile { path: "/modules/describe.js", content_type: JAVASCRIPT, text: include_str!("../../../web/modules/describe.js") },
+    PageFile {
+        path: "/mic-worklet.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/mic-worklet.js"),
+    },
+    PageFile {
+        path: "/modules/api.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/api.js"),
+    },
+    PageFile {
+        path: "/modules/first-view.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/first-view.js"),
+    },
+    PageFile {
+        path: "/modules/socket.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/socket.js"),
+    },
+    PageFile {
+        path: "/modules/canvas.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/canvas.js"),
+    },
+    PageFile {
+        path: "/modules/charts.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/charts.js"),
+    },
+    PageFile {
+        path: "/modules/mic.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/mic.js"),
+    },
+    PageFile {
+        path: "/modules/controls.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/controls.js"),
+    },
+    PageFile {
+        path: "/modules/trail.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/trail.js"),
+    },
+    PageFile {
+        path: "/modules/describe.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/describe.js"),
+    },
 ];
 
 /// Serves one [`PAGE_FILES`] entry.

@@ -143,6 +143,7 @@ fn answered(entry: &Value) -> (String, String, u64) {
         ["", "api", "sessions", _, "episodes", _, "steps"] => {
             "/api/sessions/{id}/episodes/{n}/steps".to_string()
         }
+        ["", "api", "sessions", _, "states", _] => "/api/sessions/{id}/states/{state}".to_string(),
         ["", "api", "sessions", _, route] => format!("/api/sessions/{{id}}/{route}"),
         ["", "api", "vocabularies", _] => "/api/vocabularies/{language}".to_string(),
         _ => path,

@@ -73,10 +73,16 @@ async fn the_page_and_every_module_it_imports_are_served_with_their_types() {
         "/modules/controls.js",
         "/modules/first-view.js",
     ] {
-        assert!(served.iter().any(|path| path == module), "{module} is not imported: {served:?}");
+        assert!(
+            served.iter().any(|path| path == module),
+            "{module} is not imported: {served:?}"
+        );
     }
     let (_, mic) = fetch("/modules/mic.js".into()).await;
-    assert!(mic.contains("/listen?token="), "the microphone streams to /listen");
+    assert!(
+        mic.contains("/listen?token="),
+        "the microphone streams to /listen"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -88,23 +94,45 @@ async fn the_server_says_its_languages_with_their_voice_its_robot_and_its_limits
         .await
         .expect("the server's description");
     let languages = answer["languages"].as_array().expect("languages");
-    let codes: Vec<&str> = languages.iter().filter_map(|l| l["code"].as_str()).collect();
+    let codes: Vec<&str> = languages
+        .iter()
+        .filter_map(|l| l["code"].as_str())
+        .collect();
     assert_eq!(codes, ["en", "es", "ko"], "{answer}");
     for language in languages {
         let code = language["code"].as_str().expect("code");
-        assert!(language["name"].as_str().is_some_and(|n| !n.is_empty()), "{language}");
+        assert!(
+            language["name"].as_str().is_some_and(|n| !n.is_empty()),
+            "{language}"
+        );
         // The same voice a session in that language reports.
         let session = client
             .create_session(json!({"world": "t1", "language": code}))
             .await
             .expect("session");
         let status = client.status(&session).await.expect("status");
-        assert_eq!(language["voice"], status["voice"], "{code}: {language} vs {status}");
+        assert_eq!(
+            language["voice"], status["voice"],
+            "{code}: {language} vs {status}"
+        );
     }
     assert_eq!(answer["robot"]["laser_beams"], 180, "{answer}");
-    assert_eq!(answer["robot"]["laser_field_of_view_deg"], 180.0, "{answer}");
-    assert!(answer["robot"]["length_m"].as_f64().is_some_and(|l| (l - 0.44).abs() < 1e-6), "{answer}");
-    assert!(answer["robot"]["width_m"].as_f64().is_some_and(|w| (w - 0.38).abs() < 1e-6), "{answer}");
+    assert_eq!(
+        answer["robot"]["laser_field_of_view_deg"], 180.0,
+        "{answer}"
+    );
+    assert!(
+        answer["robot"]["length_m"]
+            .as_f64()
+            .is_some_and(|l| (l - 0.44).abs() < 1e-6),
+        "{answer}"
+    );
+    assert!(
+        answer["robot"]["width_m"]
+            .as_f64()
+            .is_some_and(|w| (w - 0.38).abs() < 1e-6),
+        "{answer}"
+    );
     assert_eq!(answer["limits"]["max_episode_steps"], 100_000, "{answer}");
     assert_eq!(answer["admin_key_required"], false, "{answer}");
 
@@ -112,10 +140,19 @@ async fn the_server_says_its_languages_with_their_voice_its_robot_and_its_limits
     let session = client.create_english_session().await.expect("session");
     let path = format!("/api/sessions/{}/episodes", session.id);
     let trace = client
-        .expect(reqwest::Method::POST, &path, Some(&session.token), Some(json!({"mode": "trace"})), 201)
+        .expect(
+            reqwest::Method::POST,
+            &path,
+            Some(&session.token),
+            Some(json!({"mode": "trace"})),
+            201,
+        )
         .await
         .expect("a trace without max_steps");
-    assert_eq!(trace["max_steps"], answer["limits"]["default_max_steps"]["trace"], "{trace}");
+    assert_eq!(
+        trace["max_steps"], answer["limits"]["default_max_steps"]["trace"],
+        "{trace}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

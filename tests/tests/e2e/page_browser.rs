@@ -190,13 +190,18 @@ async fn check_the_first_view(browser: &Browser, server: &TestServer) {
         let tag = tag.as_str().unwrap_or_default();
         match language["voice"].as_str() {
             Some(engine) => assert!(tag.contains(engine), "{code}: {tag:?} names {engine}"),
-            None => assert!(tag.contains("no voice"), "{code}: {tag:?} says it has no voice"),
+            None => assert!(
+                tag.contains("no voice"),
+                "{code}: {tag:?} says it has no voice"
+            ),
         }
     }
     // The three steps, in the chosen language's words.
     let steps = text_content(browser, "#how-steps").await;
     assert!(
-        steps.as_str().is_some_and(|t| t.contains("Trace") && t.contains("Learn") && t.contains("Evaluate")),
+        steps
+            .as_str()
+            .is_some_and(|t| t.contains("Trace") && t.contains("Learn") && t.contains("Evaluate")),
         "{steps}"
     );
 }
@@ -211,7 +216,11 @@ async fn fetched_urls(browser: &Browser) -> Vec<String> {
         .await
         .expect("resource timing")
         .as_array()
-        .map(|urls| urls.iter().filter_map(|u| u.as_str().map(str::to_string)).collect())
+        .map(|urls| {
+            urls.iter()
+                .filter_map(|u| u.as_str().map(str::to_string))
+                .collect()
+        })
         .unwrap_or_default()
 }
 
@@ -229,13 +238,22 @@ async fn newcomer_path(kind: BrowserKind) {
         .expect("open");
     check_the_first_view(&browser, &server).await;
     let resume_hidden = browser
-        .execute("return document.getElementById('resume').hidden;", json!([]))
+        .execute(
+            "return document.getElementById('resume').hidden;",
+            json!([]),
+        )
         .await
         .expect("resume list");
-    assert_eq!(resume_hidden, true, "a new browser has no sessions to resume");
+    assert_eq!(
+        resume_hidden, true,
+        "a new browser has no sessions to resume"
+    );
     assert_accessible(&browser, "the first view").await;
     // The learner's parameters wait under "advanced".
-    browser.click("#advanced summary").await.expect("open advanced");
+    browser
+        .click("#advanced summary")
+        .await
+        .expect("open advanced");
     assert_accessible(&browser, "the first view with advanced open").await;
 
     browser
@@ -247,7 +265,10 @@ async fn newcomer_path(kind: BrowserKind) {
         .await
         .expect("choose Spanish");
     let said = text_content(&browser, "#language-voice").await;
-    assert!(said.as_str().is_some_and(|t| t.contains("Español")), "{said}");
+    assert!(
+        said.as_str().is_some_and(|t| t.contains("Español")),
+        "{said}"
+    );
     let goal_word = text_content(&browser, "#how-goal").await;
     assert_ne!(goal_word, "goal", "the steps name the Spanish goal word");
     browser.click("#create").await.expect("start teaching");
@@ -306,7 +327,10 @@ async fn newcomer_path(kind: BrowserKind) {
     stop_and_see_the_trace_listed(&browser).await;
     // Said politely to screen readers: how the trace ended.
     let announced = text_content(&browser, "#announcer").await;
-    assert!(announced.as_str().is_some_and(|t| t.contains("Episode 1")), "{announced}");
+    assert!(
+        announced.as_str().is_some_and(|t| t.contains("Episode 1")),
+        "{announced}"
+    );
 
     // Learning live at 1x: the Q-values of the current state come one state
     // at a time, never as the whole policy.
@@ -391,7 +415,10 @@ async fn newcomer_path(kind: BrowserKind) {
     // Back to the first view: the session is in the list to resume, and
     // its link resumes it.
     let id = browser
-        .execute("return location.hash.match(/session=([\\w-]+)/)[1];", json!([]))
+        .execute(
+            "return location.hash.match(/session=([\\w-]+)/)[1];",
+            json!([]),
+        )
         .await
         .expect("the session id");
     let id = id.as_str().expect("id").to_string();
@@ -406,7 +433,9 @@ async fn newcomer_path(kind: BrowserKind) {
         .expect("the first view lists the session");
     let entry = text_content(&browser, &format!("#resume-list li[data-session=\"{id}\"]")).await;
     assert!(
-        entry.as_str().is_some_and(|t| t.contains("t1") && t.contains("Español") && t.contains("5 episodes")),
+        entry
+            .as_str()
+            .is_some_and(|t| t.contains("t1") && t.contains("Español") && t.contains("5 episodes")),
         "{entry}"
     );
     assert_accessible(&browser, "the first view with a session to resume").await;
@@ -452,7 +481,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .open(&format!("{}/", server.base_url))
         .await
         .expect("open");
-    browser.wait_until_first_view(WAIT).await.expect("the first view");
+    browser
+        .wait_until_first_view(WAIT)
+        .await
+        .expect("the first view");
     // The task: Tab into the group, the arrow chooses the next one.
     browser
         .tab_to("input[name=world]:checked", 20)
@@ -460,7 +492,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .expect("the tasks take the focus");
     browser.press_key("\u{E014}").await.expect("right arrow");
     let world = browser
-        .execute("return document.querySelector('input[name=world]:checked').value;", json!([]))
+        .execute(
+            "return document.querySelector('input[name=world]:checked').value;",
+            json!([]),
+        )
         .await
         .expect("chosen world");
     assert_eq!(world, "t2", "the arrow chose the next task");
@@ -474,7 +509,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .expect("advanced takes the focus");
     press_enter(&browser).await;
     let open = browser
-        .execute("return document.getElementById('advanced').open;", json!([]))
+        .execute(
+            "return document.getElementById('advanced').open;",
+            json!([]),
+        )
         .await
         .expect("advanced");
     assert_eq!(open, true, "Enter opens the advanced parameters");
@@ -482,7 +520,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .tab_to("#epsilon", 10)
         .await
         .expect("the learner's parameters take the focus");
-    browser.tab_to("#create", 10).await.expect("the start button takes the focus");
+    browser
+        .tab_to("#create", 10)
+        .await
+        .expect("the start button takes the focus");
     press_enter(&browser).await;
     browser
         .wait_until(
@@ -493,7 +534,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .await
         .expect("the session opens from the keyboard");
 
-    browser.tab_to("#start-trace", 20).await.expect("Trace takes the focus");
+    browser
+        .tab_to("#start-trace", 20)
+        .await
+        .expect("Trace takes the focus");
     press_enter(&browser).await;
     browser
         .wait_until(
@@ -518,17 +562,20 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .expect("G judges the robot good");
     // Every control of the teaching view is on the Tab path: the mic (this
     // English session has voice), the word buttons, the typed words.
-    for control in ["#mic", "#mic-toggle", "[data-action=right]", "[data-qualifier=bad]", "#say-text"] {
+    for control in [
+        "#mic",
+        "#mic-toggle",
+        "[data-action=right]",
+        "[data-qualifier=bad]",
+        "#say-text",
+    ] {
         browser
             .tab_to(control, 40)
             .await
             .unwrap_or_else(|error| panic!("{control} by keyboard: {error}"));
     }
     // Typed words, sent with Enter.
-    browser
-        .press_key("r")
-        .await
-        .expect("type");
+    browser.press_key("r").await.expect("type");
     for letter in "ight".chars() {
         browser.press_key(&letter.to_string()).await.expect("type");
     }
@@ -571,7 +618,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         )
         .await
         .expect("B judges the robot bad");
-    browser.tab_to("#stop", 40).await.expect("Stop takes the focus");
+    browser
+        .tab_to("#stop", 40)
+        .await
+        .expect("Stop takes the focus");
     press_enter(&browser).await;
     browser
         .wait_until(
@@ -582,7 +632,10 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .await
         .expect("learning stops");
     // The replay, from the keyboard too.
-    browser.tab_to("button.replay", 60).await.expect("a replay button takes the focus");
+    browser
+        .tab_to("button.replay", 60)
+        .await
+        .expect("a replay button takes the focus");
     press_enter(&browser).await;
     browser
         .wait_until(

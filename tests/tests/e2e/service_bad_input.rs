@@ -18,6 +18,7 @@ use std::time::Duration;
 
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
+use teachbot::service::routes::PAGE_FILES;
 use teachbot_e2e::server::{TestServer, TestSession};
 use teachbot_e2e::workspace_root;
 use tokio::net::TcpStream;
@@ -26,16 +27,14 @@ use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
 const WAIT: Duration = Duration::from_secs(30);
 
-/// Every (method, route) this file sends bad input to, as the OpenAPI
-/// document and the router spell them.
-const COVERED_ROUTES: [(&str, &str); 20] = [
-    ("GET", "/"),
-    ("GET", "/app.js"),
-    ("GET", "/mic-worklet.js"),
-    ("GET", "/style.css"),
+/// Every (method, API route) this file sends bad input to, as the OpenAPI
+/// document and the router spell them; the page's files (GET only) come
+/// from the server's own table, `routes::PAGE_FILES`.
+const COVERED_API_ROUTES: [(&str, &str); 18] = [
     ("GET", "/healthz"),
     ("GET", "/metrics"),
     ("GET", "/api/openapi.json"),
+    ("GET", "/api/server"),
     ("GET", "/api/worlds"),
     ("GET", "/api/vocabularies/{language}"),
     ("POST", "/api/sessions"),
@@ -45,23 +44,34 @@ const COVERED_ROUTES: [(&str, &str); 20] = [
     ("POST", "/api/sessions/{id}/episodes/current/stop"),
     ("GET", "/api/sessions/{id}/episodes/{n}/steps"),
     ("GET", "/api/sessions/{id}/policy"),
+    ("GET", "/api/sessions/{id}/states/{state}"),
     ("POST", "/api/sessions/{id}/utterances"),
     ("GET", "/api/sessions/{id}/ws"),
     ("GET", "/api/sessions/{id}/listen"),
     ("POST", "/api/sessions/{id}/audio"),
 ];
 
+/// Every (method, route) this file covers: the API routes and the page's files.
+fn covered_routes() -> BTreeSet<(String, String)> {
+    COVERED_API_ROUTES
+        .iter()
+        .map(|(method, path)| (method.to_string(), path.to_string()))
+        .chain(
+            PAGE_FILES
+                .iter()
+                .map(|file| ("GET".to_string(), file.path.to_string())),
+        )
+        .collect()
+}
+
 /// Routes of the router that the OpenAPI document leaves out on purpose:
-/// the page's files, the Prometheus text and the document itself. They take
-/// no input but their method, query and body.
-const UNDOCUMENTED_ROUTES: [&str; 6] = [
-    "/",
-    "/app.js",
-    "/mic-worklet.js",
-    "/style.css",
-    "/metrics",
-    "/api/openapi.json",
-];
+/// the Prometheus text and the document itself (and the page's files).
+/// They take no input but their method, query and body.
+const UNDOCUMENTED_API_ROUTES: [&str; 2] = ["/metrics", "/api/openapi.json"];
+
+fn is_documented(path: &str) -> bool {
+    !UNDOCUMENTED_API_ROUTES.contains(&path) && !PAGE_FILES.iter().any(|file| file.path == path)
+}
 
 /// The methods probed on every route; each one a route does not serve must
 /// be a JSON 405.
@@ -83,14 +93,22 @@ const LISTEN_FRAME_LIMIT_BYTES: usize = 1 << 20;
 fn router_routes() -> BTreeSet<String> {
     let source = std::fs::read_to_string(workspace_root().join("server/src/service/mod.rs"))
         .expect("the router's source");
+    // Each `.route("...")` with its path written out, and the page's files,
+    // which the router routes from their table in a loop.
+    assert!(
+        source.contains("for file in routes::PAGE_FILES"),
+        "the router no longer serves the page from routes::PAGE_FILES"
+    );
     source
         .split(".route(")
         .skip(1)
         .filter_map(|call| {
-            let start = call.find('"')? + 1;
-            let length = call[start..].find('"')?;
-            Some(call[start..start + length].to_string())
+            let argument = call.trim_start();
+            let rest = argument.strip_prefix('"')?;
+            let length = rest.find('"')?;
+            Some(rest[..length].to_string())
         })
+        .chain(PAGE_FILES.iter().map(|file| file.path.to_string()))
         .collect()
 }
 
@@ -494,13 +512,10 @@ async fn every_route_of_the_server_is_covered() {
             documented.insert((method.to_uppercase(), path.clone()));
         }
     }
-    let covered: BTreeSet<(String, String)> = COVERED_ROUTES
-        .iter()
-        .map(|(method, path)| (method.to_string(), path.to_string()))
-        .collect();
+    let covered = covered_routes();
     let covered_documented: BTreeSet<(String, String)> = covered
         .iter()
-        .filter(|(_, path)| !UNDOCUMENTED_ROUTES.contains(&path.as_str()))
+        .filter(|(_, path)| is_documented(path))
         .cloned()
         .collect();
     assert_eq!(
@@ -522,6 +537,7 @@ async fn every_route_of_the_server_is_covered() {
         let concrete = path
             .replace("{id}", "some-session")
             .replace("{n}", "1")
+            .replace("{state}", "0")
             .replace("{language}", "es");
         for method in METHODS {
             if covered.contains(&(method.to_string(), path.clone())) {
@@ -685,6 +701,7 @@ async fn http_barrage(barrage: &mut Barrage, a: &TestSession, b: &TestSession) {
         ("POST", format!("{session}/episodes/current/stop"), None),
         ("GET", format!("{session}/episodes/1/steps"), None),
         ("GET", format!("{session}/policy"), None),
+        ("GET", format!("{session}/states/0"), None),
         (
             "POST",
             format!("{session}/utterances"),
@@ -786,6 +803,7 @@ async fn http_barrage(barrage: &mut Barrage, a: &TestSession, b: &TestSession) {
             ("GET", "/episodes"),
             ("GET", "/episodes/1/steps"),
             ("GET", "/policy"),
+            ("GET", "/states/0"),
             ("POST", "/episodes/current/stop"),
             ("GET", "/ws"),
             ("GET", "/listen"),
@@ -854,6 +872,30 @@ async fn http_barrage(barrage: &mut Barrage, a: &TestSession, b: &TestSession) {
                 &format!("steps of episode {number}"),
                 "GET",
                 &format!("{session}/episodes/{number}/steps"),
+                token,
+                None,
+                Expect::Error(status, Some(code)),
+            )
+            .await;
+    }
+    // Session a has learned a few states, never a million.
+    for (state, status, code) in [
+        ("1000000", 404, "not_found"),
+        ("18446744073709551615", 404, "not_found"),
+        ("18446744073709551616", 400, "invalid_state_id"),
+        ("-1", 400, "invalid_state_id"),
+        ("1.0", 400, "invalid_state_id"),
+        ("1e3", 400, "invalid_state_id"),
+        ("0x1", 400, "invalid_state_id"),
+        ("%201", 400, "invalid_state_id"),
+        ("current", 400, "invalid_state_id"),
+        ("%FF", 400, "invalid_path"),
+    ] {
+        barrage
+            .json(
+                &format!("state {state}"),
+                "GET",
+                &format!("{session}/states/{state}"),
                 token,
                 None,
                 Expect::Error(status, Some(code)),
@@ -1031,21 +1073,22 @@ async fn http_barrage(barrage: &mut Barrage, a: &TestSession, b: &TestSession) {
 
     // Bodies and query strings where none belong: ignored, but answered,
     // the connection kept even when the body is over any limit.
-    let read_only_routes = [
-        "/".to_string(),
-        "/app.js".to_string(),
-        "/mic-worklet.js".to_string(),
-        "/style.css".to_string(),
-        "/healthz".to_string(),
-        "/metrics".to_string(),
-        "/api/openapi.json".to_string(),
-        "/api/worlds".to_string(),
-        "/api/vocabularies/es".to_string(),
-        session.clone(),
-        format!("{session}/episodes"),
-        format!("{session}/episodes/1/steps"),
-        format!("{session}/policy"),
-    ];
+    let page_files = PAGE_FILES.iter().map(|file| file.path.to_string());
+    let read_only_routes: Vec<String> = page_files
+        .chain([
+            "/healthz".to_string(),
+            "/metrics".to_string(),
+            "/api/openapi.json".to_string(),
+            "/api/server".to_string(),
+            "/api/worlds".to_string(),
+            "/api/vocabularies/es".to_string(),
+            session.clone(),
+            format!("{session}/episodes"),
+            format!("{session}/episodes/1/steps"),
+            format!("{session}/policy"),
+            format!("{session}/states/0"),
+        ])
+        .collect();
     for path in &read_only_routes {
         for (what, bytes) in [
             ("a JSON body", b"{\"world\": \"t9\"}".to_vec()),
