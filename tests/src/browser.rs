@@ -384,7 +384,7 @@ impl Browser {
 
     /// Presses `key` with `modifier` held (Shift is `"\u{E008}"`).
     pub async fn press_chord(&self, modifier: &str, key: &str) -> anyhow::Result<()> {
-        let actions = json!({"actions": [{
+        self.perform(json!([{
             "type": "key",
             "id": "keyboard",
             "actions": [
@@ -393,17 +393,13 @@ impl Browser {
                 {"type": "keyUp", "value": key},
                 {"type": "keyUp", "value": modifier},
             ],
-        }]});
-        self.command(reqwest::Method::POST, "/actions", actions)
-            .await?;
-        self.command(reqwest::Method::DELETE, "/actions", Value::Null)
-            .await
-            .map(|_| ())
+        }]))
+        .await
     }
 
     /// Holds one key down for `hold`, then releases it, on the focused element.
     pub async fn hold_key(&self, key: &str, hold: Duration) -> anyhow::Result<()> {
-        let actions = json!({"actions": [{
+        self.perform(json!([{
             "type": "key",
             "id": "keyboard",
             "actions": [
@@ -411,9 +407,19 @@ impl Browser {
                 {"type": "pause", "duration": hold.as_millis() as u64},
                 {"type": "keyUp", "value": key},
             ],
-        }]});
-        self.command(reqwest::Method::POST, "/actions", actions)
-            .await?;
+        }]))
+        .await
+    }
+
+    /// Performs WebDriver input `sources` (keys, a pointer), then releases
+    /// whatever they left pressed.
+    async fn perform(&self, sources: Value) -> anyhow::Result<()> {
+        self.command(
+            reqwest::Method::POST,
+            "/actions",
+            json!({ "actions": sources }),
+        )
+        .await?;
         self.command(reqwest::Method::DELETE, "/actions", Value::Null)
             .await
             .map(|_| ())
@@ -490,16 +496,12 @@ impl Browser {
     /// Presses and releases one key on the focused element; `key` is a
     /// character or a WebDriver key code (`"\u{E014}"` is the right arrow).
     pub async fn press_key(&self, key: &str) -> anyhow::Result<()> {
-        let actions = json!({"actions": [{
+        self.perform(json!([{
             "type": "key",
             "id": "keyboard",
             "actions": [{"type": "keyDown", "value": key}, {"type": "keyUp", "value": key}],
-        }]});
-        self.command(reqwest::Method::POST, "/actions", actions)
-            .await?;
-        self.command(reqwest::Method::DELETE, "/actions", Value::Null)
-            .await
-            .map(|_| ())
+        }]))
+        .await
     }
 
     /// Presses the mouse on the first element matching `selector`, holds it
@@ -507,7 +509,7 @@ impl Browser {
     /// events, as a person holds a push-to-talk button.
     pub async fn press_and_hold(&self, selector: &str, hold: Duration) -> anyhow::Result<()> {
         let id = self.element_id(selector).await?;
-        let actions = json!({"actions": [{
+        self.perform(json!([{
             "type": "pointer",
             "id": "mouse",
             "parameters": {"pointerType": "mouse"},
@@ -517,12 +519,8 @@ impl Browser {
                 {"type": "pause", "duration": hold.as_millis() as u64},
                 {"type": "pointerUp", "button": 0},
             ],
-        }]});
-        self.command(reqwest::Method::POST, "/actions", actions)
-            .await?;
-        self.command(reqwest::Method::DELETE, "/actions", Value::Null)
-            .await
-            .map(|_| ())
+        }]))
+        .await
     }
 
     /// Waits until `script` returns something truthy, and returns it.

@@ -49,17 +49,32 @@ export function preferredLanguage(languages, browserLanguages) {
   return languages.length ? languages[0].code : null;
 }
 
+/** A `<label class=className>` holding a radio button of group `name`. */
+function radioChoice(className, name, value, checked) {
+  const label = document.createElement('label');
+  label.className = className;
+  const input = document.createElement('input');
+  input.type = 'radio';
+  input.name = name;
+  input.value = value;
+  input.checked = checked;
+  label.append(input);
+  return label;
+}
+
+/** A `<span>` of `className` saying `text`. */
+function span(className, text) {
+  const element = document.createElement('span');
+  if (className) element.className = className;
+  element.textContent = text;
+  return element;
+}
+
 function renderWorldChoices(worlds, robotShape) {
   const container = $('world-choices');
   container.replaceChildren();
   worlds.forEach((world, index) => {
-    const label = document.createElement('label');
-    label.className = 'world-choice';
-    const input = document.createElement('input');
-    input.type = 'radio';
-    input.name = 'world';
-    input.value = world.name;
-    input.checked = index === 0;
+    const label = radioChoice('world-choice', 'world', world.name, index === 0);
     const canvas = document.createElement('canvas');
     canvas.width = 220;
     canvas.height = 130;
@@ -67,13 +82,11 @@ function renderWorldChoices(worlds, robotShape) {
     canvas.dataset.world = world.name;
     // Drawn for the eye; the words beside it say the same for everyone.
     canvas.setAttribute('aria-hidden', 'true');
-    const name = document.createElement('span');
-    name.className = 'world-name';
-    name.textContent = world.name;
-    const line = document.createElement('span');
-    line.className = 'world-line';
-    line.textContent = world.description || 'Reach the green goal from the start.';
-    label.append(input, name, canvas, line);
+    label.append(
+      span('world-name', world.name),
+      canvas,
+      span('world-line', world.description || 'Reach the green goal from the start.'),
+    );
     container.append(label);
     drawWorldPreview(canvas, world, robotShape);
   });
@@ -83,20 +96,13 @@ function renderLanguageChoices(languages, chosen) {
   const container = $('language-choices');
   container.replaceChildren();
   for (const language of languages) {
-    const label = document.createElement('label');
-    label.className = 'language-choice';
-    const input = document.createElement('input');
-    input.type = 'radio';
-    input.name = 'language';
-    input.value = language.code;
-    input.checked = language.code === chosen;
-    const name = document.createElement('span');
-    name.textContent = language.name;
-    const voice = document.createElement('span');
-    voice.className = language.voice ? 'voice-tag has-voice' : 'voice-tag no-voice';
+    const label = radioChoice('language-choice', 'language', language.code, language.code === chosen);
+    const voice = span(
+      language.voice ? 'voice-tag has-voice' : 'voice-tag no-voice',
+      language.voice ? `voice (${language.voice})` : 'no voice here: type or use buttons',
+    );
     voice.dataset.language = language.code;
-    voice.textContent = language.voice ? `voice (${language.voice})` : 'no voice here: type or use buttons';
-    label.append(input, name, voice);
+    label.append(span('', language.name), voice);
     container.append(label);
   }
 }

@@ -470,6 +470,40 @@ async fn press_enter(browser: &Browser) {
     browser.press_key("\u{E007}").await.expect("Enter");
 }
 
+/// Moves the focus to the button `control` with Tab (`backwards`: with
+/// Shift+Tab), presses Enter, and waits until the phase reads `phase`.
+async fn press_by_keyboard(browser: &Browser, control: &str, backwards: bool, phase: &str) {
+    let moved = if backwards {
+        browser.tab_back_to(control, 40).await
+    } else {
+        browser.tab_to(control, 40).await
+    };
+    moved.unwrap_or_else(|error| panic!("{control} takes the focus: {error}"));
+    press_enter(browser).await;
+    browser
+        .wait_until(
+            &format!("the {phase} phase"),
+            &format!("return document.getElementById('phase').textContent === '{phase}';"),
+            WAIT,
+        )
+        .await
+        .unwrap_or_else(|error| panic!("Enter on {control}: {error}"));
+}
+
+/// The number of rows of the episode list, once it has at least `least`.
+async fn episodes_listed(browser: &Browser, least: u64) -> u64 {
+    browser
+        .wait_until(
+            &format!("{least} episodes listed"),
+            &format!("const n = document.querySelectorAll('#episode-table tbody tr').length; return n >= {least} ? n : 0;"),
+            WAIT,
+        )
+        .await
+        .unwrap_or_else(|error| panic!("the episode list: {error}"))
+        .as_u64()
+        .unwrap_or(0)
+}
+
 /// Teaching by keyboard alone: Tab to each control, Enter to press it,
 /// arrows to choose and to command, letters to judge.
 async fn teach_by_keyboard_alone(kind: BrowserKind) {
@@ -534,19 +568,7 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .await
         .expect("the session opens from the keyboard");
 
-    browser
-        .tab_to("#start-trace", 20)
-        .await
-        .expect("Trace takes the focus");
-    press_enter(&browser).await;
-    browser
-        .wait_until(
-            "the trace",
-            "return document.getElementById('phase').textContent === 'trace';",
-            WAIT,
-        )
-        .await
-        .expect("Enter starts the trace");
+    press_by_keyboard(&browser, "#start-trace", false, "trace").await;
     browser.press_key("\u{E013}").await.expect("up arrow");
     robot_line_with(&browser, "forward", "the up arrow drives the robot forward").await;
     browser.press_key("\u{E012}").await.expect("left arrow");
@@ -583,32 +605,13 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
     robot_line_with(&browser, "right", "the typed word turns the robot right").await;
     // Back with Shift+Tab: past the page's end, headless Firefox keeps the
     // focus in its own window frame once it wraps around.
-    browser
-        .tab_back_to("#stop", 40)
-        .await
-        .expect("Stop takes the focus");
-    press_enter(&browser).await;
-    browser
-        .wait_until(
-            "the trace listed",
-            "return document.querySelectorAll('#episode-table tbody tr').length >= 1 && document.getElementById('phase').textContent === 'idle';",
-            WAIT,
-        )
-        .await
-        .expect("Enter on Stop ends the trace");
-    browser
-        .tab_back_to("#start-learn", 40)
-        .await
-        .expect("Learn takes the focus");
-    press_enter(&browser).await;
-    browser
-        .wait_until(
-            "learning",
-            "return document.getElementById('phase').textContent === 'learn';",
-            WAIT,
-        )
-        .await
-        .expect("Enter starts learning");
+    press_by_keyboard(&browser, "#stop", true, "idle").await;
+    assert_eq!(
+        episodes_listed(&browser, 1).await,
+        1,
+        "Enter on Stop ended the trace"
+    );
+    press_by_keyboard(&browser, "#start-learn", true, "learn").await;
     browser.press_key("b").await.expect("B");
     browser
         .wait_until(
@@ -618,19 +621,8 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         )
         .await
         .expect("B judges the robot bad");
-    browser
-        .tab_to("#stop", 40)
-        .await
-        .expect("Stop takes the focus");
-    press_enter(&browser).await;
-    browser
-        .wait_until(
-            "two episodes",
-            "return document.querySelectorAll('#episode-table tbody tr').length >= 2 && document.getElementById('phase').textContent === 'idle';",
-            WAIT,
-        )
-        .await
-        .expect("learning stops");
+    press_by_keyboard(&browser, "#stop", false, "idle").await;
+    assert_eq!(episodes_listed(&browser, 2).await, 2, "learning stopped");
     // The replay, from the keyboard too.
     browser
         .tab_to("button.replay", 60)
