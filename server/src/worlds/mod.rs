@@ -3,13 +3,15 @@
 //!
 //! Read in this order: [`world_file`] (the TOML format and its errors),
 //! [`bitmap`] (PNG to wall pixels), [`builtin`] (the paper's four tasks and
-//! name-or-path lookup).
+//! name-or-path lookup), [`upload`] (a floorplan a person uploads, checked
+//! down to whether the goal can be reached).
 //!
 //! Invariant: this is the only module that reads world files or decodes images;
 //! `sim` receives plain segments and never sees serde or a path.
 
 pub mod bitmap;
 pub mod builtin;
+pub mod upload;
 pub mod world_file;
 
 pub use builtin::{builtin_world, resolve_world, BUILTIN_WORLD_NAMES};
