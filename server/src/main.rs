@@ -46,6 +46,10 @@ enum Command {
         /// SQLite database, created and migrated at start.
         #[arg(long, env = "TEACHBOT_DB", default_value = "sqlite://data/teachbot.db")]
         db: String,
+        /// A folder of world files (`*.toml`, each with its floorplan), loaded
+        /// at start and offered beside the built-in worlds, read-only.
+        #[arg(long, env = "TEACHBOT_WORLD_DIR", value_name = "DIR")]
+        world_dir: Option<std::path::PathBuf>,
         /// Speech engine: auto (Vosk where a model is given or cached,
         /// PocketSphinx for English), vosk, pocketsphinx, or none.
         #[arg(long, env = "TEACHBOT_RECOGNIZER", default_value = "auto")]
@@ -274,6 +278,7 @@ fn main() -> anyhow::Result<()> {
         Command::Serve {
             addr,
             db,
+            world_dir,
             recognizer,
             vosk_models,
             admin_key,
@@ -303,7 +308,13 @@ fn main() -> anyhow::Result<()> {
                 audio_speed_limit: max_audio_speed,
                 ..SessionLimits::default()
             };
-            serve(&addr, &db, &voice, access, limits)
+            // Before anything listens: a world folder that does not load
+            // is a mistake to fix, not a server to run without its worlds.
+            let more_worlds = match &world_dir {
+                Some(dir) => teachbot::worlds::load_world_dir(dir)?,
+                None => Vec::new(),
+            };
+            serve(&addr, &db, more_worlds, &voice, access, limits)
         }
         Command::TeacherSweep {
             world,
@@ -486,6 +497,7 @@ fn experiment_spec(choice: &SpecChoice) -> anyhow::Result<ExperimentSpec> {
 fn serve(
     addr: &str,
     db: &str,
+    more_worlds: Vec<teachbot::sim::World>,
     voice: &VoiceConfig,
     access: AccessPolicy,
     limits: SessionLimits,
@@ -503,7 +515,11 @@ fn serve(
         if access.requires_admin_key() {
             tracing::info!("creating a session needs the admin key");
         }
-        let service = teachbot::service::open_service(db, voice, access, limits).await?;
+        for world in &more_worlds {
+            tracing::info!(world = %world.name, "world from --world-dir");
+        }
+        let service =
+            teachbot::service::open_service(db, more_worlds, voice, access, limits).await?;
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .with_context(|| format!("listen on {addr}"))?;

@@ -61,6 +61,7 @@ pub struct Service {
 /// and the sockets.
 pub async fn open_service(
     database_url: &str,
+    more_worlds: Vec<crate::sim::World>,
     voice: &VoiceConfig,
     access: AccessPolicy,
     limits: SessionLimits,
@@ -86,9 +87,17 @@ pub async fn open_service(
             .await
             .context("load the speech engines")?
     };
-    let registry = Registry::load(store, writer.clone(), vocabularies, engines, access, limits)
-        .await
-        .context("load sessions")?;
+    let registry = Registry::load(
+        store,
+        writer.clone(),
+        more_worlds,
+        vocabularies,
+        engines,
+        access,
+        limits,
+    )
+    .await
+    .context("load sessions")?;
     Ok(Service {
         state: Arc::new(registry),
         writer,

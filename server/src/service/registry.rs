@@ -110,6 +110,9 @@ pub struct Registry {
     store: Store,
     writer: WriterHandle,
     worlds: HashMap<String, Arc<World>>,
+    /// Every world's name in the order they are listed: the built-in ones,
+    /// then those of `--world-dir` by name.
+    world_names: Vec<String>,
     vocabularies: HashMap<String, Arc<Vocabulary>>,
     voice: VoiceEngines,
     sessions: Mutex<HashMap<String, SessionEntry>>,
@@ -122,19 +125,32 @@ pub struct Registry {
 }
 
 impl Registry {
-    /// A registry over `store`, knowing the sessions it holds.
+    /// A registry over `store`, knowing the sessions it holds; sessions may
+    /// use the built-in worlds and `more_worlds` (whose names
+    /// [`crate::worlds::load_world_dir`] has checked are their own).
     pub async fn load(
         store: Store,
         writer: WriterHandle,
+        more_worlds: Vec<World>,
         vocabularies: HashMap<String, Arc<Vocabulary>>,
         voice: VoiceEngines,
         access: AccessPolicy,
         limits: SessionLimits,
     ) -> Result<Registry, crate::store::StoreError> {
-        let worlds = BUILTIN_WORLD_NAMES
+        let mut world_names: Vec<String> =
+            BUILTIN_WORLD_NAMES.iter().map(|n| n.to_string()).collect();
+        let mut worlds: HashMap<String, Arc<World>> = BUILTIN_WORLD_NAMES
             .iter()
             .filter_map(|name| builtin_world(name).map(|w| (name.to_string(), Arc::new(w))))
             .collect();
+        let mut more_worlds = more_worlds;
+        more_worlds.sort_by(|a, b| a.name.cmp(&b.name));
+        for world in more_worlds {
+            if !worlds.contains_key(&world.name) {
+                world_names.push(world.name.clone());
+                worlds.insert(world.name.clone(), Arc::new(world));
+            }
+        }
         let rows = store.sessions().await?;
         let tokens = rows.iter().flat_map(token_entries).collect();
         let sessions = rows
@@ -145,6 +161,7 @@ impl Registry {
             store,
             writer,
             worlds,
+            world_names,
             vocabularies,
             voice,
             sessions: Mutex::new(sessions),
@@ -226,11 +243,12 @@ impl Registry {
         &self.store
     }
 
-    /// The built-in worlds, by name order.
+    /// Every world sessions may use: the built-in ones, then those of
+    /// `--world-dir` by name.
     pub fn worlds(&self) -> Vec<Arc<World>> {
-        BUILTIN_WORLD_NAMES
+        self.world_names
             .iter()
-            .filter_map(|name| self.worlds.get(*name).cloned())
+            .filter_map(|name| self.worlds.get(name).cloned())
             .collect()
     }
 
@@ -277,9 +295,9 @@ impl Registry {
             ApiError::bad_request(
                 "unknown_world",
                 format!(
-                    "unknown world {:?}; built-in worlds: {}",
+                    "unknown world {:?}; worlds: {}",
                     request.world,
-                    BUILTIN_WORLD_NAMES.join(", ")
+                    self.world_names.join(", ")
                 ),
             )
         })?;

@@ -512,7 +512,8 @@ pub fn check_utterance(text: &str) -> Result<(), ApiError> {
     Ok(())
 }
 
-/// The built-in worlds, with walls, start and goal, for drawing.
+/// The worlds sessions may use (built in, then `--world-dir`'s), with
+/// walls, start and goal, for drawing.
 #[utoipa::path(get, path = "/api/worlds", responses((status = 200, body = [WorldWire])))]
 pub async fn list_worlds(State(registry): State<AppState>) -> ApiJson<Vec<WorldWire>> {
     ApiJson(

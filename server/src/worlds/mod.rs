@@ -12,7 +12,9 @@
 pub mod bitmap;
 pub mod builtin;
 pub mod upload;
+pub mod world_dir;
 pub mod world_file;
 
 pub use builtin::{builtin_world, resolve_world, BUILTIN_WORLD_NAMES};
+pub use world_dir::{load_world_dir, WorldDirError};
 pub use world_file::{load_world_file, parse_world_toml, WorldFileError};

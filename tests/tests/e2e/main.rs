@@ -22,3 +22,4 @@ mod service_storage_faults;
 mod service_teaching;
 mod service_voice;
 mod service_voice_people;
+mod service_world_dir;
