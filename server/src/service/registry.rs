@@ -440,11 +440,15 @@ impl Registry {
 
     async fn setup(&self, row: &SessionRow) -> Result<SessionSetup, ApiError> {
         let broken = |what: String| ApiError::Internal(format!("session {}: {what}", row.id));
-        let world = self
-            .worlds
-            .get(&row.world)
-            .cloned()
-            .ok_or_else(|| broken(format!("unknown world {:?}", row.world)))?;
+        // A world from a --world-dir this start was not given: the session
+        // is kept, and comes back once the server offers its world again.
+        let world = self.worlds.get(&row.world).cloned().ok_or_else(|| {
+            ApiError::Unavailable(format!(
+                "session {} is taught in world {:?}, which this server does not offer: \
+                 start it with the --world-dir that holds that world's file",
+                row.id, row.world
+            ))
+        })?;
         let vocabulary = self
             .vocabularies
             .get(&row.language)

@@ -173,6 +173,37 @@ async fn a_world_of_ones_own_is_offered_taught_in_and_kept_over_a_restart() {
         .expect("learning goes on");
     let after = client.wait_until_idle(&session, WAIT).await.expect("idle");
     assert_eq!(after["episodes"], 3, "{after}");
+    drop(server);
+
+    // Started without the folder, the server keeps the session but says
+    // why it cannot load it.
+    let server = TestServer::start_with_args(&db, "127.0.0.1:0", &[])
+        .await
+        .expect("server restarts without the folder");
+    let path = format!("/api/sessions/{}", session.id);
+    let refused = server
+        .client()
+        .send(reqwest::Method::GET, &path, Some(&session.token), None)
+        .await
+        .expect("answer");
+    assert_eq!(refused.status, 503, "{:?}", refused.body);
+    let message = refused.body["error"]["message"]
+        .as_str()
+        .unwrap_or_default();
+    assert!(
+        message.contains("\"wing\"") && message.contains("--world-dir"),
+        "{message}"
+    );
+    drop(server);
+    let server = TestServer::start_with_args(&db, "127.0.0.1:0", &args)
+        .await
+        .expect("server restarts with the folder");
+    let status = server
+        .client()
+        .status(&session)
+        .await
+        .expect("the session is back");
+    assert_eq!(status["episodes"], 3, "{status}");
 }
 
 #[test]
