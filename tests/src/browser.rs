@@ -471,6 +471,11 @@ impl Browser {
         self.click(&format!("input[name=language][value={language}]"))
             .await?;
         self.click("#create").await?;
+        self.wait_until_teaching(timeout).await
+    }
+
+    /// Waits until the teaching view shows and its live socket is connected.
+    pub async fn wait_until_teaching(&self, timeout: Duration) -> anyhow::Result<()> {
         self.wait_until(
             "the teaching view",
             "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",

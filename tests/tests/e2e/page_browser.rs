@@ -273,11 +273,7 @@ async fn newcomer_path(kind: BrowserKind) {
     assert_ne!(goal_word, "goal", "the steps name the Spanish goal word");
     browser.click("#create").await.expect("start teaching");
     browser
-        .wait_until(
-            "the teaching view",
-            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
-            WAIT,
-        )
+        .wait_until_teaching(WAIT)
         .await
         .expect("the session opens");
 
@@ -560,11 +556,7 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .expect("the start button takes the focus");
     press_enter(&browser).await;
     browser
-        .wait_until(
-            "the teaching view",
-            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
-            WAIT,
-        )
+        .wait_until_teaching(WAIT)
         .await
         .expect("the session opens from the keyboard");
 
@@ -923,11 +915,7 @@ async fn a_server_with_an_admin_key_asks_for_it_on_the_page() {
         .expect("type the key");
     browser.click("#create").await.expect("create with the key");
     browser
-        .wait_until(
-            "the teaching view",
-            "return !document.getElementById('teach').hidden && document.getElementById('connection').textContent === 'connected';",
-            WAIT,
-        )
+        .wait_until_teaching(WAIT)
         .await
         .expect("the session opens");
     // The refused attempt is a message on the form, not a page error (the
