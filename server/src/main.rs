@@ -23,7 +23,7 @@ use teachbot::service::registry::SessionLimits;
 use teachbot::service::voice::{
     load_voice_engines, no_engine_built_in, RecognizerChoice, VoiceConfig, BUILT_IN_ENGINES,
 };
-use teachbot::worlds::resolve_world;
+use teachbot::worlds::{resolve_world, WorldFileError};
 
 #[derive(Parser)]
 #[command(
@@ -90,9 +90,14 @@ enum Command {
     },
     /// Train on worlds in teaching modes over several seeds and print Table 2.
     Experiment {
-        /// Worlds: built-in names (t1..t4) or world-file paths, comma-separated.
+        /// Worlds: built-in names (t1..t4), world-file paths, or the names of
+        /// worlds uploaded to the server's database (with --db),
+        /// comma-separated.
         #[arg(long, default_value = "t1,t2,t3,t4", value_delimiter = ',')]
         world: Vec<String>,
+        /// The server's database, where uploaded worlds are found by name.
+        #[arg(long, env = "TEACHBOT_DB", value_name = "DB")]
+        db: Option<String>,
         /// Teaching modes: rl, rl-f, rl-t-f, comma-separated.
         #[arg(long, default_value = "rl,rl-f,rl-t-f", value_delimiter = ',')]
         mode: Vec<String>,
@@ -329,6 +334,7 @@ fn main() -> anyhow::Result<()> {
         } => {
             let mut spec = experiment_spec(&SpecChoice {
                 world: &world,
+                db: None,
                 mode: &mode,
                 actions: &["continuous".to_string()],
                 seeds,
@@ -348,6 +354,7 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Experiment {
             world,
+            db,
             mode,
             actions,
             seeds,
@@ -368,6 +375,7 @@ fn main() -> anyhow::Result<()> {
             }
             let mut spec = experiment_spec(&SpecChoice {
                 world: &world,
+                db: db.as_deref(),
                 mode: &mode,
                 actions: &actions,
                 seeds,
@@ -444,9 +452,55 @@ fn main() -> anyhow::Result<()> {
     }
 }
 
+/// Every world uploaded to the database `db`, which must exist (an
+/// experiment never makes one).
+fn stored_worlds(db: &str) -> anyhow::Result<Vec<teachbot::store::WorldRow>> {
+    let path = db.strip_prefix("sqlite://").unwrap_or(db);
+    let path = path.split('?').next().unwrap_or(path);
+    if !db.contains("://") || db.starts_with("sqlite://") {
+        anyhow::ensure!(
+            std::path::Path::new(path).is_file(),
+            "no database at {path:?} (--db): give the file the server stores in"
+        );
+    }
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("start a runtime to read the database")?;
+    runtime.block_on(async {
+        let store = teachbot::store::Store::open(db)
+            .await
+            .with_context(|| format!("open database {db}"))?;
+        let rows = store.worlds().await.context("read the uploaded worlds")?;
+        store.close().await;
+        Ok(rows)
+    })
+}
+
+/// The uploaded world `name` among `rows`, rebuilt with the server's checks.
+fn stored_world(
+    rows: &[teachbot::store::WorldRow],
+    name: &str,
+    db: &str,
+) -> anyhow::Result<teachbot::sim::World> {
+    let row = rows.iter().find(|row| row.name == name).with_context(|| {
+        let names: Vec<&str> = rows.iter().map(|row| row.name.as_str()).collect();
+        format!(
+            "unknown world {name:?}: not built in ({}), not a world file, and not uploaded to {db} (uploaded there: {})",
+            teachbot::worlds::BUILTIN_WORLD_NAMES.join(", "),
+            if names.is_empty() { "none".to_string() } else { names.join(", ") }
+        )
+    })?;
+    let checked = teachbot::service::world_catalog::checked_world_from_row(row)
+        .with_context(|| format!("uploaded world {name:?} no longer passes the checks"))?;
+    Ok(checked.world)
+}
+
 /// What an experiment's command line chose, before overrides.
 struct SpecChoice<'a> {
     world: &'a [String],
+    /// The database uploaded worlds are read from, if any.
+    db: Option<&'a str>,
     mode: &'a [String],
     actions: &'a [String],
     seeds: u32,
@@ -457,10 +511,21 @@ struct SpecChoice<'a> {
 /// The experiment the command line describes: worlds loaded, names checked,
 /// the profile and the teacher set.
 fn experiment_spec(choice: &SpecChoice) -> anyhow::Result<ExperimentSpec> {
+    let mut stored: Option<Vec<teachbot::store::WorldRow>> = None;
     let worlds = choice
         .world
         .iter()
-        .map(|name| resolve_world(name).with_context(|| format!("load world {name:?}")))
+        .map(|name| match resolve_world(name) {
+            Ok(world) => Ok(world),
+            Err(WorldFileError::UnknownWorld { .. }) if choice.db.is_some() => {
+                let db = choice.db.unwrap_or_default();
+                if stored.is_none() {
+                    stored = Some(stored_worlds(db)?);
+                }
+                stored_world(stored.as_deref().unwrap_or_default(), name, db)
+            }
+            Err(error) => Err(error).with_context(|| format!("load world {name:?}")),
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let modes = choice
         .mode

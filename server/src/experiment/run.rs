@@ -20,6 +20,7 @@ use crate::teacher::{
     learning_feedback, trace_utterance, HumanTeacher, Route, TeacherMemory, TeacherObservation,
     TeacherParams,
 };
+use crate::worlds::step_limits::scaled_step_limit;
 
 /// Everything one run needs.
 #[derive(Clone, Copy, Debug)]
@@ -156,7 +157,13 @@ fn run_training_episode(
         EpisodeMode::Learn
     };
     let params = EpisodeParams {
-        max_steps: spec.schedule.max_steps_per_episode,
+        // A route longer than the built-in ones gets more steps, as in the
+        // service (`worlds::step_limits`).
+        max_steps: u32::try_from(scaled_step_limit(
+            i64::from(spec.schedule.max_steps_per_episode),
+            spec.route.length_m(),
+        ))
+        .unwrap_or(u32::MAX),
         max_hold_steps: spec.schedule.max_hold_steps,
         ..EpisodeParams::for_mode(mode)
     };

@@ -6,8 +6,9 @@ use crate::learn::states::StoredState;
 use crate::learn::{Action, Learner, N_ACTIONS};
 use crate::service::params::SessionParams;
 use crate::service::wire::{
-    ComponentWire, EpisodeSummary, QValuesWire, StateWire, StepWire, WorldWire,
+    ComponentWire, DefaultMaxStepsWire, EpisodeSummary, QValuesWire, StateWire, StepWire, WorldWire,
 };
+use crate::service::world_catalog::CatalogWorld;
 use crate::sim::World;
 use crate::store::{EpisodeRow, EpisodeStatus, StateRow, StepRow};
 
@@ -199,10 +200,17 @@ pub fn state_wire(learner: &Learner, state: usize) -> StateWire {
     }
 }
 
-/// The wire form of a world.
-pub fn world_wire(world: &World) -> WorldWire {
+/// The wire form of a world of the catalog.
+pub fn world_wire(entry: &CatalogWorld) -> WorldWire {
+    let world: &World = &entry.world;
     WorldWire {
         name: world.name.clone(),
+        origin: entry.origin.as_str().to_string(),
+        default_max_steps: DefaultMaxStepsWire {
+            trace: entry.step_limits.trace,
+            learn: entry.step_limits.learn,
+            evaluate: entry.step_limits.learn,
+        },
         description: world.description.clone(),
         walls: world
             .walls

@@ -39,6 +39,14 @@ pub enum ApiError {
     /// while one runs).
     #[error("{0}")]
     Conflict(String),
+    /// A conflict with a code of its own (a world in use, a read-only world).
+    #[error("{message}")]
+    CodedConflict {
+        /// Machine-readable code, e.g. `world_in_use`.
+        code: &'static str,
+        /// What stands in the way.
+        message: String,
+    },
     /// The body is over the endpoint's size limit.
     #[error("{0}")]
     PayloadTooLarge(String),
@@ -68,6 +76,14 @@ impl ApiError {
         }
     }
 
+    /// A 409 with a code and a message.
+    pub fn coded_conflict(code: &'static str, message: impl Into<String>) -> ApiError {
+        ApiError::CodedConflict {
+            code,
+            message: message.into(),
+        }
+    }
+
     /// The HTTP status of this error.
     pub fn status(&self) -> StatusCode {
         match self {
@@ -75,7 +91,7 @@ impl ApiError {
             ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
             ApiError::BadRequest { .. } => StatusCode::BAD_REQUEST,
-            ApiError::Conflict(_) => StatusCode::CONFLICT,
+            ApiError::Conflict(_) | ApiError::CodedConflict { .. } => StatusCode::CONFLICT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Unavailable(_) | ApiError::StorageUnavailable(_) => {
@@ -94,6 +110,7 @@ impl ApiError {
             ApiError::NotFound(_) => "not_found",
             ApiError::BadRequest { code, .. } => code,
             ApiError::Conflict(_) => "conflict",
+            ApiError::CodedConflict { code, .. } => code,
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::MethodNotAllowed => "method_not_allowed",
             ApiError::Unavailable(_) => "unavailable",

@@ -24,6 +24,8 @@ pub mod session;
 pub mod unread_body;
 pub mod voice;
 pub mod wire;
+pub mod world_catalog;
+pub mod world_routes;
 pub mod ws;
 
 use std::collections::HashMap;
@@ -32,7 +34,7 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use axum::extract::DefaultBodyLimit;
-use axum::routing::{get, post};
+use axum::routing::{delete, get, post};
 use axum::serve::ListenerExt;
 use axum::Router;
 use tokio::net::TcpListener;
@@ -183,7 +185,18 @@ pub fn router(state: AppState) -> Router {
         .route("/healthz", get(routes::healthz))
         .route("/metrics", get(routes::metrics))
         .route("/api/openapi.json", get(routes::openapi_document))
-        .route("/api/worlds", get(routes::list_worlds))
+        .route(
+            "/api/worlds",
+            get(routes::list_worlds)
+                .post(world_routes::upload_world)
+                .layer(DefaultBodyLimit::max(world_routes::MAX_WORLD_BODY_BYTES)),
+        )
+        .route(
+            "/api/worlds/preview",
+            post(world_routes::preview_world)
+                .layer(DefaultBodyLimit::max(world_routes::MAX_WORLD_BODY_BYTES)),
+        )
+        .route("/api/worlds/{name}", delete(world_routes::delete_world))
         .route("/api/sessions", post(routes::create_session))
         .route("/api/sessions/{id}", get(routes::get_session))
         .route(

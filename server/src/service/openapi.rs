@@ -23,10 +23,11 @@ use crate::service::audio_file::{AudioRecognitionWire, MAX_WAV_BYTES};
 const SHORTEST_WAV_BYTES: usize = 46;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
-    ComponentWire, CreateSessionRequest, DefaultMaxStepsWire, EpisodeSummary, GuessWire, Health,
-    InterpretationKindWire, InterpretationWire, LanguageWire, LimitsWire, PolicyWire, QValuesWire,
-    RobotWire, ServerWire, SessionCreated, SessionStatus, StartEpisodeRequest, StateWire, StepWire,
-    UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldWire,
+    ComponentWire, CreateSessionRequest, DefaultMaxStepsWire, EpisodeSummary, GoalWire, GuessWire,
+    Health, InterpretationKindWire, InterpretationWire, LanguageWire, LaserPreviewWire, LimitsWire,
+    PolicyWire, PreviewWorldRequest, QValuesWire, RobotWire, ServerWire, SessionCreated,
+    SessionStatus, StartEpisodeRequest, StartWire, StateWire, StepWire, UploadWorldRequest,
+    UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldPreviewWire, WorldWire,
 };
 
 /// The API's description.
@@ -46,6 +47,9 @@ use crate::service::wire::{
         crate::service::routes::get_state,
         crate::service::routes::post_utterance,
         crate::service::routes::list_worlds,
+        crate::service::world_routes::upload_world,
+        crate::service::world_routes::preview_world,
+        crate::service::world_routes::delete_world,
         crate::service::routes::get_vocabulary,
         crate::service::ws::session_socket,
         crate::service::listen::session_listen,
@@ -56,7 +60,8 @@ use crate::service::wire::{
         StepWire, ComponentWire, PolicyWire, StateWire, QValuesWire, UtteranceRequest,
         InterpretationWire, InterpretationKindWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
         VocabularyWire, VocabularyEntryWire, ServerWire, LanguageWire, RobotWire, LimitsWire,
-        DefaultMaxStepsWire
+        DefaultMaxStepsWire, UploadWorldRequest, PreviewWorldRequest, StartWire, GoalWire,
+        WorldPreviewWire, LaserPreviewWire
     )),
     modifiers(
         &TokenSchemes,

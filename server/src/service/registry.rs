@@ -5,8 +5,9 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use serde_json::{Map, Value};
-use tokio::sync::Mutex;
+use tokio::sync::{Mutex, RwLock};
 
+use crate::episode::EpisodeMode;
 use crate::interpret::Vocabulary;
 use crate::learn::Learner;
 use crate::service::auth::{
@@ -25,9 +26,26 @@ use crate::service::session::{
 };
 use crate::service::voice::VoiceEngines;
 use crate::service::wire::{CreateSessionRequest, SessionCreated};
-use crate::sim::World;
-use crate::store::{SessionRow, Store, WriterHandle};
-use crate::worlds::{builtin_world, BUILTIN_WORLD_NAMES};
+use crate::service::world_catalog::{CatalogWorld, WorldCatalog, WorldOrigin};
+use crate::sim::{RobotParams, World};
+use crate::store::{
+    SessionRow, Store, WorldDelete, WorldInsert, WorldRow, WorldSourceRow, WriterHandle,
+};
+use crate::teacher::TeacherParams;
+use crate::worlds::step_limits::episode_step_limits;
+use crate::worlds::upload::{
+    check_world_toml, check_world_upload, floorplan_content_sha256, world_toml_content_sha256,
+    WorldUpload,
+};
+
+/// What a person uploads as a world.
+#[derive(Clone, Debug)]
+pub enum WorldSource {
+    /// A floorplan PNG with its size, start and goal.
+    Floorplan(WorldUpload),
+    /// A world file's TOML text.
+    Toml(String),
+}
 
 /// What a token allows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,10 +127,10 @@ const LRU_EVICTION_GRACE: std::time::Duration = std::time::Duration::from_secs(5
 pub struct Registry {
     store: Store,
     writer: WriterHandle,
-    worlds: HashMap<String, Arc<World>>,
-    /// Every world's name in the order they are listed: the built-in ones,
-    /// then those of `--world-dir` by name.
-    world_names: Vec<String>,
+    /// Every world sessions may use. Creating a session holds it for
+    /// reading until the session is stored, and deleting a world holds it
+    /// for writing, so no session is ever stored in a world being deleted.
+    worlds: RwLock<WorldCatalog>,
     vocabularies: HashMap<String, Arc<Vocabulary>>,
     voice: VoiceEngines,
     sessions: Mutex<HashMap<String, SessionEntry>>,
@@ -137,20 +155,10 @@ impl Registry {
         access: AccessPolicy,
         limits: SessionLimits,
     ) -> Result<Registry, crate::store::StoreError> {
-        let mut world_names: Vec<String> =
-            BUILTIN_WORLD_NAMES.iter().map(|n| n.to_string()).collect();
-        let mut worlds: HashMap<String, Arc<World>> = BUILTIN_WORLD_NAMES
-            .iter()
-            .filter_map(|name| builtin_world(name).map(|w| (name.to_string(), Arc::new(w))))
-            .collect();
-        let mut more_worlds = more_worlds;
-        more_worlds.sort_by(|a, b| a.name.cmp(&b.name));
-        for world in more_worlds {
-            if !worlds.contains_key(&world.name) {
-                world_names.push(world.name.clone());
-                worlds.insert(world.name.clone(), Arc::new(world));
-            }
-        }
+        let stored_worlds = store.worlds().await?;
+        // Rebuilding traces every stored floorplan and plans its route, once,
+        // before the server listens.
+        let worlds = WorldCatalog::new(more_worlds, &stored_worlds);
         let rows = store.sessions().await?;
         let tokens = rows.iter().flat_map(token_entries).collect();
         let sessions = rows
@@ -160,8 +168,7 @@ impl Registry {
         Ok(Registry {
             store,
             writer,
-            worlds,
-            world_names,
+            worlds: RwLock::new(worlds),
             vocabularies,
             voice,
             sessions: Mutex::new(sessions),
@@ -244,12 +251,151 @@ impl Registry {
     }
 
     /// Every world sessions may use: the built-in ones, then those of
-    /// `--world-dir` by name.
-    pub fn worlds(&self) -> Vec<Arc<World>> {
-        self.world_names
-            .iter()
-            .filter_map(|name| self.worlds.get(name).cloned())
-            .collect()
+    /// `--world-dir` by name, then the uploaded ones by name.
+    pub async fn worlds(&self) -> Vec<CatalogWorld> {
+        self.worlds.read().await.worlds().to_vec()
+    }
+
+    /// The world of that name.
+    pub async fn world(&self, name: &str) -> Option<CatalogWorld> {
+        self.worlds.read().await.get(name).cloned()
+    }
+
+    /// The step limit of an episode of `mode` in the session `id`'s world
+    /// when the request gives none.
+    pub async fn default_max_steps(&self, id: &str, mode: EpisodeMode) -> i64 {
+        let world = self
+            .sessions
+            .lock()
+            .await
+            .get(id)
+            .map(|entry| entry.row.world.clone());
+        let limits = match world {
+            Some(world) => self.world(&world).await.map(|entry| entry.step_limits),
+            None => None,
+        }
+        .unwrap_or_else(|| episode_step_limits(f32::NAN));
+        match mode {
+            EpisodeMode::Trace => limits.trace,
+            EpisodeMode::Learn | EpisodeMode::Evaluate => limits.learn,
+        }
+    }
+
+    /// Checks and stores an uploaded world: 201 when it is new, 200 when
+    /// the same world was stored under that name already.
+    pub async fn upload_world(
+        &self,
+        source: WorldSource,
+    ) -> Result<(bool, CatalogWorld), ApiError> {
+        let name_taken = |name: &str| {
+            ApiError::bad_request(
+                "world_name_taken",
+                format!("a different world is called {name:?} already; choose another name"),
+            )
+        };
+        let (content_sha256, description, source_row) = match &source {
+            WorldSource::Floorplan(upload) => (
+                floorplan_content_sha256(upload),
+                upload.description.clone(),
+                WorldSourceRow::Floorplan {
+                    png: upload.floorplan_png.clone(),
+                    size_m: upload.size_m.map(f64::from),
+                    start: upload.start.map(f64::from),
+                    goal: upload.goal.map(f64::from),
+                },
+            ),
+            WorldSource::Toml(text) => (
+                world_toml_content_sha256(text),
+                String::new(),
+                WorldSourceRow::Toml(text.clone()),
+            ),
+        };
+        if let WorldSource::Floorplan(upload) = &source {
+            if let Some(entry) = self.worlds.read().await.get(&upload.name) {
+                if entry.origin != WorldOrigin::Uploaded {
+                    return Err(name_taken(&upload.name));
+                }
+            }
+        }
+        // Tracing a large floorplan and planning in it takes a while: off
+        // the runtime.
+        let checked = tokio::task::spawn_blocking(move || {
+            let robot = RobotParams::default();
+            let teacher = TeacherParams::default();
+            match &source {
+                WorldSource::Floorplan(upload) => check_world_upload(upload, &robot, &teacher),
+                WorldSource::Toml(text) => check_world_toml(text, &robot, &teacher),
+            }
+        })
+        .await
+        .map_err(|error| ApiError::Internal(format!("check world: {error}")))?
+        .map_err(|error| ApiError::bad_request(error.code(), error.to_string()))?;
+        let name = checked.world.name.clone();
+        let mut worlds = self.worlds.write().await;
+        if worlds
+            .get(&name)
+            .is_some_and(|entry| entry.origin != WorldOrigin::Uploaded)
+        {
+            return Err(name_taken(&name));
+        }
+        let row = WorldRow {
+            name: name.clone(),
+            content_sha256,
+            description: if description.is_empty() {
+                checked.world.description.clone()
+            } else {
+                description
+            },
+            source: source_row,
+            created_at: now_rfc3339(),
+        };
+        match self.store.insert_world(&row).await? {
+            WorldInsert::NameTaken => Err(name_taken(&name)),
+            WorldInsert::AlreadyStored => {
+                let entry = worlds.get(&name).cloned().ok_or_else(|| {
+                    ApiError::Internal(format!("world {name:?} is stored but not offered"))
+                })?;
+                Ok((false, entry))
+            }
+            WorldInsert::Inserted => {
+                let entry = CatalogWorld::uploaded(checked);
+                worlds.add_uploaded(entry.clone());
+                tracing::info!(world = %name, "world uploaded");
+                Ok((true, entry))
+            }
+        }
+    }
+
+    /// Deletes an uploaded world no session uses.
+    pub async fn delete_world(&self, name: &str) -> Result<(), ApiError> {
+        let mut worlds = self.worlds.write().await;
+        match worlds.get(name).map(|entry| entry.origin) {
+            None => return Err(ApiError::NotFound(format!("no world {name:?}"))),
+            Some(WorldOrigin::Uploaded) => {}
+            Some(origin) => {
+                return Err(ApiError::coded_conflict(
+                    "world_read_only",
+                    format!(
+                        "world {name:?} is {}; only uploaded worlds can be deleted",
+                        match origin {
+                            WorldOrigin::Builtin => "built in",
+                            _ => "read from --world-dir",
+                        }
+                    ),
+                ))
+            }
+        }
+        match self.store.delete_world(name).await? {
+            WorldDelete::Deleted | WorldDelete::NotFound => {
+                worlds.remove(name);
+                tracing::info!(world = %name, "world deleted");
+                Ok(())
+            }
+            WorldDelete::InUse(sessions) => Err(ApiError::coded_conflict(
+                "world_in_use",
+                format!("{sessions} session(s) are taught in world {name:?}; it cannot be deleted while they exist"),
+            )),
+        }
     }
 
     /// The speech engines, by language.
@@ -278,29 +424,30 @@ impl Registry {
     }
 
     /// What this server offers, for its API document.
-    pub fn server_offer(&self) -> crate::service::openapi::ServerOffer {
+    pub async fn server_offer(&self) -> crate::service::openapi::ServerOffer {
         crate::service::openapi::ServerOffer {
-            worlds: self
-                .worlds()
-                .iter()
-                .map(|world| world.name.clone())
-                .collect(),
+            worlds: self.worlds.read().await.names(),
             languages: self.languages(),
         }
     }
 
     /// Creates and stores a session.
     pub async fn create(&self, request: CreateSessionRequest) -> Result<SessionCreated, ApiError> {
-        let world = self.worlds.get(&request.world).ok_or_else(|| {
-            ApiError::bad_request(
-                "unknown_world",
-                format!(
-                    "unknown world {:?}; worlds: {}",
-                    request.world,
-                    self.world_names.join(", ")
-                ),
-            )
-        })?;
+        // Held until the session is stored: see `worlds`.
+        let worlds = self.worlds.read().await;
+        let world = worlds
+            .get(&request.world)
+            .map(|entry| &entry.world)
+            .ok_or_else(|| {
+                ApiError::bad_request(
+                    "unknown_world",
+                    format!(
+                        "unknown world {:?}; worlds: {}",
+                        request.world,
+                        worlds.names().join(", ")
+                    ),
+                )
+            })?;
         let language = request.language.unwrap_or_else(|| "es".to_string());
         if !self.vocabularies.contains_key(&language) {
             return Err(ApiError::bad_request(
@@ -330,6 +477,7 @@ impl Registry {
             )));
         }
         self.store.insert_session(&row).await?;
+        drop(worlds);
         tracing::info!(session = %row.id, world = %row.world, language = %row.language, "session created");
         self.tokens.lock().await.extend(token_entries(&row));
         self.sessions
@@ -442,13 +590,17 @@ impl Registry {
         let broken = |what: String| ApiError::Internal(format!("session {}: {what}", row.id));
         // A world from a --world-dir this start was not given: the session
         // is kept, and comes back once the server offers its world again.
-        let world = self.worlds.get(&row.world).cloned().ok_or_else(|| {
-            ApiError::Unavailable(format!(
-                "session {} is taught in world {:?}, which this server does not offer: \
+        let world = self
+            .world(&row.world)
+            .await
+            .map(|entry| entry.world)
+            .ok_or_else(|| {
+                ApiError::Unavailable(format!(
+                    "session {} is taught in world {:?}, which this server does not offer: \
                  start it with the --world-dir that holds that world's file",
-                row.id, row.world
-            ))
-        })?;
+                    row.id, row.world
+                ))
+            })?;
         let vocabulary = self
             .vocabularies
             .get(&row.language)

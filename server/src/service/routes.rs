@@ -19,6 +19,7 @@ use crate::service::wire::{
     StartEpisodeRequest, StateWire, StepWire, UtteranceRequest, VocabularyEntryWire,
     VocabularyWire, WorldWire,
 };
+use crate::worlds::step_limits::{LEARN_STEPS, TRACE_STEPS};
 
 /// Shared state of every handler.
 pub type AppState = Arc<Registry>;
@@ -218,17 +219,15 @@ pub fn language_name(code: &str) -> &str {
     }
 }
 
-/// The step limit of an episode whose request gives none. A trace goes at
-/// a person's pace, a word every few seconds, so it gets the most time
-/// (1,000 simulated seconds); learning and evaluation get the experiment's
-/// limit per episode (`TrainingSchedule::max_steps_per_episode`, 10 simulated
-/// minutes).
+/// The step limit of an episode whose request gives none, in a world whose
+/// route is no longer than the built-in ones' (a longer one gets more: see
+/// [`crate::worlds::step_limits`]). A trace goes at a person's pace, a word
+/// every few seconds, so it gets the most time (1,000 simulated seconds);
+/// learning and evaluation get the paper's ten simulated minutes.
 pub fn default_max_steps(mode: EpisodeMode) -> i64 {
     match mode {
-        EpisodeMode::Trace => 4000,
-        EpisodeMode::Learn | EpisodeMode::Evaluate => {
-            i64::from(crate::experiment::spec::TrainingSchedule::default().max_steps_per_episode)
-        }
+        EpisodeMode::Trace => TRACE_STEPS,
+        EpisodeMode::Learn | EpisodeMode::Evaluate => LEARN_STEPS,
     }
 }
 
@@ -320,7 +319,10 @@ pub async fn start_episode(
             format!("speed must be between 0 (as fast as possible) and {MAX_SPEED}, got {speed}"),
         ));
     }
-    let max_steps = request.max_steps.unwrap_or(default_max_steps(mode));
+    let max_steps = match request.max_steps {
+        Some(max_steps) => max_steps,
+        None => registry.default_max_steps(&id, mode).await,
+    };
     if !(1..=MAX_EPISODE_STEPS).contains(&max_steps) {
         return Err(ApiError::bad_request(
             "invalid_max_steps",
@@ -516,20 +518,14 @@ pub fn check_utterance(text: &str) -> Result<(), ApiError> {
 /// walls, start and goal, for drawing.
 #[utoipa::path(get, path = "/api/worlds", responses((status = 200, body = [WorldWire])))]
 pub async fn list_worlds(State(registry): State<AppState>) -> ApiJson<Vec<WorldWire>> {
-    ApiJson(
-        registry
-            .worlds()
-            .iter()
-            .map(|world| world_wire(world))
-            .collect(),
-    )
+    ApiJson(registry.worlds().await.iter().map(world_wire).collect())
 }
 
 /// The OpenAPI document of this server: the worlds and languages it offers
 /// are the only ones its schemas allow.
 pub async fn openapi_document(State(registry): State<AppState>) -> ApiJson<serde_json::Value> {
     ApiJson(crate::service::openapi::openapi_document(
-        &registry.server_offer(),
+        &registry.server_offer().await,
     ))
 }
 

@@ -312,11 +312,17 @@ pub struct VocabularyEntryWire {
     pub reward: Option<f64>,
 }
 
-/// A built-in world, for drawing.
+/// A world sessions may use, for drawing.
 #[derive(Clone, Debug, Serialize, ToSchema)]
 pub struct WorldWire {
     /// Name.
     pub name: String,
+    /// Where it came from: `builtin` (t1-t4), `folder` (`--world-dir`) or
+    /// `uploaded` (`POST /api/worlds`; only these can be deleted).
+    pub origin: String,
+    /// The step limit of its episodes when a request gives none: longer
+    /// for a world whose route is longer than the built-in ones.
+    pub default_max_steps: DefaultMaxStepsWire,
     /// One line on the task (empty when its world file gives none).
     pub description: String,
     /// Wall segments `[x1, y1, x2, y2]`, metres.
@@ -489,4 +495,110 @@ pub enum ServerMessage {
         /// What was wrong.
         message: String,
     },
+}
+
+/// `POST /api/worlds`: a floorplan PNG with its size, start and goal, or a
+/// world file's TOML text (`world_toml`, alone).
+#[derive(Clone, Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UploadWorldRequest {
+    /// The name sessions will use: 1 to 40 of a-z, 0-9, '-', '_', starting
+    /// with a letter or digit.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// One line on the task.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// The floorplan, a PNG in base64: dark pixels are walls.
+    #[serde(default)]
+    pub floorplan_png_base64: Option<String>,
+    /// Width and height the image covers, metres (1 to 150 each).
+    #[serde(default)]
+    pub size_m: Option<[f32; 2]>,
+    /// Where each episode starts; origin at the image's centre, y up.
+    #[serde(default)]
+    pub start: Option<StartWire>,
+    /// Where the robot must go.
+    #[serde(default)]
+    pub goal: Option<GoalWire>,
+    /// Instead of the floorplan: a world file's text (walls as segments; its
+    /// `name` key names the world).
+    #[serde(default)]
+    pub world_toml: Option<String>,
+}
+
+/// `POST /api/worlds/preview`: a floorplan with an optional start and goal.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PreviewWorldRequest {
+    /// The floorplan, a PNG in base64.
+    pub floorplan_png_base64: String,
+    /// Width and height the image covers, metres.
+    pub size_m: [f32; 2],
+    /// A start to check and scan from.
+    #[serde(default)]
+    pub start: Option<StartWire>,
+    /// A goal to plan to.
+    #[serde(default)]
+    pub goal: Option<GoalWire>,
+}
+
+/// A start pose on a floorplan.
+#[derive(Clone, Copy, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StartWire {
+    /// Metres right of the image's centre.
+    pub x: f32,
+    /// Metres above the image's centre.
+    pub y: f32,
+    /// Degrees counter-clockwise from +x.
+    pub heading_deg: f32,
+}
+
+/// A goal region on a floorplan.
+#[derive(Clone, Copy, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GoalWire {
+    /// Metres right of the image's centre.
+    pub x: f32,
+    /// Metres above the image's centre.
+    pub y: f32,
+    /// Radius, metres.
+    pub radius_m: f32,
+}
+
+/// What a floorplan would be: its walls, the first reason an upload of this
+/// placement would be refused, the laser scan at the start and the route.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct WorldPreviewWire {
+    /// Wall segments `[x1, y1, x2, y2]`, metres.
+    pub walls: Vec<[f32; 4]>,
+    /// Lower-left corner of the walls' bounding box.
+    pub bounds_min: [f32; 2],
+    /// Upper-right corner of the walls' bounding box.
+    pub bounds_max: [f32; 2],
+    /// Why `POST /api/worlds` would refuse this placement (its code and
+    /// message), or null when it would take it (a name aside).
+    pub problem: Option<crate::service::error::ErrorDetail>,
+    /// The noise-free laser scan at the start, when the start is inside.
+    pub laser: Option<LaserPreviewWire>,
+    /// The simulated teacher's route from start to goal, `[x, y]` corners,
+    /// when the goal is reachable.
+    pub route: Option<Vec<[f32; 2]>>,
+    /// The route's length, metres.
+    pub route_length_m: Option<f32>,
+}
+
+/// A laser scan at a pose.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct LaserPreviewWire {
+    /// One range per beam, metres: beam 0 to the robot's right, the last to
+    /// its left, evenly over the field of view.
+    pub ranges_m: Vec<f32>,
+    /// Field of view, degrees, centred on the heading.
+    pub field_of_view_deg: f32,
+    /// Longest range.
+    pub max_range_m: f32,
+    /// How far ahead of the robot's centre the laser sits, metres.
+    pub mount_offset_m: f32,
 }

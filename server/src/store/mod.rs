@@ -27,6 +27,7 @@ mod sessions;
 mod states;
 mod steps;
 mod utterances;
+mod worlds;
 pub mod writer;
 
 use std::str::FromStr;
@@ -41,7 +42,7 @@ use sqlx::SqlitePool;
 pub use error::{StorageFault, StoreError};
 pub use rows::{
     EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, SessionRow, StateRow, StepRow,
-    UtteranceRow,
+    UtteranceRow, WorldDelete, WorldInsert, WorldRow, WorldSourceRow,
 };
 pub use writer::{spawn_writer, WriteCommand, WriterHandle, WriterParams};
 

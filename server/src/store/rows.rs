@@ -195,3 +195,59 @@ pub struct UtteranceRow {
     /// When it was said, RFC 3339.
     pub created_at: String,
 }
+
+/// A world a person uploaded, as it was uploaded: the service rebuilds its
+/// walls from it at every start.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldRow {
+    /// Primary key: the name sessions use.
+    pub name: String,
+    /// SHA-256 (hex) of everything that makes the world but its name.
+    pub content_sha256: String,
+    /// One line on the task (may be empty).
+    pub description: String,
+    /// What the world is made of.
+    pub source: WorldSourceRow,
+    /// When it was uploaded, RFC 3339.
+    pub created_at: String,
+}
+
+/// The two kinds of upload.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WorldSourceRow {
+    /// A floorplan PNG with its size, start and goal.
+    Floorplan {
+        /// The PNG's bytes.
+        png: Vec<u8>,
+        /// Width and height, metres.
+        size_m: [f64; 2],
+        /// Start x, y (metres) and heading (degrees).
+        start: [f64; 3],
+        /// Goal x, y and radius, metres.
+        goal: [f64; 3],
+    },
+    /// A world file's TOML text (segments; no bitmap file).
+    Toml(String),
+}
+
+/// What storing an uploaded world did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WorldInsert {
+    /// The world is new and now stored.
+    Inserted,
+    /// A world of that name and the same content was stored already.
+    AlreadyStored,
+    /// Another world holds the name; nothing was stored.
+    NameTaken,
+}
+
+/// What deleting an uploaded world did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WorldDelete {
+    /// It is gone.
+    Deleted,
+    /// No uploaded world has that name.
+    NotFound,
+    /// This many sessions use it; nothing was deleted.
+    InUse(i64),
+}

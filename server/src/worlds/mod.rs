@@ -11,6 +11,7 @@
 
 pub mod bitmap;
 pub mod builtin;
+pub mod step_limits;
 pub mod upload;
 pub mod world_dir;
 pub mod world_file;

@@ -11,14 +11,19 @@ use std::io::Cursor;
 use image::ImageFormat;
 use nalgebra::Point2;
 
+use sha2::{Digest, Sha256};
+
 use crate::sim::floorplan::{trace_floorplan, Floorplan};
+use crate::sim::laser::{scan_laser, LaserParams};
 use crate::sim::robot::{Pose, RobotParams};
 use crate::sim::step::{footprint_clearance_m, footprint_collides};
-use crate::sim::world::{Goal, World};
+use crate::sim::world::{Goal, Segment, World};
 use crate::teacher::params::TeacherParams;
-use crate::teacher::planner::{plan_route, PlanError};
+use crate::teacher::planner::plan_route;
+use crate::teacher::route::Route;
 
 use super::bitmap::decode_png_floorplan;
+use super::world_file::parse_world_toml_reading;
 
 /// Largest PNG accepted, bytes: a floorplan of a building compresses far
 /// below this; beyond it an upload is more likely a photograph.
@@ -47,10 +52,12 @@ pub struct WorldUpload {
     pub start: [f32; 3],
     /// Goal: centre x, y and radius, metres.
     pub goal: [f32; 3],
+    /// One line on the task (may be empty).
+    pub description: String,
 }
 
 /// Why an upload is not a world: one reason each, with its code.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum UploadError {
     /// The name is not a simple identifier.
     #[error("a world's name is 1 to {MAX_WORLD_NAME_CHARS} of a-z, 0-9, '-' and '_', starting with a letter or digit; got {0:?}")]
@@ -125,6 +132,15 @@ pub enum UploadError {
     /// kilometres, say).
     #[error("the upload makes no valid world: {0}")]
     InvalidWorld(String),
+    /// A world file's text is over [`MAX_WORLD_TOML_BYTES`].
+    #[error("the world file is {bytes} bytes; at most {MAX_WORLD_TOML_BYTES} are accepted")]
+    WorldFileTooLarge {
+        /// Its size.
+        bytes: usize,
+    },
+    /// A world file's text does not parse into a world.
+    #[error("{0}")]
+    BadWorldFile(String),
     /// The teacher's planner finds no route for the footprint.
     #[error("the robot cannot reach the goal from the start: {0}")]
     Unreachable(String),
@@ -146,6 +162,8 @@ impl UploadError {
             UploadError::GoalOutside { .. } => "goal_outside",
             UploadError::GoalInWall { .. } => "goal_in_wall",
             UploadError::InvalidWorld(_) => "invalid_world",
+            UploadError::WorldFileTooLarge { .. } => "world_file_too_large",
+            UploadError::BadWorldFile(_) => "invalid_world_file",
             UploadError::Unreachable(_) => "goal_unreachable",
         }
     }
@@ -162,6 +180,30 @@ pub fn is_simple_world_name(name: &str) -> bool {
         && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_')
 }
 
+/// Longest world-file text accepted, bytes: a floorplan's walls as segments
+/// run to a few thousand lines; a longer text would make every start slow.
+pub const MAX_WORLD_TOML_BYTES: usize = 1 << 20;
+
+/// A world that passed every check, with the route the simulated teacher
+/// plans in it (the episodes' step limits follow its length).
+#[derive(Clone, Debug)]
+pub struct CheckedWorld {
+    /// The world.
+    pub world: World,
+    /// The teacher's route from the start to the goal.
+    pub route: Route,
+}
+
+/// A floorplan decoded and traced into walls, not yet given a start.
+#[derive(Clone, Debug)]
+pub struct TracedFloorplan {
+    floorplan: Floorplan,
+    /// Width and height, metres.
+    pub size_m: [f32; 2],
+    /// The walls, metres, origin at the image's centre.
+    pub walls: Vec<Segment>,
+}
+
 /// Checks an upload, cheapest test first, and builds its world: the name,
 /// the PNG's bytes and its header's size, its decoding, the size in metres,
 /// the start (inside, the footprint clear), the goal (inside, not in a
@@ -170,30 +212,45 @@ pub fn check_world_upload(
     upload: &WorldUpload,
     robot: &RobotParams,
     teacher: &TeacherParams,
-) -> Result<World, UploadError> {
+) -> Result<CheckedWorld, UploadError> {
     if !is_simple_world_name(&upload.name) {
         return Err(UploadError::BadName(upload.name.clone()));
     }
-    if upload.floorplan_png.len() > MAX_FLOORPLAN_PNG_BYTES {
-        return Err(UploadError::PngTooLarge {
-            bytes: upload.floorplan_png.len(),
-        });
+    let traced = trace_uploaded_floorplan(&upload.floorplan_png, upload.size_m)?;
+    let mut checked = place_on_floorplan(
+        &traced,
+        &upload.name,
+        upload.start,
+        upload.goal,
+        robot,
+        teacher,
+    )?;
+    checked.world.description = upload.description.clone();
+    Ok(checked)
+}
+
+/// Decodes and traces an uploaded floorplan: the PNG's bytes, its header's
+/// size, its decoding, the size in metres, and that it has walls.
+pub fn trace_uploaded_floorplan(
+    png: &[u8],
+    size_m: [f32; 2],
+) -> Result<TracedFloorplan, UploadError> {
+    if png.len() > MAX_FLOORPLAN_PNG_BYTES {
+        return Err(UploadError::PngTooLarge { bytes: png.len() });
     }
     // The header says the size; a 4000 x 4000 limit must not need a
     // decoded 20000 x 20000 image to be checked.
-    let (width_px, height_px) =
-        image::ImageReader::with_format(Cursor::new(&upload.floorplan_png), ImageFormat::Png)
-            .into_dimensions()
-            .map_err(|error| UploadError::PngUndecodable(error.to_string()))?;
+    let (width_px, height_px) = image::ImageReader::with_format(Cursor::new(png), ImageFormat::Png)
+        .into_dimensions()
+        .map_err(|error| UploadError::PngUndecodable(error.to_string()))?;
     if width_px > MAX_FLOORPLAN_SIDE_PX || height_px > MAX_FLOORPLAN_SIDE_PX {
         return Err(UploadError::PngTooManyPixels {
             width_px,
             height_px,
         });
     }
-    let floorplan = decode_png_floorplan(&upload.floorplan_png)
+    let floorplan = decode_png_floorplan(png)
         .map_err(|error| UploadError::PngUndecodable(error.to_string()))?;
-    let size_m = upload.size_m;
     if !size_m
         .iter()
         .all(|side| side.is_finite() && (MIN_WORLD_SIDE_M..=MAX_WORLD_SIDE_M).contains(side))
@@ -204,53 +261,243 @@ pub fn check_world_upload(
     if walls.is_empty() {
         return Err(UploadError::NoWalls);
     }
-    let [x_m, y_m, heading_deg] = upload.start;
-    if !(x_m.is_finite() && y_m.is_finite() && heading_deg.is_finite()) {
-        return Err(UploadError::NotFinite { what: "start" });
-    }
-    let [goal_x_m, goal_y_m, radius_m] = upload.goal;
+    Ok(TracedFloorplan {
+        floorplan,
+        size_m,
+        walls,
+    })
+}
+
+/// Places a start and a goal on a traced floorplan: finite, inside, the
+/// footprint clear at the start, room at the goal, and a route between.
+fn place_on_floorplan(
+    traced: &TracedFloorplan,
+    name: &str,
+    start: [f32; 3],
+    goal: [f32; 3],
+    robot: &RobotParams,
+    teacher: &TeacherParams,
+) -> Result<CheckedWorld, UploadError> {
+    let start = traced.start_pose(start, robot)?;
+    let [goal_x_m, goal_y_m, radius_m] = goal;
     if !(goal_x_m.is_finite() && goal_y_m.is_finite() && radius_m.is_finite() && radius_m > 0.0) {
         return Err(UploadError::NotFinite { what: "goal" });
     }
-    let half_m = [0.5 * size_m[0], 0.5 * size_m[1]];
-    let inside = |x: f32, y: f32| x.abs() < half_m[0] && y.abs() < half_m[1];
-    if !inside(x_m, y_m) {
-        return Err(UploadError::StartOutside { x_m, y_m, half_m });
-    }
-    if !inside(goal_x_m, goal_y_m) {
+    if !traced.contains(goal_x_m, goal_y_m) {
         return Err(UploadError::GoalOutside {
             x_m: goal_x_m,
             y_m: goal_y_m,
         });
     }
-    let start = Pose::new(x_m, y_m, heading_deg.to_radians());
     let goal = Goal {
         center: Point2::new(goal_x_m, goal_y_m),
         radius_m,
     };
-    let world = World::new(upload.name.clone(), walls, start, goal)
+    let world = World::new(name, traced.walls.clone(), start, goal)
         .map_err(|error| UploadError::InvalidWorld(error.to_string()))?;
-    // A point of a solid region is as far from its outline as it likes, so
-    // the pixels say "in a wall", the distance only "too close to one".
-    let in_solid = |x: f32, y: f32| pixel_is_dark(&floorplan, size_m, x, y);
-    if in_solid(x_m, y_m) || footprint_collides(robot, &world, &start) {
-        return Err(UploadError::StartInWall { x_m, y_m });
-    }
-    let goal_pose = Pose::new(goal_x_m, goal_y_m, 0.0);
-    let turned = Pose::new(goal_x_m, goal_y_m, std::f32::consts::FRAC_PI_2);
-    let fits_at_goal = footprint_clearance_m(robot, &world, &goal_pose) > 0.0
-        || footprint_clearance_m(robot, &world, &turned) > 0.0;
-    if in_solid(goal_x_m, goal_y_m) || !fits_at_goal {
+    if traced.is_solid(goal_x_m, goal_y_m) {
         return Err(UploadError::GoalInWall {
             x_m: goal_x_m,
             y_m: goal_y_m,
         });
     }
+    check_placement(world, robot, teacher)
+}
+
+impl TracedFloorplan {
+    /// Whether (x, y) lies inside the image.
+    fn contains(&self, x_m: f32, y_m: f32) -> bool {
+        x_m.abs() < 0.5 * self.size_m[0] && y_m.abs() < 0.5 * self.size_m[1]
+    }
+
+    /// Whether the pixel under (x, y) is dark. A point of a solid region is
+    /// as far from its outline as it likes, so the pixels say "in a wall",
+    /// the distance to the walls only "too close to one".
+    fn is_solid(&self, x_m: f32, y_m: f32) -> bool {
+        pixel_is_dark(&self.floorplan, self.size_m, x_m, y_m)
+    }
+
+    /// The start as a pose, if it is finite, inside and the robot fits there.
+    fn start_pose(&self, start: [f32; 3], robot: &RobotParams) -> Result<Pose, UploadError> {
+        let [x_m, y_m, heading_deg] = start;
+        if !(x_m.is_finite() && y_m.is_finite() && heading_deg.is_finite()) {
+            return Err(UploadError::NotFinite { what: "start" });
+        }
+        if !self.contains(x_m, y_m) {
+            let half_m = [0.5 * self.size_m[0], 0.5 * self.size_m[1]];
+            return Err(UploadError::StartOutside { x_m, y_m, half_m });
+        }
+        let pose = Pose::new(x_m, y_m, heading_deg.to_radians());
+        if self.is_solid(x_m, y_m) || footprint_collides(robot, &self.walls_around(pose)?, &pose) {
+            return Err(UploadError::StartInWall { x_m, y_m });
+        }
+        Ok(pose)
+    }
+
+    /// These walls with the robot at `pose` and a goal there too: a world for
+    /// the questions that look at walls only (the footprint, the laser).
+    fn walls_around(&self, pose: Pose) -> Result<World, UploadError> {
+        let goal = Goal {
+            center: pose.position(),
+            radius_m: 0.1,
+        };
+        World::new("preview", self.walls.clone(), pose, goal)
+            .map_err(|error| UploadError::InvalidWorld(error.to_string()))
+    }
+}
+
+/// The checks common to every kind of upload, on a built world: the robot
+/// fits at the start, has room at the goal, and the teacher's planner finds
+/// a route between them.
+fn check_placement(
+    world: World,
+    robot: &RobotParams,
+    teacher: &TeacherParams,
+) -> Result<CheckedWorld, UploadError> {
+    let start = world.start;
+    if footprint_collides(robot, &world, &start) {
+        return Err(UploadError::StartInWall {
+            x_m: start.x_m,
+            y_m: start.y_m,
+        });
+    }
+    let goal = world.goal.center;
+    let goal_pose = Pose::new(goal.x, goal.y, 0.0);
+    let turned = Pose::new(goal.x, goal.y, std::f32::consts::FRAC_PI_2);
+    let fits_at_goal = footprint_clearance_m(robot, &world, &goal_pose) > 0.0
+        || footprint_clearance_m(robot, &world, &turned) > 0.0;
+    if !fits_at_goal {
+        return Err(UploadError::GoalInWall {
+            x_m: goal.x,
+            y_m: goal.y,
+        });
+    }
     // Every planning failure means the same to the person uploading: the
     // simulated teacher could not drive it there.
-    plan_route(&world, robot, teacher)
-        .map(|_| world)
-        .map_err(|error: PlanError| UploadError::Unreachable(error.to_string()))
+    match plan_route(&world, robot, teacher) {
+        Ok(route) => Ok(CheckedWorld { world, route }),
+        Err(error) => Err(UploadError::Unreachable(error.to_string())),
+    }
+}
+
+/// Checks a world file's TOML text as an upload: it parses (with no bitmap
+/// file: an upload cannot name a path on the server), names itself with a
+/// simple identifier, and passes the placement checks of a floorplan.
+pub fn check_world_toml(
+    text: &str,
+    robot: &RobotParams,
+    teacher: &TeacherParams,
+) -> Result<CheckedWorld, UploadError> {
+    if text.len() > MAX_WORLD_TOML_BYTES {
+        return Err(UploadError::WorldFileTooLarge { bytes: text.len() });
+    }
+    let world = parse_world_toml_reading(text, None, "world_toml", "", &mut |_| {
+        Err(std::io::Error::other(
+            "an uploaded world file cannot name a bitmap file: upload the PNG as floorplan_png_base64",
+        ))
+    })
+    .map_err(|error| UploadError::BadWorldFile(error.to_string()))?;
+    if !is_simple_world_name(&world.name) {
+        return Err(UploadError::BadName(world.name));
+    }
+    check_placement(world, robot, teacher)
+}
+
+/// What the page shows while a person places the start and goal on a
+/// floorplan: its walls, the first reason it would be refused (if any), the
+/// laser scan at the start and the teacher's route.
+#[derive(Clone, Debug)]
+pub struct FloorplanPreview {
+    /// The traced walls.
+    pub walls: Vec<Segment>,
+    /// The first refusal an upload of this placement would get.
+    pub problem: Option<UploadError>,
+    /// The laser's ranges at the start, when the start is inside.
+    pub laser_ranges_m: Option<Vec<f32>>,
+    /// The route, when start and goal make a world.
+    pub route: Option<Route>,
+}
+
+/// The preview of a floorplan with an optional start and goal. Errors only
+/// when the floorplan itself is refused (nothing to draw).
+pub fn preview_floorplan(
+    png: &[u8],
+    size_m: [f32; 2],
+    start: Option<[f32; 3]>,
+    goal: Option<[f32; 3]>,
+    robot: &RobotParams,
+    laser: &LaserParams,
+    teacher: &TeacherParams,
+) -> Result<FloorplanPreview, UploadError> {
+    let traced = trace_uploaded_floorplan(png, size_m)?;
+    let mut preview = FloorplanPreview {
+        walls: traced.walls.clone(),
+        problem: None,
+        laser_ranges_m: None,
+        route: None,
+    };
+    let Some(start) = start else {
+        return Ok(preview);
+    };
+    let [x_m, y_m, heading_deg] = start;
+    if x_m.is_finite() && y_m.is_finite() && heading_deg.is_finite() && traced.contains(x_m, y_m) {
+        let pose = Pose::new(x_m, y_m, heading_deg.to_radians());
+        // What the laser would read, noise-free: the scan the person sees
+        // is the one every episode starts from, up to the noise.
+        let exact = LaserParams {
+            noise_std_m: 0.0,
+            ..laser.clone()
+        };
+        if let Ok(around) = traced.walls_around(pose) {
+            let mut ranges_m = vec![0.0; exact.n_beams];
+            scan_laser::<rand_chacha::ChaCha8Rng>(&exact, &around, &pose, &mut ranges_m, None);
+            preview.laser_ranges_m = Some(ranges_m);
+        }
+    }
+    let placed = match goal {
+        None => traced.start_pose(start, robot).map(|_| None),
+        Some(goal) => place_on_floorplan(&traced, "preview", start, goal, robot, teacher).map(Some),
+    };
+    match placed {
+        Ok(checked) => preview.route = checked.map(|checked| checked.route),
+        Err(problem) => preview.problem = Some(problem),
+    }
+    Ok(preview)
+}
+
+/// SHA-256 (hex) of everything that makes an uploaded floorplan world but
+/// its name: two uploads with the same are the same world.
+pub fn floorplan_content_sha256(upload: &WorldUpload) -> String {
+    let mut hasher = Sha256::new();
+    hasher.update(b"floorplan\n");
+    hasher.update((upload.description.len() as u64).to_le_bytes());
+    hasher.update(upload.description.as_bytes());
+    for value in upload
+        .size_m
+        .iter()
+        .chain(&upload.start)
+        .chain(&upload.goal)
+    {
+        hasher.update(value.to_le_bytes());
+    }
+    hasher.update(&upload.floorplan_png);
+    hex_digest(hasher)
+}
+
+/// SHA-256 (hex) of an uploaded world file's text.
+pub fn world_toml_content_sha256(text: &str) -> String {
+    let mut hasher = Sha256::new();
+    hasher.update(b"toml\n");
+    hasher.update(text.as_bytes());
+    hex_digest(hasher)
+}
+
+fn hex_digest(hasher: Sha256) -> String {
+    hasher
+        .finalize()
+        .iter()
+        .map(|byte| format!("{byte:02x}"))
+        .collect()
 }
 
 /// Whether the floorplan pixel under the point (x, y) metres is dark.
@@ -304,11 +551,13 @@ mod tests {
             size_m: [10.0, 5.0],
             start: [-2.5, 0.0, 0.0],
             goal: [2.5, 0.0, 0.5],
+            description: String::new(),
         }
     }
 
     fn check(upload: &WorldUpload) -> Result<World, UploadError> {
         check_world_upload(upload, &RobotParams::default(), &TeacherParams::default())
+            .map(|checked| checked.world)
     }
 
     #[test]
@@ -399,6 +648,7 @@ mod tests {
             size_m: [10.0, 10.0],
             start: [-3.0, -3.0, 0.0],
             goal: [0.0, 0.0, 0.5],
+            description: String::new(),
         };
         assert_eq!(
             check(&upload).expect_err("in the block").code(),
