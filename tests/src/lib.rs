@@ -14,6 +14,7 @@ use std::sync::OnceLock;
 use anyhow::Context;
 
 pub mod browser;
+pub mod floorplans;
 pub mod listen;
 pub mod server;
 pub mod speech;

@@ -32,12 +32,16 @@ pub const MAX_WORLD_BODY_BYTES: usize = MAX_FLOORPLAN_PNG_BYTES / 3 * 4 + 64 * 1
 pub async fn upload_world(
     State(registry): State<AppState>,
     headers: HeaderMap,
-    request: Result<ApiJson<UploadWorldRequest>, ApiError>,
+    request: Result<ApiJson<serde_json::Map<String, serde_json::Value>>, ApiError>,
 ) -> Result<(StatusCode, ApiJson<WorldWire>), ApiError> {
     if !registry.access_policy().admits_session_creation(&headers) {
         return Err(ApiError::AdminKeyRequired);
     }
-    let ApiJson(request) = request?;
+    // Read as an object first: every field of the request is optional, and
+    // serde would take a JSON array `[]` for a struct with none of them.
+    let ApiJson(object) = request?;
+    let request: UploadWorldRequest = serde_json::from_value(serde_json::Value::Object(object))
+        .map_err(|error| ApiError::bad_request("invalid_request", error.to_string()))?;
     let source = world_source(request)?;
     let (created, entry) = registry.upload_world(source).await?;
     let status = if created {
@@ -70,7 +74,7 @@ pub async fn preview_world(
     let goal = request.goal.map(|g| [g.x, g.y, g.radius_m]);
     let size_m = request.size_m;
     let sim = SimParams::default();
-    let laser = sim.laser.clone();
+    let laser = sim.laser;
     let preview = tokio::task::spawn_blocking(move || {
         preview_floorplan(
             &png,

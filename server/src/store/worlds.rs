@@ -21,7 +21,7 @@ impl Store {
             .begin_with(BEGIN_WRITE)
             .await
             .map_err(StoreError::sql(context))?;
-        let outcome = insert_world_in(&mut *tx, row)
+        let outcome = insert_world_in(&mut tx, row)
             .await
             .map_err(StoreError::sql(context))?;
         // Anything but an insert wrote nothing; dropping `tx` rolls it back.
@@ -52,7 +52,7 @@ impl Store {
             .begin_with(BEGIN_WRITE)
             .await
             .map_err(StoreError::sql(context))?;
-        let outcome = delete_world_in(&mut *tx, name)
+        let outcome = delete_world_in(&mut tx, name)
             .await
             .map_err(StoreError::sql(context))?;
         if outcome == WorldDelete::Deleted {

@@ -446,7 +446,7 @@ pub fn preview_floorplan(
         // is the one every episode starts from, up to the noise.
         let exact = LaserParams {
             noise_std_m: 0.0,
-            ..laser.clone()
+            ..*laser
         };
         if let Ok(around) = traced.walls_around(pose) {
             let mut ranges_m = vec![0.0; exact.n_beams];

@@ -39,6 +39,20 @@ include-path-regex = "/(ws|listen)$"
 checks.positive_data_acceptance.expected-statuses = ["101", "400", "401", "403", "404", "409", "503"]
 "#;
 
+/// A world upload or preview whose body fits the schema is still refused
+/// when its PNG does not decode, its start stands in a wall or its goal
+/// cannot be reached: JSON Schema cannot say what a floorplan must hold, so
+/// for these two routes a 400 is an acceptable answer to valid data (each
+/// refusal is tested for its own code in `service_world_upload`). Deleting
+/// a world schemathesis names at random finds none (404), or a read-only
+/// one (409). (An operation's filter is its path alone: a method filter
+/// here would select every POST of the API.)
+const WORLD_ROUTES: &str = r#"
+[[operations]]
+include-path-regex = "^/api/worlds(/.*)?$"
+checks.positive_data_acceptance.expected-statuses = ["200", "201", "204", "400", "401", "403", "404", "409"]
+"#;
+
 /// The stateful phase follows the document's own links only: a link that
 /// schemathesis infers by itself carries a session's id without its token.
 const DOCUMENT_LINKS_ONLY: &str = r#"
@@ -146,6 +160,7 @@ fn answered(entry: &Value) -> (String, String, u64) {
         ["", "api", "sessions", _, "states", _] => "/api/sessions/{id}/states/{state}".to_string(),
         ["", "api", "sessions", _, route] => format!("/api/sessions/{{id}}/{route}"),
         ["", "api", "vocabularies", _] => "/api/vocabularies/{language}".to_string(),
+        ["", "api", "worlds", name] if *name != "preview" => "/api/worlds/{name}".to_string(),
         _ => path,
     };
     let status = entry["response"]["status"].as_u64().unwrap_or(0);
@@ -165,7 +180,7 @@ async fn schemathesis_with_all_its_checks_finds_nothing_the_document_does_not_sa
         .create_session(json!({"world": "t1", "language": "en"}))
         .await?;
     let pinned = format!(
-        "{WEBSOCKET_ROUTES}
+        "{WEBSOCKET_ROUTES}{WORLD_ROUTES}
 [parameters]
 \"path.id\" = \"{id}\"
 ",
@@ -182,7 +197,7 @@ async fn schemathesis_with_all_its_checks_finds_nothing_the_document_does_not_sa
     let (stateful_passed, stateful_printed, stateful_entries) = run_schemathesis(
         &server,
         dir.path(),
-        &format!("{WEBSOCKET_ROUTES}{DOCUMENT_LINKS_ONLY}"),
+        &format!("{WEBSOCKET_ROUTES}{WORLD_ROUTES}{DOCUMENT_LINKS_ONLY}"),
         "stateful",
         &session.token,
     )?;

@@ -23,3 +23,4 @@ mod service_teaching;
 mod service_voice;
 mod service_voice_people;
 mod service_world_dir;
+mod service_world_upload;

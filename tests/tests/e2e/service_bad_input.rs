@@ -16,9 +16,11 @@
 use std::collections::BTreeSet;
 use std::time::Duration;
 
+use base64::Engine;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use teachbot::service::routes::PAGE_FILES;
+use teachbot_e2e::floorplans::two_rooms_png;
 use teachbot_e2e::server::{TestServer, TestSession};
 use teachbot_e2e::workspace_root;
 use tokio::net::TcpStream;
@@ -30,12 +32,15 @@ const WAIT: Duration = Duration::from_secs(30);
 /// Every (method, API route) this file sends bad input to, as the OpenAPI
 /// document and the router spell them; the page's files (GET only) come
 /// from the server's own table, `routes::PAGE_FILES`.
-const COVERED_API_ROUTES: [(&str, &str); 18] = [
+const COVERED_API_ROUTES: [(&str, &str); 21] = [
     ("GET", "/healthz"),
     ("GET", "/metrics"),
     ("GET", "/api/openapi.json"),
     ("GET", "/api/server"),
     ("GET", "/api/worlds"),
+    ("POST", "/api/worlds"),
+    ("POST", "/api/worlds/preview"),
+    ("DELETE", "/api/worlds/{name}"),
     ("GET", "/api/vocabularies/{language}"),
     ("POST", "/api/sessions"),
     ("GET", "/api/sessions/{id}"),
@@ -80,6 +85,9 @@ const METHODS: [&str; 6] = ["GET", "POST", "PUT", "DELETE", "PATCH", "OPTIONS"];
 /// The server's JSON body limit (axum's `DefaultBodyLimit`, 2 MB), which
 /// every JSON endpoint has.
 const JSON_BODY_LIMIT_BYTES: usize = 2 << 20;
+/// The worlds' own limit (`world_routes::MAX_WORLD_BODY_BYTES`): a 4 MB PNG
+/// in base64 and 64 KiB more.
+const WORLD_BODY_LIMIT_BYTES: usize = (4 << 20) / 3 * 4 + (64 << 10);
 /// `POST /audio`'s own limit (`audio_file::MAX_WAV_BYTES`).
 const WAV_LIMIT_BYTES: usize = 16 << 20;
 /// The `/ws` limits (`ws::MAX_CLIENT_MESSAGE_BYTES`, `MAX_SOCKET_MESSAGE_BYTES`).
@@ -438,11 +446,12 @@ fn long(n: usize) -> String {
 
 /// Body of the right shape over the JSON limit: a string field of 3 MB.
 fn oversized_json(field: &str) -> Vec<u8> {
-    format!(
-        "{{\"{field}\": \"{}\"}}",
-        long(JSON_BODY_LIMIT_BYTES + (1 << 20))
-    )
-    .into_bytes()
+    oversized_json_over(field, JSON_BODY_LIMIT_BYTES)
+}
+
+/// Body of the right shape a megabyte over `limit`.
+fn oversized_json_over(field: &str, limit: usize) -> Vec<u8> {
+    format!("{{\"{field}\": \"{}\"}}", long(limit + (1 << 20))).into_bytes()
 }
 
 /// A socket of the test's own, to send any frame (a ping, raw bytes).
@@ -678,6 +687,117 @@ async fn bad_input_to_every_route_gets_a_json_4xx_and_changes_nothing() {
         "the server panicked:\n{}",
         server.panic_lines().join("\n")
     );
+}
+
+/// Uploads `POST /api/worlds` refuses, each with its code: a change of a
+/// valid one (`valid`), or a world file's text.
+fn upload_world_bodies(valid: &Value) -> Vec<(String, Value, &'static str)> {
+    let with = |change: &dyn Fn(&mut Value)| {
+        let mut body = valid.clone();
+        change(&mut body);
+        body
+    };
+    let cases: Vec<(&str, Value, &'static str)> = vec![
+        (
+            "an unknown field",
+            with(&|b| b["colour"] = json!("blue")),
+            "invalid_request",
+        ),
+        (
+            "a number for the name",
+            with(&|b| b["name"] = json!(7)),
+            "invalid_request",
+        ),
+        (
+            "a name with a space",
+            with(&|b| b["name"] = json!("two rooms")),
+            "invalid_world_name",
+        ),
+        (
+            "a built-in world's name",
+            with(&|b| b["name"] = json!("t2")),
+            "world_name_taken",
+        ),
+        (
+            "no floorplan",
+            with(&|b| b["floorplan_png_base64"] = Value::Null),
+            "missing_field",
+        ),
+        (
+            "no start",
+            with(&|b| b["start"] = Value::Null),
+            "missing_field",
+        ),
+        (
+            "base64 with a space inside",
+            with(&|b| b["floorplan_png_base64"] = json!("iVBO Rw0K")),
+            "invalid_base64",
+        ),
+        (
+            "a JPEG",
+            with(&|b| b["floorplan_png_base64"] = json!("/9j/4AAQSkZJRgABAQ==")),
+            "floorplan_not_png",
+        ),
+        (
+            "a negative size",
+            with(&|b| b["size_m"] = json!([-12.0, 6.0])),
+            "invalid_world_size",
+        ),
+        (
+            "a size of 1e39",
+            with(&|b| b["size_m"] = json!([1e39, 6.0])),
+            "invalid_world_size",
+        ),
+        (
+            "a start beyond the image",
+            with(&|b| b["start"]["x"] = json!(100.0)),
+            "start_outside",
+        ),
+        (
+            "a goal beyond the image",
+            with(&|b| b["goal"]["x"] = json!(-100.0)),
+            "goal_outside",
+        ),
+        (
+            "a negative goal radius",
+            with(&|b| b["goal"]["radius_m"] = json!(-1.0)),
+            "invalid_coordinates",
+        ),
+        (
+            "a start in the middle wall",
+            with(&|b| b["start"] = json!({"x": 0.0, "y": -2.0, "heading_deg": 0.0})),
+            "start_in_wall",
+        ),
+        (
+            "a goal in the middle wall",
+            with(&|b| b["goal"] = json!({"x": 0.0, "y": 2.0, "radius_m": 0.3})),
+            "goal_in_wall",
+        ),
+        (
+            "world_toml beside a floorplan",
+            with(&|b| b["world_toml"] = json!("name = \"x\"")),
+            "mixed_world_sources",
+        ),
+        (
+            "a world file that is not TOML",
+            json!({"world_toml": "walls = [[0, 0"}),
+            "invalid_world_file",
+        ),
+        (
+            "a world file naming a bitmap",
+            json!({"world_toml": "name = \"x\"\n[floorplan]\nbitmap = \"/etc/hostname\"\nsize = [5.0, 5.0]\n[start]\npose = [0.0, 0.0, 0.0]\n[goal]\ncenter = [1.0, 1.0]\nradius = 0.5\n"}),
+            "invalid_world_file",
+        ),
+        (
+            "a world file over 1 MB",
+            json!({"world_toml": long((1 << 20) + 1)}),
+            "world_file_too_large",
+        ),
+    ];
+    cases
+        .into_iter()
+        .map(|(what, body, code)| (what.to_string(), body, code))
+        .collect()
 }
 
 /// Every bad request to the REST routes.
@@ -952,21 +1072,62 @@ async fn http_barrage(barrage: &mut Barrage, a: &TestSession, b: &TestSession) {
 
     // Bodies: every malformed body on every JSON endpoint, then each
     // endpoint's wrong fields and out-of-range values.
+    let small_floorplan = base64::engine::general_purpose::STANDARD.encode(two_rooms_png(true));
+    let valid_preview = json!({"floorplan_png_base64": small_floorplan, "size_m": [12.0, 6.0]});
+    let valid_world = json!({
+        "name": "rooms",
+        "floorplan_png_base64": small_floorplan,
+        "size_m": [12.0, 6.0],
+        "start": {"x": -3.0, "y": 0.0, "heading_deg": 0.0},
+        "goal": {"x": 3.0, "y": 0.0, "radius_m": 0.5},
+    });
+    // (path, token, a body it takes, the code of `{}`, its body limit)
     let json_endpoints = [
         (
             "/api/sessions".to_string(),
             None,
             json!({"world": "t1", "language": "en"}),
+            "invalid_request",
+            JSON_BODY_LIMIT_BYTES,
         ),
-        (format!("{session}/episodes"), token, valid_episode.clone()),
+        (
+            format!("{session}/episodes"),
+            token,
+            valid_episode.clone(),
+            "invalid_request",
+            JSON_BODY_LIMIT_BYTES,
+        ),
         (
             format!("{session}/utterances"),
             token,
             valid_utterance.clone(),
+            "invalid_request",
+            JSON_BODY_LIMIT_BYTES,
+        ),
+        // Every field of an upload is optional to serde (a world file's
+        // text comes alone), so `{}` misses one.
+        (
+            "/api/worlds".to_string(),
+            None,
+            valid_world.clone(),
+            "missing_field",
+            WORLD_BODY_LIMIT_BYTES,
+        ),
+        (
+            "/api/worlds/preview".to_string(),
+            None,
+            valid_preview.clone(),
+            "invalid_request",
+            WORLD_BODY_LIMIT_BYTES,
         ),
     ];
-    for (path, token, valid) in &json_endpoints {
+    for (path, token, valid, empty_object_code, limit) in &json_endpoints {
         for (what, content_type, bytes, code) in malformed_json_bodies(&valid.to_string()) {
+            let code = if what == "an empty object" {
+                empty_object_code
+            } else {
+                code
+            };
             barrage
                 .body(
                     &format!("POST {path} with {what}"),
@@ -983,18 +1144,96 @@ async fn http_barrage(barrage: &mut Barrage, a: &TestSession, b: &TestSession) {
             "text"
         } else if path.ends_with("episodes") {
             "mode"
+        } else if path.contains("/api/worlds") {
+            "floorplan_png_base64"
         } else {
             "world"
         };
         barrage
             .body(
-                &format!("POST {path} with 3 MB"),
+                &format!("POST {path} over its limit"),
                 "POST",
                 path,
                 *token,
                 Some("application/json"),
-                oversized_json(field),
+                oversized_json_over(field, *limit),
                 Expect::Error(413, Some("payload_too_large")),
+            )
+            .await;
+    }
+    for (what, body, code) in upload_world_bodies(&valid_world) {
+        barrage
+            .json(
+                &format!("upload a world with {what}"),
+                "POST",
+                "/api/worlds",
+                None,
+                Some(body),
+                Expect::Error(400, Some(code)),
+            )
+            .await;
+    }
+    for (what, body, code) in [
+        (
+            "no size",
+            json!({"floorplan_png_base64": small_floorplan}),
+            "invalid_request",
+        ),
+        (
+            "a size of one number",
+            json!({"floorplan_png_base64": small_floorplan, "size_m": [12.0]}),
+            "invalid_request",
+        ),
+        (
+            "a start without heading",
+            json!({"floorplan_png_base64": small_floorplan, "size_m": [12.0, 6.0], "start": {"x": 0.0, "y": 0.0}}),
+            "invalid_request",
+        ),
+        (
+            "a name (a preview has none)",
+            json!({"floorplan_png_base64": small_floorplan, "size_m": [12.0, 6.0], "name": "rooms"}),
+            "invalid_request",
+        ),
+        (
+            "a GIF",
+            json!({"floorplan_png_base64": "R0lGODlhAQABAAAAACw=", "size_m": [12.0, 6.0]}),
+            "floorplan_not_png",
+        ),
+        (
+            "a size of 200 m",
+            json!({"floorplan_png_base64": small_floorplan, "size_m": [200.0, 6.0]}),
+            "invalid_world_size",
+        ),
+    ] {
+        barrage
+            .json(
+                &format!("preview a world with {what}"),
+                "POST",
+                "/api/worlds/preview",
+                None,
+                Some(body),
+                Expect::Error(400, Some(code)),
+            )
+            .await;
+    }
+    let long_world = long(16 << 10);
+    for (name, status, code) in [
+        ("t1", 409, "world_read_only"),
+        ("rooms", 404, "not_found"),
+        ("T1", 404, "not_found"),
+        ("..%2Ft1", 404, "not_found"),
+        ("%FF", 400, "invalid_path"),
+        (long_world.as_str(), 404, "not_found"),
+    ] {
+        let shown: String = name.chars().take(40).collect();
+        barrage
+            .json(
+                &format!("delete world {shown}"),
+                "DELETE",
+                &format!("/api/worlds/{name}"),
+                None,
+                None,
+                Expect::Error(status, Some(code)),
             )
             .await;
     }

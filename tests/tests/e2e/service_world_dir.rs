@@ -4,45 +4,19 @@
 //! restarted, and the session going on. A folder that does not load stops
 //! the server before it listens, with the file named.
 
-use std::io::Cursor;
 use std::path::Path;
 use std::time::Duration;
 
-use image::{GrayImage, ImageFormat, Luma};
 use serde_json::json;
+use teachbot_e2e::floorplans::wing_png;
 use teachbot_e2e::run_teachbot;
 use teachbot_e2e::server::TestServer;
 
 const WAIT: Duration = Duration::from_secs(60);
 
-/// A 40 x 20 m wing at 10 pixels a metre: a hall on the west, a doorway,
-/// and a 2 m corridor of 1-pixel walls running 30 m east to the goal, with
-/// closed rooms above and below it.
+/// The wing of [`wing_png`] as a world file beside its PNG.
 fn write_wing(dir: &Path) {
-    let (width, height) = (400u32, 200u32);
-    let mut image = GrayImage::from_pixel(width, height, Luma([255]));
-    let mut dark = |col: u32, row: u32| image.put_pixel(col, row, Luma([0]));
-    for col in 0..width {
-        dark(col, 0);
-        dark(col, height - 1);
-    }
-    for row in 0..height {
-        dark(0, row);
-        dark(width - 1, row);
-        // The hall's east wall at x = -10 m, open for y in (-0.9, 0.9) m.
-        if !(91..110).contains(&row) {
-            dark(100, row);
-        }
-    }
-    // The corridor's walls at y = +1 m and y = -1 m, from the hall to the east wall.
-    for col in 100..width {
-        dark(col, 90);
-        dark(col, 110);
-    }
-    let mut png = Vec::new();
-    image
-        .write_to(&mut Cursor::new(&mut png), ImageFormat::Png)
-        .expect("encode the floorplan");
+    let png = wing_png();
     std::fs::write(dir.join("wing.png"), png).expect("write the floorplan");
     std::fs::write(
         dir.join("wing.toml"),
