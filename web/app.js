@@ -1,16 +1,18 @@
 // The teaching page: a first view that explains and lets a person start or
-// resume a session; then the robot live, taught by buttons, typed words or
-// the microphone, and learning followed in charts. Talks only to teachbot's
-// own REST API, live WebSocket and /listen. Each concern is a module of
-// ./modules/; this file joins them.
+// resume a session, or make a new world from a floorplan; then the robot
+// live, taught by buttons, typed words or the microphone, and learning
+// followed in charts. Talks only to teachbot's own REST API, live
+// WebSocket and /listen. Each concern is a module of ./modules/; this file
+// joins them.
 
 import { api, whenUnreachable } from './modules/api.js';
 import { drawWorldView } from './modules/canvas.js';
 import { drawLearningCharts, drawQValues } from './modules/charts.js';
 import { buildWordButtons, wireShortcuts } from './modules/controls.js';
 import { describeEpisodeEnd, describeInterpretation, phraseFor } from './modules/describe.js';
-import { rememberSession, showFirstView, storedToken } from './modules/first-view.js';
+import { rememberSession, showFirstView, showWorldChoices, storedToken } from './modules/first-view.js';
 import { Microphone } from './modules/mic.js';
+import { wireNewWorldView } from './modules/new-world.js';
 import { LiveSocket, socketUrl } from './modules/socket.js';
 import { BoundedTrail } from './modules/trail.js';
 
@@ -381,6 +383,32 @@ async function main() {
   setConnection('ok', 'server ready');
   if (await resumeFromHash()) return;
   await showFirstView({ server: page.server, worlds, onCreated: openSession, showError: showSetupError });
+  wireNewWorld();
+}
+
+// The "new world" view takes the first view's place while it is open; a
+// saved world is listed there and chosen, for "Start teaching".
+function wireNewWorld() {
+  let resumeWasHidden = true;
+  wireNewWorldView({
+    server: page.server,
+    onOpen: () => {
+      resumeWasHidden = $('resume').hidden;
+      $('setup').hidden = true;
+      $('resume').hidden = true;
+    },
+    onClose: () => {
+      $('setup').hidden = false;
+      $('resume').hidden = resumeWasHidden;
+      $('new-world-open').focus();
+    },
+    onSaved: async (world) => {
+      const worlds = await api('GET', '/api/worlds');
+      page.worlds.clear();
+      for (const each of worlds) page.worlds.set(each.name, each);
+      showWorldChoices(worlds, page.server.robot, world.name);
+    },
+  });
 }
 
 main();

@@ -1,8 +1,14 @@
 // Drawing a world: its walls, goal and start, the robot with its footprint
 // and laser as the server describes them, trails and a replayed episode.
-// The same code draws the small previews of the first view.
+// The same code draws the small previews of the first view and the
+// floorplan of the "new world" view.
 
-/** Where the world's metres land on a canvas: a uniform scale, y up. */
+import { beamAngleRad } from './placing.js';
+
+/**
+ * Where the world's metres land on a canvas: a uniform scale, y up; `px`
+ * and `py` give a point's pixel, `toX` and `toY` the metres under a pixel.
+ */
 export function worldProjection(world, width, height, marginM = 0.5) {
   const [minX, minY] = [world.bounds_min[0] - marginM, world.bounds_min[1] - marginM];
   const [maxX, maxY] = [world.bounds_max[0] + marginM, world.bounds_max[1] + marginM];
@@ -14,15 +20,21 @@ export function worldProjection(world, width, height, marginM = 0.5) {
     scale,
     px: (x) => offsetX + (x - minX) * scale,
     py: (y) => height - offsetY - (y - minY) * scale,
+    toX: (px) => minX + (px - offsetX) / scale,
+    toY: (py) => minY + (height - offsetY - py) / scale,
   };
 }
 
 function drawGoal(ctx, world, view) {
+  drawGoalCircle(ctx, view, world.goal_center, world.goal_radius_m);
+}
+
+function drawGoalCircle(ctx, view, center, radiusM) {
   ctx.fillStyle = 'rgba(46,125,50,0.25)';
   ctx.strokeStyle = 'rgba(27,94,32,0.9)';
   ctx.lineWidth = 1.5;
   ctx.beginPath();
-  ctx.arc(view.px(world.goal_center[0]), view.py(world.goal_center[1]), Math.max(world.goal_radius_m * view.scale, 3), 0, 2 * Math.PI);
+  ctx.arc(view.px(center[0]), view.py(center[1]), Math.max(radiusM * view.scale, 3), 0, 2 * Math.PI);
   ctx.fill();
   ctx.stroke();
 }
@@ -104,11 +116,9 @@ export function drawWorldView(canvas, scene) {
     ctx.lineWidth = 1;
     ctx.beginPath();
     const beams = robotShape.laser_beams;
-    const fov = (robotShape.laser_field_of_view_deg * Math.PI) / 180;
     scene.laser.forEach((range, i) => {
-      const beam = i * scene.laserEvery;
       // Beam 0 on the right, as the server's scans are ordered.
-      const angle = heading - fov / 2 + ((beam + 0.5) * fov) / beams;
+      const angle = beamAngleRad(heading, i * scene.laserEvery, beams, robotShape.laser_field_of_view_deg);
       ctx.moveTo(view.px(x), view.py(y));
       ctx.lineTo(view.px(x + range * Math.cos(angle)), view.py(y + range * Math.sin(angle)));
     });
@@ -138,4 +148,51 @@ export function drawWorldView(canvas, scene) {
       ctx.fillText(`state ${robot.state_id}`, view.px(x) + 12, view.py(y) - 12);
     }
   }
+}
+
+/**
+ * The "new world" view: the picked floorplan faintly (`image`, covering
+ * `sizeM` metres, centred), the walls the server traced, its route, the
+ * laser scan at the start, the goal circle and the robot at the start.
+ * Returns the projection, so a click can be turned back into metres.
+ */
+export function drawFloorplanPlacing(canvas, scene) {
+  const { sizeM, image, walls, robotShape, start, goal, goalRadiusM, laser, route } = scene;
+  const ctx = canvas.getContext('2d');
+  const [halfW, halfH] = [sizeM[0] / 2, sizeM[1] / 2];
+  const view = worldProjection({ bounds_min: [-halfW, -halfH], bounds_max: [halfW, halfH] }, canvas.width, canvas.height, 0.5);
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  if (image) {
+    // What was picked, beneath what was traced from it, so the two compare.
+    ctx.save();
+    ctx.globalAlpha = 0.2;
+    ctx.drawImage(image, view.px(-halfW), view.py(halfH), sizeM[0] * view.scale, sizeM[1] * view.scale);
+    ctx.restore();
+  }
+  // The image's edge: where the start and goal may lie.
+  ctx.strokeStyle = '#99a';
+  ctx.lineWidth = 1;
+  ctx.setLineDash([4, 4]);
+  ctx.strokeRect(view.px(-halfW), view.py(halfH), sizeM[0] * view.scale, sizeM[1] * view.scale);
+  ctx.setLineDash([]);
+  if (goal) drawGoalCircle(ctx, view, goal, goalRadiusM);
+  drawWalls(ctx, { walls: walls || [] }, view, 2);
+  drawPath(ctx, view, route, 'rgba(230,81,0,0.9)');
+  if (start) {
+    const heading = (start[2] * Math.PI) / 180;
+    if (laser && laser.ranges_m.length) {
+      ctx.strokeStyle = 'rgba(229,57,53,0.35)';
+      ctx.lineWidth = 1;
+      ctx.beginPath();
+      const beams = laser.ranges_m.length;
+      laser.ranges_m.forEach((range, i) => {
+        const angle = beamAngleRad(heading, i, beams, laser.field_of_view_deg);
+        ctx.moveTo(view.px(start[0]), view.py(start[1]));
+        ctx.lineTo(view.px(start[0] + range * Math.cos(angle)), view.py(start[1] + range * Math.sin(angle)));
+      });
+      ctx.stroke();
+    }
+    drawRobot(ctx, view, robotShape, [start[0], start[1], heading], 10);
+  }
+  return view;
 }

@@ -1,8 +1,9 @@
 // The first view, for a person who has never read the paper: each task
-// drawn small with one line on it, which languages have voice on this
-// server, how teaching goes in three steps (in the chosen language's own
-// words), the sessions this browser made, to resume, and the learner's
-// parameters under "advanced".
+// drawn small with one line on it (and a way to a new one from a
+// floorplan, `new-world.js`), which languages have voice on this server,
+// how teaching goes in three steps (in the chosen language's own words),
+// the sessions this browser made, to resume, and the learner's parameters
+// under "advanced".
 
 import { api } from './api.js';
 import { drawWorldPreview } from './canvas.js';
@@ -70,11 +71,16 @@ function span(className, text) {
   return element;
 }
 
-function renderWorldChoices(worlds, robotShape) {
+/**
+ * Lists `worlds` to choose from, each drawn small with its line; `chosen`
+ * (a name) is selected, else the first.
+ */
+export function showWorldChoices(worlds, robotShape, chosen = null) {
   const container = $('world-choices');
   container.replaceChildren();
+  const chosenIndex = Math.max(0, worlds.findIndex((world) => world.name === chosen));
   worlds.forEach((world, index) => {
-    const label = radioChoice('world-choice', 'world', world.name, index === 0);
+    const label = radioChoice('world-choice', 'world', world.name, index === chosenIndex);
     const canvas = document.createElement('canvas');
     canvas.width = 220;
     canvas.height = 130;
@@ -205,7 +211,7 @@ async function renderResumeList(languages) {
  * session the form made.
  */
 export async function showFirstView({ server, worlds, onCreated, showError }) {
-  renderWorldChoices(worlds, server.robot);
+  showWorldChoices(worlds, server.robot);
   const chosen = preferredLanguage(server.languages, navigator.languages || [navigator.language]);
   renderLanguageChoices(server.languages, chosen);
   $('language-choices').addEventListener('change', () => showLanguage(server.languages));

@@ -124,6 +124,21 @@ pub const PAGE_FILES: &[PageFile] = &[
         content_type: JAVASCRIPT,
         text: include_str!("../../../web/modules/describe.js"),
     },
+    PageFile {
+        path: "/modules/new-world.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/new-world.js"),
+    },
+    PageFile {
+        path: "/modules/placing.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/placing.js"),
+    },
+    PageFile {
+        path: "/modules/latest-only.js",
+        content_type: JAVASCRIPT,
+        text: include_str!("../../../web/modules/latest-only.js"),
+    },
 ];
 
 /// Serves one [`PAGE_FILES`] entry.

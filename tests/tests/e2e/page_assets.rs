@@ -72,6 +72,9 @@ async fn the_page_and_every_module_it_imports_are_served_with_their_types() {
         "/modules/mic.js",
         "/modules/controls.js",
         "/modules/first-view.js",
+        "/modules/new-world.js",
+        "/modules/placing.js",
+        "/modules/latest-only.js",
     ] {
         assert!(
             served.iter().any(|path| path == module),

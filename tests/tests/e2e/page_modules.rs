@@ -1,7 +1,8 @@
 //! The page's pure modules (`web/modules/`: error bodies, the bounded trail,
 //! the words of the heard list, the language a newcomer starts in, the world
-//! projection) under their own unit tests in `web/tests/`, run by Node's
-//! test runner, which `scripts/setup.sh test` installs.
+//! projection, the new world view's placing and its one-at-a-time previews)
+//! under their own unit tests in `web/tests/`, run by Node's test runner,
+//! which `scripts/setup.sh test` installs.
 
 use std::process::Command;
 
