@@ -454,6 +454,45 @@ impl Browser {
         .map(|_| ())
     }
 
+    /// Types `text` into the first element matching `selector` (WebDriver's
+    /// element send keys). For an `<input type=file>`, `text` is the
+    /// absolute path of the file to pick.
+    pub async fn send_keys(&self, selector: &str, text: &str) -> anyhow::Result<()> {
+        let id = self.element_id(selector).await?;
+        self.command(
+            reqwest::Method::POST,
+            &format!("/element/{id}/value"),
+            json!({ "text": text }),
+        )
+        .await
+        .with_context(|| format!("type into {selector}"))
+        .map(|_| ())
+    }
+
+    /// Presses the mouse at the first of `points` (CSS pixels of the
+    /// viewport, which must show them), moves it through the others, and
+    /// releases it at the last: one point is a click, two or more a drag.
+    pub async fn pointer_path(&self, points: &[(i64, i64)]) -> anyhow::Result<()> {
+        let Some((&(x, y), rest)) = points.split_first() else {
+            bail!("a pointer path needs a point");
+        };
+        let mut actions = vec![
+            json!({"type": "pointerMove", "origin": "viewport", "x": x, "y": y}),
+            json!({"type": "pointerDown", "button": 0}),
+        ];
+        for &(x, y) in rest {
+            actions.push(json!({"type": "pointerMove", "origin": "viewport", "x": x, "y": y, "duration": 50}));
+        }
+        actions.push(json!({"type": "pointerUp", "button": 0}));
+        self.perform(json!([{
+            "type": "pointer",
+            "id": "mouse",
+            "parameters": {"pointerType": "mouse"},
+            "actions": actions,
+        }]))
+        .await
+    }
+
     /// Opens the teaching page at `base_url`, creates a session on `world`
     /// in `language` with the page's form, and waits until its live socket
     /// is connected.

@@ -9,6 +9,7 @@ mod experiment_cli;
 mod page_assets;
 mod page_browser;
 mod page_modules;
+mod page_new_world;
 mod service_bad_input;
 mod service_crash;
 mod service_crash_rounds;
