@@ -185,10 +185,13 @@ export function drawFloorplanPlacing(canvas, scene) {
       ctx.lineWidth = 1;
       ctx.beginPath();
       const beams = laser.ranges_m.length;
+      // The laser sits ahead of the robot's centre, on its heading.
+      const offset = laser.mount_offset_m || 0;
+      const [lx, ly] = [start[0] + offset * Math.cos(heading), start[1] + offset * Math.sin(heading)];
       laser.ranges_m.forEach((range, i) => {
         const angle = beamAngleRad(heading, i, beams, laser.field_of_view_deg);
-        ctx.moveTo(view.px(start[0]), view.py(start[1]));
-        ctx.lineTo(view.px(start[0] + range * Math.cos(angle)), view.py(start[1] + range * Math.sin(angle)));
+        ctx.moveTo(view.px(lx), view.py(ly));
+        ctx.lineTo(view.px(lx + range * Math.cos(angle)), view.py(ly + range * Math.sin(angle)));
       });
       ctx.stroke();
     }

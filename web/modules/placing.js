@@ -139,7 +139,9 @@ export function describeNewWorld(state) {
   if (!start) return { text: `${walls} Click the map to place the start; drag to turn it.`, ready: false, problem: null };
   if (!goal) return { text: 'Start placed. Click the map to place the goal.', ready: false, problem: null };
   if (!answer.route) return { text: 'Checking the route…', ready: false, problem: null };
-  const reachable = `Goal reachable: route of ${routeLengthM(answer.route).toFixed(1)} m.`;
+  // The server's own length when it gives one (its planner's), else the corners'.
+  const lengthM = answer.route_length_m ?? routeLengthM(answer.route);
+  const reachable = `Goal reachable: route of ${lengthM.toFixed(1)} m.`;
   if (!isWorldName(name)) {
     return { text: `${reachable} Name the world (a-z, 0-9, - and _) to save it.`, ready: false, problem: null };
   }

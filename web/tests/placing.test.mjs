@@ -129,6 +129,7 @@ test('the view says what to do next, the problem in the server’s words, or the
   assert.equal(said({ name: '' }).ready, false);
   assert.match(said({ name: 'Bad Name' }).text, /^Goal reachable: route of 10\.8 m\. Name the world/);
   assert.equal(said({ saving: true }).ready, false, 'not twice');
+  assert.equal(said({ answer: { ...answer, route_length_m: 11.04 } }).text, 'Goal reachable: route of 11.0 m.', 'the server’s length first');
 });
 
 /** A send whose answers the test releases by hand, in order. */
