@@ -11,9 +11,9 @@
 use std::path::Path;
 use std::time::Duration;
 
-use image::{GrayImage, ImageFormat, Luma};
 use serde_json::{json, Value};
 use teachbot_e2e::browser::{Browser, BrowserKind, BrowserOptions};
+use teachbot_e2e::floorplans::floorplan_png;
 use teachbot_e2e::server::{TestServer, TestSession};
 
 const WAIT: Duration = Duration::from_secs(60);
@@ -35,22 +35,19 @@ const IN_WALL_M: (f64, f64) = (0.0, -3.0);
 /// (columns 199 and 200, x from -0.05 to 0.05 m) with a 2 m doorway in its
 /// middle (rows 80 to 119, y from -1 to 1 m); white elsewhere.
 fn write_two_rooms_png(path: &Path) {
-    let mut image = GrayImage::from_pixel(WIDTH_PX, HEIGHT_PX, Luma([255]));
-    for col in 0..WIDTH_PX {
-        image.put_pixel(col, 0, Luma([0]));
-        image.put_pixel(col, HEIGHT_PX - 1, Luma([0]));
-    }
-    for row in 0..HEIGHT_PX {
-        image.put_pixel(0, row, Luma([0]));
-        image.put_pixel(WIDTH_PX - 1, row, Luma([0]));
-        if !(80..120).contains(&row) {
-            image.put_pixel(199, row, Luma([0]));
-            image.put_pixel(200, row, Luma([0]));
-        }
-    }
-    image
-        .save_with_format(path, ImageFormat::Png)
-        .expect("write the floorplan");
+    let png = floorplan_png(
+        WIDTH_PX,
+        HEIGHT_PX,
+        &[
+            (0, 0, WIDTH_PX, 1),
+            (0, HEIGHT_PX - 1, WIDTH_PX, HEIGHT_PX),
+            (0, 0, 1, HEIGHT_PX),
+            (WIDTH_PX - 1, 0, WIDTH_PX, HEIGHT_PX),
+            (199, 0, 201, 80),
+            (199, 120, 201, HEIGHT_PX),
+        ],
+    );
+    std::fs::write(path, png).expect("write the floorplan");
 }
 
 /// Where the point (`x_m`, `y_m`) of the map is in the viewport, CSS
