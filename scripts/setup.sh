@@ -42,6 +42,8 @@ TEST_PACKAGES=(
     fonts-noto-cjk    # Korean labels on the page in the headless browsers
     python3-venv      # a virtual environment for schemathesis, which tests the API document
     nodejs            # runs the page modules' unit tests (web/tests/) and installs axe-core
+    curl              # runs the README's first-session lines in a test, as a reader would
+    jq                # reads their answers, as the README does
 )
 
 # Rust components the CI gate uses (cargo fmt, cargo clippy); serving needs

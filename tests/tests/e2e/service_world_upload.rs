@@ -12,7 +12,7 @@ use reqwest::Method;
 use serde_json::{json, Value};
 use teachbot_e2e::floorplans::{floorplan_png, two_rooms_png, wing_png};
 use teachbot_e2e::server::{database_dump, JsonResponse, TestServer};
-use teachbot_e2e::{read_summary, run_experiment};
+use teachbot_e2e::{read_summary, run_experiment, workspace_root};
 
 const WAIT: Duration = Duration::from_secs(60);
 
@@ -521,4 +521,62 @@ async fn with_an_admin_key_only_its_holder_uploads_previews_or_deletes() {
         .await
         .expect("answer");
     assert_eq!(deleted.status(), 204);
+}
+
+/// The README's first session uploads `docs/floorplans/wing.png` and opens
+/// a session in it, in two curl lines; they are run here as a reader would
+/// paste them, and the floorplan they upload is the one these tests draw.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_readmes_two_upload_lines_upload_a_world_and_open_a_session_in_it() {
+    let root = workspace_root();
+    let readme = std::fs::read_to_string(root.join("README.md")).expect("README.md");
+    let lines: Vec<&str> = readme.lines().collect();
+    let upload = lines
+        .iter()
+        .position(|line| line.starts_with("curl -s -X POST $S/api/worlds"))
+        .expect("the README uploads a world");
+    let session_line = lines[upload + 1];
+    assert!(
+        session_line.contains("\"world\": \"wing\""),
+        "{session_line}"
+    );
+    let readme_png = std::fs::read(root.join("docs/floorplans/wing.png")).expect("the floorplan");
+    let decoded = image::load_from_memory(&readme_png)
+        .expect("a PNG")
+        .to_luma8();
+    let drawn = image::load_from_memory(&wing_png())
+        .expect("a PNG")
+        .to_luma8();
+    assert_eq!(
+        decoded, drawn,
+        "docs/floorplans/wing.png is the wing these tests draw"
+    );
+
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
+    let script = format!(
+        "set -euo pipefail\nS={}\nJSON='content-type: application/json'\n{}\n{}\n",
+        server.client().base_url,
+        lines[upload],
+        session_line
+    );
+    let output = std::process::Command::new("bash")
+        .current_dir(&root)
+        .args(["-c", &script])
+        .output()
+        .expect("run bash");
+    let printed = String::from_utf8_lossy(&output.stdout).to_string();
+    assert!(
+        output.status.success(),
+        "{printed}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let answers: Vec<Value> = printed
+        .lines()
+        .map(|line| serde_json::from_str(line).expect("jq prints JSON"))
+        .collect();
+    assert_eq!(answers.len(), 2, "{printed}");
+    assert_eq!(answers[0]["name"], "wing", "{printed}");
+    assert_eq!(answers[0]["origin"], "uploaded", "{printed}");
+    assert_eq!(answers[1]["world"], "wing", "{printed}");
+    assert!(answers[1]["id"].as_str().is_some_and(|id| !id.is_empty()));
 }
