@@ -297,6 +297,22 @@ impl Browser {
         .await
     }
 
+    /// Fails the test if axe-core finds an accessibility violation on the
+    /// page as it is now; `when` says which view it was.
+    pub async fn assert_accessible(&self, when: &str) {
+        let violations = self
+            .accessibility_violations()
+            .await
+            .unwrap_or_else(|error| panic!("axe-core on {when}: {error}"));
+        assert!(
+            violations.is_empty(),
+            "{} accessibility violations on {when} in {:?}: {}",
+            violations.len(),
+            self.kind,
+            serde_json::to_string_pretty(&violations).unwrap_or_default()
+        );
+    }
+
     /// The accessibility violations axe-core finds on the page as it is now
     /// (every rule of axe's default set: WCAG 2 A and AA, and its best
     /// practices), each as `{id, impact, help, nodes}`.
@@ -522,6 +538,13 @@ impl Browser {
         )
         .await
         .map(|_| ())
+    }
+
+    /// Opens the page of the server at `base_url` and waits for its first
+    /// view.
+    pub async fn open_first_view(&self, base_url: &str, timeout: Duration) -> anyhow::Result<()> {
+        self.open(&format!("{base_url}/")).await?;
+        self.wait_until_first_view(timeout).await
     }
 
     /// Waits until the first view shows every task with its picture and

@@ -452,6 +452,21 @@ impl TestClient {
         Ok(response.body)
     }
 
+    /// The worlds the server's API document lets `POST /api/sessions` name.
+    pub async fn document_world_names(&self) -> anyhow::Result<Vec<String>> {
+        let document = self
+            .expect(reqwest::Method::GET, "/api/openapi.json", None, None, 200)
+            .await?;
+        let offered = &document["components"]["schemas"]["CreateSessionRequest"]["properties"]
+            ["world"]["enum"];
+        Ok(offered
+            .as_array()
+            .context("the world enum")?
+            .iter()
+            .filter_map(|name| name.as_str().map(str::to_string))
+            .collect())
+    }
+
     /// `POST /api/sessions`.
     pub async fn create_session(&self, body: Value) -> anyhow::Result<TestSession> {
         let created = self

@@ -124,22 +124,6 @@ async fn assert_no_page_errors_but_refused_connections(
     assert_no_error_banner(browser).await;
 }
 
-/// Fails if axe-core finds an accessibility violation on the page as it is
-/// now; `when` says which view it was.
-async fn assert_accessible(browser: &Browser, when: &str) {
-    let violations = browser
-        .accessibility_violations()
-        .await
-        .unwrap_or_else(|error| panic!("axe-core on {when}: {error}"));
-    assert!(
-        violations.is_empty(),
-        "{} accessibility violations on {when} in {:?}: {}",
-        violations.len(),
-        browser.kind,
-        serde_json::to_string_pretty(&violations).unwrap_or_default()
-    );
-}
-
 /// The server's own description, as the page reads it.
 async fn server_description(server: &TestServer) -> Value {
     server
@@ -248,13 +232,15 @@ async fn newcomer_path(kind: BrowserKind) {
         resume_hidden, true,
         "a new browser has no sessions to resume"
     );
-    assert_accessible(&browser, "the first view").await;
+    browser.assert_accessible("the first view").await;
     // The learner's parameters wait under "advanced".
     browser
         .click("#advanced summary")
         .await
         .expect("open advanced");
-    assert_accessible(&browser, "the first view with advanced open").await;
+    browser
+        .assert_accessible("the first view with advanced open")
+        .await;
 
     browser
         .click("input[name=world][value=t1]")
@@ -290,7 +276,9 @@ async fn newcomer_path(kind: BrowserKind) {
         canvas(&browser, "world-canvas").await != before,
         "the canvas shows the move"
     );
-    assert_accessible(&browser, "the teaching view during a trace").await;
+    browser
+        .assert_accessible("the teaching view during a trace")
+        .await;
     // The keyboard shortcut for right.
     browser.press_key("\u{E014}").await.expect("right arrow");
     robot_line_with(&browser, "right", "the right arrow turns the robot right").await;
@@ -340,7 +328,9 @@ async fn newcomer_path(kind: BrowserKind) {
         )
         .await
         .expect("the page fetches the current state's Q-row while learning");
-    assert_accessible(&browser, "the teaching view during learning").await;
+    browser
+        .assert_accessible("the teaching view during learning")
+        .await;
     let urls = fetched_urls(&browser).await;
     assert!(
         !urls.iter().any(|url| url.contains("/policy")),
@@ -434,7 +424,9 @@ async fn newcomer_path(kind: BrowserKind) {
             .is_some_and(|t| t.contains("t1") && t.contains("Español") && t.contains("5 episodes")),
         "{entry}"
     );
-    assert_accessible(&browser, "the first view with a session to resume").await;
+    browser
+        .assert_accessible("the first view with a session to resume")
+        .await;
     browser
         .click(&format!("#resume-list li[data-session=\"{id}\"] a"))
         .await
@@ -508,11 +500,7 @@ async fn teach_by_keyboard_alone(kind: BrowserKind) {
         .await
         .expect("the browser starts");
     browser
-        .open(&format!("{}/", server.base_url))
-        .await
-        .expect("open");
-    browser
-        .wait_until_first_view(WAIT)
+        .open_first_view(&server.base_url, WAIT)
         .await
         .expect("the first view");
     // The task: Tab into the group, the arrow chooses the next one.
@@ -676,11 +664,7 @@ async fn the_page_fits_a_tablet_upright_and_sideways() {
     .await
     .expect("chromium starts");
     browser
-        .open(&format!("{}/", server.base_url))
-        .await
-        .expect("open");
-    browser
-        .wait_until_first_view(WAIT)
+        .open_first_view(&server.base_url, WAIT)
         .await
         .expect("the first view");
     assert_fits_width(&browser, &["#create-form", "#world-choices", "#create"]).await;

@@ -144,22 +144,6 @@ async fn wait_until_reachable(browser: &Browser, what: &str) -> String {
         .to_string()
 }
 
-/// Fails if axe-core finds an accessibility violation on the page as it is
-/// now; `when` says which view it was.
-async fn assert_accessible(browser: &Browser, when: &str) {
-    let violations = browser
-        .accessibility_violations()
-        .await
-        .unwrap_or_else(|error| panic!("axe-core on {when}: {error}"));
-    assert!(
-        violations.is_empty(),
-        "{} accessibility violations on {when} in {:?}: {}",
-        violations.len(),
-        browser.kind,
-        serde_json::to_string_pretty(&violations).unwrap_or_default()
-    );
-}
-
 /// Fails if the page showed its error banner, or Chromium logged an error
 /// other than the browser's own line for an answer the test expected to be
 /// refused.
@@ -186,11 +170,7 @@ async fn a_floorplan_becomes_a_world_taught_in(kind: BrowserKind) {
         .await
         .expect("the browser starts");
     browser
-        .open(&format!("{}/", server.base_url))
-        .await
-        .expect("open");
-    browser
-        .wait_until_first_view(WAIT)
+        .open_first_view(&server.base_url, WAIT)
         .await
         .expect("the first view");
 
@@ -207,7 +187,7 @@ async fn a_floorplan_becomes_a_world_taught_in(kind: BrowserKind) {
         .await
         .expect("the view takes the first view's place");
     assert!(save_disabled(&browser).await, "nothing to save yet");
-    assert_accessible(&browser, "the empty new world view").await;
+    browser.assert_accessible("the empty new world view").await;
 
     // The floorplan and its width: the height follows the image.
     browser
@@ -370,7 +350,9 @@ async fn a_floorplan_becomes_a_world_taught_in(kind: BrowserKind) {
         "the right arrow moved the goal 0.1 m right: {goal_x}"
     );
     wait_until_reachable(&browser, "the nudged goal reachable").await;
-    assert_accessible(&browser, "the new world view, placed").await;
+    browser
+        .assert_accessible("the new world view, placed")
+        .await;
 
     // Saved: back in the first view, listed and chosen.
     browser.click("#nw-save").await.expect("save");
@@ -401,7 +383,9 @@ async fn a_floorplan_becomes_a_world_taught_in(kind: BrowserKind) {
         .find(|w| w["name"] == "two-rooms")
         .unwrap_or_else(|| panic!("the world is stored: {worlds}"));
     assert_eq!(stored["origin"], "uploaded", "{stored}");
-    assert_accessible(&browser, "the first view with the new world").await;
+    browser
+        .assert_accessible("the first view with the new world")
+        .await;
 
     // Taught in: a trace with a few commands and the goal word.
     browser

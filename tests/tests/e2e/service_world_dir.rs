@@ -78,18 +78,8 @@ async fn a_world_of_ones_own_is_offered_taught_in_and_kept_over_a_restart() {
         }
     }
     // The API document offers it too.
-    let document = client
-        .expect(reqwest::Method::GET, "/api/openapi.json", None, None, 200)
-        .await
-        .expect("document");
-    let offered =
-        &document["components"]["schemas"]["CreateSessionRequest"]["properties"]["world"]["enum"];
-    assert!(
-        offered
-            .as_array()
-            .is_some_and(|names| names.iter().any(|n| n == "wing")),
-        "{offered}"
-    );
+    let offered = client.document_world_names().await.expect("the document");
+    assert!(offered.iter().any(|name| name == "wing"), "{offered:?}");
 
     // A trace by transcripts: the robot leaves the start going east.
     let session = client

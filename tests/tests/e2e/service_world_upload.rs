@@ -145,18 +145,8 @@ async fn uploaded_worlds_are_stored_taught_in_learned_and_kept_over_a_restart() 
         .clone();
     assert_eq!(t4["origin"], "builtin");
     assert_eq!(t4["default_max_steps"]["learn"], 2400, "{t4}");
-    let document = client
-        .expect(Method::GET, "/api/openapi.json", None, None, 200)
-        .await
-        .expect("document");
-    let offered =
-        &document["components"]["schemas"]["CreateSessionRequest"]["properties"]["world"]["enum"];
-    assert!(
-        offered
-            .as_array()
-            .is_some_and(|names| names.iter().any(|n| n == "wing")),
-        "{offered}"
-    );
+    let offered = client.document_world_names().await.expect("the document");
+    assert!(offered.iter().any(|name| name == "wing"), "{offered:?}");
 
     // A trace by transcripts in the wing: the robot leaves the start east.
     let session = client
