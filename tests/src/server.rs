@@ -467,6 +467,31 @@ impl TestClient {
             .collect())
     }
 
+    /// Checks that `session`, after a restart, is in `world` with `episodes`
+    /// episodes and the learner it had (`policy_before`), then learns one
+    /// more episode.
+    pub async fn resumes_and_learns_on(
+        &self,
+        session: &TestSession,
+        world: &str,
+        episodes: u64,
+        policy_before: &Value,
+    ) -> anyhow::Result<()> {
+        let status = self.status(session).await?;
+        anyhow::ensure!(status["world"] == world, "{status}");
+        anyhow::ensure!(status["episodes"] == episodes, "{status}");
+        anyhow::ensure!(
+            &self.policy(session).await? == policy_before,
+            "the learner is not as it was"
+        );
+        self.start_episode(session, "learn", 0.0, 300).await?;
+        let after = self
+            .wait_until_idle(session, Duration::from_secs(60))
+            .await?;
+        anyhow::ensure!(after["episodes"] == episodes + 1, "{after}");
+        Ok(())
+    }
+
     /// `POST /api/sessions`.
     pub async fn create_session(&self, body: Value) -> anyhow::Result<TestSession> {
         let created = self

@@ -123,20 +123,10 @@ async fn a_world_of_ones_own_is_offered_taught_in_and_kept_over_a_restart() {
         .await
         .expect("server restarts");
     let client = server.client();
-    let status = client.status(&session).await.expect("the session loads");
-    assert_eq!(status["world"], "wing", "{status}");
-    assert_eq!(status["episodes"], 2, "{status}");
-    assert_eq!(
-        client.policy(&session).await.expect("policy"),
-        policy_before,
-        "the learner is as it was"
-    );
     client
-        .start_episode(&session, "learn", 0.0, 300)
+        .resumes_and_learns_on(&session, "wing", 2, &policy_before)
         .await
-        .expect("learning goes on");
-    let after = client.wait_until_idle(&session, WAIT).await.expect("idle");
-    assert_eq!(after["episodes"], 3, "{after}");
+        .expect("the session goes on");
     drop(server);
 
     // Started without the folder, the server keeps the session but says
