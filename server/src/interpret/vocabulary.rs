@@ -53,6 +53,8 @@ pub struct VocabularyPhrase {
 #[derive(Clone, Debug)]
 pub struct Vocabulary {
     language: String,
+    /// The language's name in itself ("Español"); its code if the file gives none.
+    name: String,
     /// Every distinct phrase, in file order.
     phrases: Vec<VocabularyPhrase>,
     /// Index into `phrases` by the phrase's words.
@@ -212,6 +214,8 @@ pub enum VocabularyError {
 struct VocabularyFile {
     language: String,
     #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
     negations: Vec<String>,
     #[serde(default)]
     other_senses: Vec<String>,
@@ -262,6 +266,12 @@ impl Vocabulary {
     /// The language code the file gives (`"es"`, `"en"`, ...).
     pub fn language(&self) -> &str {
         &self.language
+    }
+
+    /// The language's name in itself, for people choosing one (`name` in
+    /// the file; its code when the file gives none).
+    pub fn name(&self) -> &str {
+        &self.name
     }
 
     /// Every distinct phrase, in file order.
@@ -404,6 +414,12 @@ fn parse_vocabulary_named(text: &str, file: &str) -> Result<Vocabulary, Vocabula
         .unwrap_or(0);
 
     Ok(Vocabulary {
+        name: parsed
+            .name
+            .as_deref()
+            .map(str::trim)
+            .filter(|name| !name.is_empty())
+            .map_or_else(|| language.clone(), str::to_owned),
         language,
         phrases,
         phrase_by_words,
@@ -532,6 +548,25 @@ mod tests {
             }
         }
         assert!(Vocabulary::builtin("xx").is_none());
+    }
+
+    #[test]
+    fn a_vocabulary_names_its_language_in_itself_or_by_its_code() {
+        let names: Vec<String> = Vocabulary::BUILTIN_LANGUAGES
+            .iter()
+            .map(|language| {
+                Vocabulary::builtin(language)
+                    .expect("built in")
+                    .name()
+                    .to_string()
+            })
+            .collect();
+        assert_eq!(names, ["Español", "English", "한국어"]);
+        let unnamed = Vocabulary::parse(
+            "language = \"fr\"\n[[entry]]\nmeaning = \"forward\"\nphrases = [\"avance\"]\n",
+        )
+        .expect("a vocabulary");
+        assert_eq!(unnamed.name(), "fr");
     }
 
     #[test]

@@ -194,7 +194,9 @@ pub async fn server_description(State(registry): State<AppState>) -> ApiJson<Ser
         .languages()
         .into_iter()
         .map(|code| LanguageWire {
-            name: language_name(&code).to_string(),
+            name: registry
+                .vocabulary(&code)
+                .map_or_else(|| code.clone(), |vocabulary| vocabulary.name().to_string()),
             voice: registry.voice().engine_name(&code).map(str::to_string),
             code,
         })
@@ -221,17 +223,6 @@ pub async fn server_description(State(registry): State<AppState>) -> ApiJson<Ser
         },
         admin_key_required: registry.access_policy().requires_admin_key(),
     })
-}
-
-/// A language's name in itself, for people choosing one; its code where
-/// no name is known (a vocabulary added without one here).
-pub fn language_name(code: &str) -> &str {
-    match code {
-        "en" => "English",
-        "es" => "Español",
-        "ko" => "한국어",
-        other => other,
-    }
 }
 
 /// The step limit of an episode whose request gives none, in a world whose
