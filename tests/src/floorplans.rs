@@ -65,3 +65,31 @@ pub fn two_rooms_png(door: bool) -> Vec<u8> {
     }
     floorplan_png(240, 120, &dark)
 }
+
+/// A 150 x 75 m floor at 20 pixels a metre (3000 x 1500) of 10 m rooms on a
+/// grid, 1-pixel walls, a 1.5 m doorway in the middle of every wall. From
+/// (-70, -35) to (70, 35) the teacher's route runs about 170 m.
+pub fn rooms_floor_png() -> Vec<u8> {
+    const PX_PER_M: u32 = 20;
+    let (width, height) = (150 * PX_PER_M, 75 * PX_PER_M);
+    let room = 10 * PX_PER_M;
+    let door_half = 15;
+    let mut image = GrayImage::from_pixel(width, height, Luma([255]));
+    for col in 0..width {
+        for row in 0..height {
+            let outer = col == 0 || row == 0 || col == width - 1 || row == height - 1;
+            let in_vertical_door = (row % room).abs_diff(room / 2) < door_half;
+            let in_horizontal_door = (col % room).abs_diff(room / 2) < door_half;
+            let wall =
+                (col % room == 0 && !in_vertical_door) || (row % room == 0 && !in_horizontal_door);
+            if outer || wall {
+                image.put_pixel(col, row, Luma([0]));
+            }
+        }
+    }
+    let mut png = Vec::new();
+    image
+        .write_to(&mut Cursor::new(&mut png), ImageFormat::Png)
+        .expect("encode the floorplan");
+    png
+}

@@ -20,7 +20,7 @@ use crate::teacher::{
     learning_feedback, trace_utterance, HumanTeacher, Route, TeacherMemory, TeacherObservation,
     TeacherParams,
 };
-use crate::worlds::step_limits::scaled_step_limit;
+use crate::worlds::step_limits::step_limit_for_route;
 
 /// Everything one run needs.
 #[derive(Clone, Copy, Debug)]
@@ -157,11 +157,12 @@ fn run_training_episode(
         EpisodeMode::Learn
     };
     let params = EpisodeParams {
-        // A route longer than the built-in ones gets more steps, as in the
-        // service (`worlds::step_limits`).
-        max_steps: u32::try_from(scaled_step_limit(
+        // A route too long to drive four times within the limit gets more
+        // steps, as in the service (`worlds::step_limits`).
+        max_steps: u32::try_from(step_limit_for_route(
             i64::from(spec.schedule.max_steps_per_episode),
             spec.route.length_m(),
+            spec.learner.velocities.forward_m_s * spec.sim.control_step_s,
         ))
         .unwrap_or(u32::MAX),
         max_hold_steps: spec.schedule.max_hold_steps,

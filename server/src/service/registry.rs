@@ -32,7 +32,7 @@ use crate::store::{
     SessionRow, Store, WorldDelete, WorldInsert, WorldRow, WorldSourceRow, WriterHandle,
 };
 use crate::teacher::TeacherParams;
-use crate::worlds::step_limits::episode_step_limits;
+use crate::worlds::step_limits::{EpisodeStepLimits, LEARN_STEPS, TRACE_STEPS};
 use crate::worlds::upload::{
     check_world_toml, check_world_upload, floorplan_content_sha256, world_toml_content_sha256,
     WorldUpload,
@@ -274,7 +274,10 @@ impl Registry {
             Some(world) => self.world(&world).await.map(|entry| entry.step_limits),
             None => None,
         }
-        .unwrap_or_else(|| episode_step_limits(f32::NAN));
+        .unwrap_or(EpisodeStepLimits {
+            trace: TRACE_STEPS,
+            learn: LEARN_STEPS,
+        });
         match mode {
             EpisodeMode::Trace => limits.trace,
             EpisodeMode::Learn | EpisodeMode::Evaluate => limits.learn,

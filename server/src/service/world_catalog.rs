@@ -60,18 +60,26 @@ impl CatalogWorld {
         CatalogWorld {
             world: Arc::new(world),
             origin,
-            step_limits: episode_step_limits(route_length_m),
+            step_limits: episode_step_limits(route_length_m, metres_per_step()),
         }
     }
 
     /// An uploaded world, checked, with the limits of its checked route.
     pub fn uploaded(checked: CheckedWorld) -> CatalogWorld {
         CatalogWorld {
-            step_limits: episode_step_limits(checked.route.length_m()),
+            step_limits: episode_step_limits(checked.route.length_m(), metres_per_step()),
             world: Arc::new(checked.world),
             origin: WorldOrigin::Uploaded,
         }
     }
+}
+
+/// How far the robot of every session drives a step at full speed: the
+/// default forward speed over the default control step (no session tunes
+/// either).
+fn metres_per_step() -> f32 {
+    crate::learn::ActionVelocities::default().forward_m_s
+        * crate::sim::SimParams::default().control_step_s
 }
 
 /// The worlds, in listing order.

@@ -10,7 +10,7 @@ use std::time::Duration;
 use base64::Engine;
 use reqwest::Method;
 use serde_json::{json, Value};
-use teachbot_e2e::floorplans::{floorplan_png, two_rooms_png, wing_png};
+use teachbot_e2e::floorplans::{floorplan_png, rooms_floor_png, two_rooms_png, wing_png};
 use teachbot_e2e::server::{database_dump, JsonResponse, TestServer};
 use teachbot_e2e::{read_summary, run_experiment, workspace_root};
 
@@ -103,17 +103,13 @@ async fn uploaded_worlds_are_stored_taught_in_learned_and_kept_over_a_restart() 
             );
         }
     }
-    // The wing's route is about 33 m, half as long again as t4's: its
-    // episodes get more steps than the built-in worlds' 2,400 and 4,000.
-    let learn_steps = created.body["default_max_steps"]["learn"]
-        .as_i64()
-        .unwrap_or(0);
-    assert!((3000..=5000).contains(&learn_steps), "{}", created.body);
-    assert!(
-        created.body["default_max_steps"]["trace"]
-            .as_i64()
-            .unwrap_or(0)
-            > 4000
+    // The wing's 33 m route is driven four times within the paper's limits:
+    // its episodes keep them.
+    assert_eq!(
+        created.body["default_max_steps"],
+        json!({"trace": 4000, "learn": 2400, "evaluate": 2400}),
+        "{}",
+        created.body
     );
     // The same world again is the same answer, not a second world; a
     // different world under its name is refused.
@@ -163,11 +159,7 @@ async fn uploaded_worlds_are_stored_taught_in_learned_and_kept_over_a_restart() 
         .await
         .expect("trace starts");
     assert_eq!(started.status, 201, "{}", started.body);
-    assert!(
-        started.body["max_steps"].as_i64().unwrap_or(0) > 4000,
-        "the wing's trace gets its own limit: {}",
-        started.body
-    );
+    assert_eq!(started.body["max_steps"], 4000, "{}", started.body);
     let forward = client.say(&session, "go forward").await.expect("forward");
     assert_eq!(forward["action"], "forward", "{forward}");
     tokio::time::sleep(Duration::from_secs(2)).await;
@@ -559,4 +551,45 @@ async fn the_readmes_two_upload_lines_upload_a_world_and_open_a_session_in_it() 
     assert_eq!(answers[0]["origin"], "uploaded", "{printed}");
     assert_eq!(answers[1]["world"], "wing", "{printed}");
     assert!(answers[1]["id"].as_str().is_some_and(|id| !id.is_empty()));
+}
+
+/// A floor too long for the paper's limits (150 x 75 m of 10 m rooms, a
+/// 170 m route that takes 1,364 steps to drive): its episodes get four
+/// drives' worth, and an episode that asks for no limit gets that.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_world_too_long_for_the_papers_limits_gets_longer_episodes() {
+    let server = TestServer::start_fresh(&[]).await.expect("server starts");
+    let client = server.client();
+    let created = post_world(
+        &server,
+        json!({
+            "name": "floor",
+            "floorplan_png_base64": base64(&rooms_floor_png()),
+            "size_m": [150.0, 75.0],
+            "start": {"x": -70.0, "y": -35.0, "heading_deg": 0.0},
+            "goal": {"x": 70.0, "y": 35.0, "radius_m": 0.6},
+        }),
+    )
+    .await;
+    assert_eq!(created.status, 201, "{}", created.body);
+    let limits = &created.body["default_max_steps"];
+    let learn = limits["learn"].as_i64().unwrap_or(0);
+    assert!((5000..6000).contains(&learn), "{limits}");
+    assert_eq!(limits["trace"], learn, "{limits}");
+    let session = client
+        .create_session(json!({"world": "floor", "language": "en"}))
+        .await
+        .expect("a session on the floor");
+    let started = client
+        .send(
+            Method::POST,
+            &format!("/api/sessions/{}/episodes", session.id),
+            Some(&session.token),
+            Some(json!({"mode": "learn", "speed": 0.0})),
+        )
+        .await
+        .expect("learning starts");
+    assert_eq!(started.status, 201, "{}", started.body);
+    assert_eq!(started.body["max_steps"], learn, "{}", started.body);
+    client.stop_episode(&session).await.expect("stop");
 }
