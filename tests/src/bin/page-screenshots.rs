@@ -43,6 +43,34 @@ async fn main() -> anyhow::Result<()> {
     let path = out_dir.join("page-first-view.png");
     std::fs::write(&path, desktop.screenshot().await?)?;
     println!("wrote {}", path.display());
+    // The new world view: the README's wing, start and goal typed in,
+    // the laser scan and the route drawn.
+    desktop.click("#new-world-open").await?;
+    let wing = teachbot_e2e::workspace_root().join("docs/floorplans/wing.png");
+    desktop
+        .send_keys("#nw-file", &wing.display().to_string())
+        .await?;
+    for (field, value) in [
+        ("#nw-width", "40"),
+        ("#nw-name", "wing"),
+        ("#nw-start-x", "-15"),
+        ("#nw-start-y", "0"),
+        ("#nw-goal-x", "18"),
+        ("#nw-goal-y", "0"),
+    ] {
+        desktop.send_keys(field, value).await?;
+    }
+    desktop
+        .wait_until(
+            "the goal reachable",
+            "return document.getElementById('nw-status').textContent.includes('reachable');",
+            WAIT,
+        )
+        .await?;
+    let path = out_dir.join("page-new-world.png");
+    std::fs::write(&path, desktop.screenshot().await?)?;
+    println!("wrote {}", path.display());
+    desktop.click("#nw-back").await?;
     desktop.set_viewport(1280, 1500).await?;
     desktop
         .create_session_on_page(&server.base_url, "t1", "en", WAIT)
