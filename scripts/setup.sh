@@ -44,6 +44,7 @@ TEST_PACKAGES=(
     nodejs            # runs the page modules' unit tests (web/tests/) and installs axe-core
     curl              # runs the README's first-session lines in a test, as a reader would
     jq                # reads their answers, as the README does
+    nginx             # the proxy in front of several instances (docker/nginx/teachbot.conf), run by its test
 )
 
 # Rust components the CI gate uses (cargo fmt, cargo clippy); serving needs

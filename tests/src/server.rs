@@ -383,6 +383,15 @@ pub struct TestSession {
 }
 
 impl TestClient {
+    /// A client for whatever answers at `base_url` (`http://HOST:PORT`): a
+    /// proxy in front of servers, say.
+    pub fn new(base_url: &str) -> TestClient {
+        TestClient {
+            http: reqwest::Client::new(),
+            base_url: base_url.trim_end_matches('/').to_string(),
+        }
+    }
+
     /// Sends a request with an optional bearer token and JSON body.
     pub async fn send(
         &self,
