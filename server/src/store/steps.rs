@@ -10,6 +10,10 @@ use super::{StepRow, Store, StoreError, BEGIN_WRITE};
 /// limit of 32766.
 const STEP_ROWS_PER_STATEMENT: usize = 64;
 
+/// Episodes per `UPDATE` of their last step's time: two values each, far
+/// below SQLite's limit of 32766.
+const EPISODES_PER_UPDATE: usize = 1024;
+
 impl Store {
     /// Stores a batch of steps in one transaction: all of them or none.
     pub async fn append_steps(&self, rows: &[StepRow]) -> Result<(), StoreError> {
@@ -97,16 +101,30 @@ pub(super) async fn insert_steps(
     episodes.dedup();
     episodes.sort_unstable();
     episodes.dedup();
-    for (session_id, episode_number) in episodes {
-        sqlx::query(
+    // One statement for the whole batch: a batch of many sessions' steps
+    // touches as many episodes, and a statement each was the writer's
+    // ceiling (a round trip to sqlx's connection thread per episode: at
+    // 2,000 real-time sessions, 8,000 a second; docs/performance.md).
+    for chunk in episodes.chunks(EPISODES_PER_UPDATE) {
+        let mut update = QueryBuilder::<Sqlite>::new(
             "UPDATE episodes SET last_step_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE session_id = ? AND number = ?",
-        )
-        .bind(session_id)
-        .bind(episode_number)
-        .execute(&mut *conn)
-        .await
-        .map_err(StoreError::sql("note the last step's time"))?;
+             WHERE (session_id, number) IN (VALUES ",
+        );
+        let mut episodes = update.separated(", ");
+        for (session_id, episode_number) in chunk {
+            episodes
+                .push("(")
+                .push_bind_unseparated(*session_id)
+                .push_unseparated(", ")
+                .push_bind_unseparated(*episode_number)
+                .push_unseparated(")");
+        }
+        update.push(")");
+        update
+            .build()
+            .execute(&mut *conn)
+            .await
+            .map_err(StoreError::sql("note the last step's time"))?;
     }
     Ok(())
 }
@@ -135,8 +153,40 @@ fn step_from_row(row: &SqliteRow) -> Result<StepRow, sqlx::Error> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{open_with_running_episode, step_row};
+    use super::super::fixtures::{
+        episode_start, open_fresh, open_with_running_episode, session_row, step_row,
+    };
     use super::*;
+
+    #[tokio::test]
+    async fn one_batch_notes_the_last_step_of_every_episode_in_it_and_of_no_other() {
+        let (_dir, store) = open_fresh().await;
+        for session in ["s1", "s2", "s3"] {
+            store.insert_session(&session_row(session)).await.unwrap();
+            for number in [1, 2] {
+                store
+                    .start_episode(&episode_start(session, number))
+                    .await
+                    .unwrap();
+            }
+        }
+        store
+            .append_steps(&[
+                step_row("s1", 1, 0),
+                step_row("s2", 2, 0),
+                step_row("s1", 1, 1),
+            ])
+            .await
+            .unwrap();
+        let noted: Vec<(String, i64)> = sqlx::query_as(
+            "SELECT session_id, number FROM episodes WHERE last_step_at IS NOT NULL \
+             ORDER BY session_id, number",
+        )
+        .fetch_all(&store.pool)
+        .await
+        .unwrap();
+        assert_eq!(noted, [("s1".to_string(), 1), ("s2".to_string(), 2)]);
+    }
 
     #[tokio::test]
     async fn steps_read_back_as_they_were_stored() {
