@@ -17,11 +17,7 @@ pub fn floorplan_png(width: u32, height: u32, dark: &[(u32, u32, u32, u32)]) -> 
             }
         }
     }
-    let mut png = Vec::new();
-    image
-        .write_to(&mut Cursor::new(&mut png), ImageFormat::Png)
-        .expect("encode the floorplan");
-    png
+    encode_png(&image)
 }
 
 /// A 40 x 20 m wing at 10 pixels a metre (400 x 200): a hall on the west,
@@ -87,6 +83,11 @@ pub fn rooms_floor_png() -> Vec<u8> {
             }
         }
     }
+    encode_png(&image)
+}
+
+/// The PNG bytes of a grey image.
+fn encode_png(image: &GrayImage) -> Vec<u8> {
     let mut png = Vec::new();
     image
         .write_to(&mut Cursor::new(&mut png), ImageFormat::Png)
