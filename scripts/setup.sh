@@ -45,6 +45,7 @@ TEST_PACKAGES=(
     curl              # runs the README's first-session lines in a test, as a reader would
     jq                # reads their answers, as the README does
     nginx             # the proxy in front of several instances (docker/nginx/teachbot.conf), run by its test
+    postgresql        # the throw-away PostgreSQL clusters the store and scale-out tests start (initdb, pg_ctl)
 )
 
 # Rust components the CI gate uses (cargo fmt, cargo clippy); serving needs

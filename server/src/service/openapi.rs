@@ -23,11 +23,12 @@ use crate::service::audio_file::{AudioRecognitionWire, MAX_WAV_BYTES};
 const SHORTEST_WAV_BYTES: usize = 46;
 use crate::service::error::{ErrorBody, ErrorDetail};
 use crate::service::wire::{
-    ComponentWire, CreateSessionRequest, DefaultMaxStepsWire, EpisodeSummary, GoalWire, GuessWire,
-    Health, InterpretationKindWire, InterpretationWire, LanguageWire, LaserPreviewWire, LimitsWire,
-    PolicyWire, PreviewWorldRequest, QValuesWire, RobotWire, ServerWire, SessionCreated,
-    SessionStatus, StartEpisodeRequest, StartWire, StateWire, StepWire, UploadWorldRequest,
-    UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldPreviewWire, WorldWire,
+    ComponentWire, CreateSessionRequest, DatabaseHealth, DefaultMaxStepsWire, EpisodeSummary,
+    GoalWire, GuessWire, Health, InterpretationKindWire, InterpretationWire, LanguageWire,
+    LaserPreviewWire, LimitsWire, PolicyWire, PreviewWorldRequest, QValuesWire, RobotWire,
+    ServerWire, SessionCreated, SessionStatus, StartEpisodeRequest, StartWire, StateWire, StepWire,
+    UploadWorldRequest, UtteranceRequest, VocabularyEntryWire, VocabularyWire, WorldPreviewWire,
+    WorldWire,
 };
 
 /// The API's description.
@@ -58,7 +59,7 @@ use crate::service::wire::{
     components(schemas(
         CreateSessionRequest, SessionCreated, SessionStatus, StartEpisodeRequest, EpisodeSummary,
         StepWire, ComponentWire, PolicyWire, StateWire, QValuesWire, UtteranceRequest,
-        InterpretationWire, InterpretationKindWire, GuessWire, WorldWire, Health, ErrorBody, ErrorDetail, AudioRecognitionWire,
+        InterpretationWire, InterpretationKindWire, GuessWire, WorldWire, Health, DatabaseHealth, ErrorBody, ErrorDetail, AudioRecognitionWire,
         VocabularyWire, VocabularyEntryWire, ServerWire, LanguageWire, RobotWire, LimitsWire,
         DefaultMaxStepsWire, UploadWorldRequest, PreviewWorldRequest, StartWire, GoalWire,
         WorldPreviewWire, LaserPreviewWire

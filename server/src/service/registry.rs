@@ -240,6 +240,11 @@ impl Registry {
         }
     }
 
+    /// The fault the store's writer is waiting out, if any.
+    pub fn storage_fault(&self) -> Option<crate::store::StorageFault> {
+        self.writer.storage_fault()
+    }
+
     /// The admin key and the allowed origins.
     pub fn access_policy(&self) -> &AccessPolicy {
         &self.access

@@ -14,10 +14,10 @@ use crate::service::error::{ApiError, ApiJson, ApiPath, ErrorBody};
 use crate::service::registry::Registry;
 use crate::service::session::{SessionCommand, SessionHandle, UtteranceSource};
 use crate::service::wire::{
-    CreateSessionRequest, DefaultMaxStepsWire, EpisodeSummary, Health, InterpretationWire,
-    LanguageWire, LimitsWire, PolicyWire, RobotWire, ServerWire, SessionCreated, SessionStatus,
-    StartEpisodeRequest, StateWire, StepWire, UtteranceRequest, VocabularyEntryWire,
-    VocabularyWire, WorldWire,
+    CreateSessionRequest, DatabaseHealth, DefaultMaxStepsWire, EpisodeSummary, Health,
+    InterpretationWire, LanguageWire, LimitsWire, PolicyWire, RobotWire, ServerWire,
+    SessionCreated, SessionStatus, StartEpisodeRequest, StateWire, StepWire, UtteranceRequest,
+    VocabularyEntryWire, VocabularyWire, WorldWire,
 };
 use crate::worlds::step_limits::{LEARN_STEPS, TRACE_STEPS};
 
@@ -237,12 +237,27 @@ pub fn default_max_steps(mode: EpisodeMode) -> i64 {
     }
 }
 
-/// Answers once the server is ready.
+/// How long `/healthz` waits for the database's answer before it says the
+/// database is not reachable.
+const HEALTH_DATABASE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Answers once the server is ready, with its database's state. Always 200
+/// while the server answers: a database that went away is waited out, not a
+/// reason to restart the instance (docs/operations.md).
 #[utoipa::path(get, path = "/healthz", responses((status = 200, body = Health)))]
 pub async fn healthz(State(registry): State<AppState>) -> ApiJson<Health> {
+    let store = registry.store();
+    let reachable = tokio::time::timeout(HEALTH_DATABASE_TIMEOUT, store.reachable())
+        .await
+        .unwrap_or(false);
     ApiJson(Health {
         status: "ok".into(),
         admin_key_required: registry.access_policy().requires_admin_key(),
+        database: DatabaseHealth {
+            backend: store.backend().name().into(),
+            reachable,
+            storage_fault: registry.storage_fault().map(|fault| fault.name().into()),
+        },
     })
 }
 

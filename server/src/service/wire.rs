@@ -353,6 +353,19 @@ pub struct ServerWire {
     pub admin_key_required: bool,
 }
 
+/// The database, as `GET /healthz` sees it.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct DatabaseHealth {
+    /// `sqlite` or `postgres`.
+    #[schema(example = "sqlite")]
+    pub backend: String,
+    /// Whether it answered a trivial statement just now (within 2 s).
+    pub reachable: bool,
+    /// Why writes are held in memory and retried (`disk_full`, `read_only`,
+    /// `io_error`, `unreachable`), or null while they succeed.
+    pub storage_fault: Option<String>,
+}
+
 /// One language a session may use.
 #[derive(Clone, Debug, Serialize, ToSchema)]
 pub struct LanguageWire {
@@ -415,6 +428,8 @@ pub struct Health {
     pub status: String,
     /// Whether creating a session needs the admin key (header `X-Admin-Key`).
     pub admin_key_required: bool,
+    /// The database this instance stores in.
+    pub database: DatabaseHealth,
 }
 
 /// A message from a WebSocket client.

@@ -1,14 +1,13 @@
 //! The `episodes` table: each episode's start, status and summary, and the
 //! transaction that ends an episode.
 
-use sqlx::sqlite::SqliteRow;
+use sqlx::any::AnyRow;
 use sqlx::Row;
 
 use super::states::{check_states, replace_states};
 use super::steps::insert_steps;
 use super::{
-    EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, StateRow, StepRow, Store,
-    StoreError, BEGIN_WRITE,
+    EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, StateRow, StepRow, Store, StoreError,
 };
 
 impl Store {
@@ -17,7 +16,7 @@ impl Store {
     pub async fn start_episode(&self, row: &EpisodeStartRow) -> Result<(), StoreError> {
         sqlx::query(
             "INSERT INTO episodes (session_id, number, mode, speed, max_steps, started_at, status) \
-             VALUES (?, ?, ?, ?, ?, ?, ?)",
+             VALUES ($1, $2, $3, $4, $5, $6, $7)",
         )
         .bind(&row.session_id)
         .bind(row.number)
@@ -49,26 +48,22 @@ impl Store {
         states: &[StateRow],
     ) -> Result<(), StoreError> {
         check_states(&end.session_id, states)?;
-        let mut tx = self
-            .pool
-            .begin_with(BEGIN_WRITE)
-            .await
-            .map_err(StoreError::sql("begin finish episode"))?;
+        let mut tx = self.begin_write("begin finish episode").await?;
         // Inside one transaction the order of the writes does not matter to
         // what commits; the summary goes first so a finished or unknown
         // episode is refused before anything else is written.
         let ended = sqlx::query(
-            "UPDATE episodes SET status = ?, steps = ?, total_reward = ?, user_reward = ?, \
-             reached_goal = ?, collided = ?, end_reason = ?, sim_seconds = ?, path_length_m = ?, \
-             feedback_events = ?, states_created = ?, ended_at = ? \
-             WHERE session_id = ? AND number = ? AND status = ?",
+            "UPDATE episodes SET status = $1, steps = $2, total_reward = $3, user_reward = $4, \
+             reached_goal = $5, collided = $6, end_reason = $7, sim_seconds = $8, path_length_m = $9, \
+             feedback_events = $10, states_created = $11, ended_at = $12 \
+             WHERE session_id = $13 AND number = $14 AND status = $15",
         )
         .bind(EpisodeStatus::Ended.as_str())
         .bind(end.steps)
         .bind(end.total_reward)
         .bind(end.user_reward)
-        .bind(end.reached_goal)
-        .bind(end.collided)
+        .bind(i64::from(end.reached_goal))
+        .bind(i64::from(end.collided))
         .bind(&end.end_reason)
         .bind(end.sim_seconds)
         .bind(end.path_length_m)
@@ -107,14 +102,10 @@ impl Store {
         &self,
         control_step_s: f64,
     ) -> Result<u64, StoreError> {
-        let mut tx = self
-            .pool
-            .begin_with(BEGIN_WRITE)
-            .await
-            .map_err(StoreError::sql("begin mark interrupted"))?;
+        let mut tx = self.begin_write("begin mark interrupted").await?;
         let left: Vec<(String, i64, String, Option<String>)> = sqlx::query_as(
             "SELECT session_id, number, started_at, last_step_at FROM episodes \
-             WHERE status = ? OR (status = ? AND end_reason IS NULL)",
+             WHERE status = $1 OR (status = $2 AND end_reason IS NULL)",
         )
         .bind(EpisodeStatus::Running.as_str())
         .bind(EpisodeStatus::Interrupted.as_str())
@@ -122,9 +113,9 @@ impl Store {
         .await
         .map_err(StoreError::sql("find running episodes"))?;
         for (session_id, number, started_at, last_step_at) in &left {
-            let steps: Vec<(f64, f64, bool, f64, f64)> = sqlx::query_as(
+            let steps: Vec<(f64, f64, i64, f64, f64)> = sqlx::query_as(
                 "SELECT x_m, y_m, state_is_new, reward, user_reward FROM steps \
-                 WHERE session_id = ? AND episode_number = ? ORDER BY step_idx",
+                 WHERE session_id = $1 AND episode_number = $2 ORDER BY step_idx",
             )
             .bind(session_id)
             .bind(number)
@@ -132,7 +123,7 @@ impl Store {
             .await
             .map_err(StoreError::sql("read an interrupted episode's steps"))?;
             let words: i64 = sqlx::query_scalar(
-                "SELECT COUNT(*) FROM utterances WHERE session_id = ? AND episode_number = ?",
+                "SELECT COUNT(*) FROM utterances WHERE session_id = $1 AND episode_number = $2",
             )
             .bind(session_id)
             .bind(number)
@@ -144,10 +135,10 @@ impl Store {
                 .map(|pair| (pair[1].0 - pair[0].0).hypot(pair[1].1 - pair[0].1))
                 .sum();
             sqlx::query(
-                "UPDATE episodes SET status = ?, steps = ?, total_reward = ?, user_reward = ?, \
-                 reached_goal = 0, collided = 0, end_reason = ?, sim_seconds = ?, \
-                 path_length_m = ?, feedback_events = ?, states_created = ?, ended_at = ? \
-                 WHERE session_id = ? AND number = ?",
+                "UPDATE episodes SET status = $1, steps = $2, total_reward = $3, user_reward = $4, \
+                 reached_goal = 0, collided = 0, end_reason = $5, sim_seconds = $6, \
+                 path_length_m = $7, feedback_events = $8, states_created = $9, ended_at = $10 \
+                 WHERE session_id = $11 AND number = $12",
             )
             .bind(EpisodeStatus::Interrupted.as_str())
             .bind(steps.len() as i64)
@@ -157,7 +148,7 @@ impl Store {
             .bind(steps.len() as f64 * control_step_s)
             .bind(path_length_m)
             .bind(words)
-            .bind(steps.iter().filter(|step| step.2).count() as i64)
+            .bind(steps.iter().filter(|step| step.2 != 0).count() as i64)
             .bind(last_step_at.as_ref().unwrap_or(started_at))
             .bind(session_id)
             .bind(number)
@@ -177,7 +168,7 @@ impl Store {
             "SELECT session_id, number, mode, speed, max_steps, started_at, status, steps, \
              total_reward, user_reward, reached_goal, collided, end_reason, sim_seconds, \
              path_length_m, feedback_events, states_created, ended_at \
-             FROM episodes WHERE session_id = ? ORDER BY number",
+             FROM episodes WHERE session_id = $1 ORDER BY number",
         )
         .bind(session_id)
         .fetch_all(&self.pool)
@@ -188,7 +179,7 @@ impl Store {
 
     /// The highest episode number of a session, 0 if it has none.
     pub async fn last_episode_number(&self, session_id: &str) -> Result<i64, StoreError> {
-        sqlx::query_scalar("SELECT COALESCE(MAX(number), 0) FROM episodes WHERE session_id = ?")
+        sqlx::query_scalar("SELECT COALESCE(MAX(number), 0) FROM episodes WHERE session_id = $1")
             .bind(session_id)
             .fetch_one(&self.pool)
             .await
@@ -201,7 +192,7 @@ pub const INTERRUPTED_END_REASON: &str = "interrupted";
 
 /// Reads a row of `episodes`; the summary only if the episode ended or was
 /// interrupted (and then made from its committed steps).
-fn episode_from_row(row: &SqliteRow) -> Result<EpisodeRow, StoreError> {
+fn episode_from_row(row: &AnyRow) -> Result<EpisodeRow, StoreError> {
     let read = |source| StoreError::Sql {
         operation: "read episode",
         source,
@@ -222,7 +213,7 @@ fn episode_from_row(row: &SqliteRow) -> Result<EpisodeRow, StoreError> {
 }
 
 /// Reads the columns every episode has.
-fn episode_start_from_row(row: &SqliteRow) -> Result<EpisodeStartRow, sqlx::Error> {
+fn episode_start_from_row(row: &AnyRow) -> Result<EpisodeStartRow, sqlx::Error> {
     Ok(EpisodeStartRow {
         session_id: row.try_get("session_id")?,
         number: row.try_get("number")?,
@@ -237,7 +228,7 @@ fn episode_start_from_row(row: &SqliteRow) -> Result<EpisodeStartRow, sqlx::Erro
 /// them all non-NULL) or of an interrupted one (all set together when it was
 /// marked).
 fn episode_end_from_row(
-    row: &SqliteRow,
+    row: &AnyRow,
     start: &EpisodeStartRow,
 ) -> Result<EpisodeEndRow, sqlx::Error> {
     Ok(EpisodeEndRow {
@@ -246,8 +237,8 @@ fn episode_end_from_row(
         steps: row.try_get("steps")?,
         total_reward: row.try_get("total_reward")?,
         user_reward: row.try_get("user_reward")?,
-        reached_goal: row.try_get("reached_goal")?,
-        collided: row.try_get("collided")?,
+        reached_goal: row.try_get::<i64, _>("reached_goal")? != 0,
+        collided: row.try_get::<i64, _>("collided")? != 0,
         end_reason: row.try_get("end_reason")?,
         sim_seconds: row.try_get("sim_seconds")?,
         path_length_m: row.try_get("path_length_m")?,
@@ -261,13 +252,13 @@ fn episode_end_from_row(
 mod tests {
     use super::super::fixtures::{
         assert_refused_whole_as_not_running, episode_end, episode_start, first_episode_status,
-        open_fresh, open_with_running_episode, session_row, state_rows, step_row,
+        on_both_backends, open_fresh, open_with_running_episode, session_row, state_rows, step_row,
+        TestBackend,
     };
     use super::*;
 
-    #[tokio::test]
-    async fn a_started_episode_reads_back_running_without_a_summary() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn a_started_episode_reads_back_running_without_a_summary(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let episodes = store.episodes("s1").await.unwrap();
         assert_eq!(
             episodes,
@@ -279,9 +270,8 @@ mod tests {
         );
     }
 
-    #[tokio::test]
-    async fn an_ended_episode_reads_back_with_its_summary() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn an_ended_episode_reads_back_with_its_summary(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store
             .finish_episode(&episode_end("s1", 1), &[], &[])
             .await
@@ -297,9 +287,8 @@ mod tests {
         );
     }
 
-    #[tokio::test]
-    async fn episodes_are_listed_by_number() {
-        let (_dir, store) = open_fresh().await;
+    async fn episodes_are_listed_by_number(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         store.insert_session(&session_row("s1")).await.unwrap();
         for number in [3, 1, 2] {
             store
@@ -317,9 +306,8 @@ mod tests {
         assert_eq!(numbers, vec![1, 2, 3]);
     }
 
-    #[tokio::test]
-    async fn the_last_episode_number_is_zero_before_the_first_episode() {
-        let (_dir, store) = open_fresh().await;
+    async fn the_last_episode_number_is_zero_before_the_first_episode(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         store.insert_session(&session_row("s1")).await.unwrap();
         assert_eq!(store.last_episode_number("s1").await.unwrap(), 0);
         store.start_episode(&episode_start("s1", 1)).await.unwrap();
@@ -328,9 +316,8 @@ mod tests {
         assert_eq!(store.last_episode_number("nobody").await.unwrap(), 0);
     }
 
-    #[tokio::test]
-    async fn rejects_an_episode_of_an_unknown_session() {
-        let (_dir, store) = open_fresh().await;
+    async fn rejects_an_episode_of_an_unknown_session(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         let error = store
             .start_episode(&episode_start("nobody", 1))
             .await
@@ -344,15 +331,13 @@ mod tests {
         ));
     }
 
-    #[tokio::test]
-    async fn rejects_an_episode_number_started_twice() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn rejects_an_episode_number_started_twice(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         assert!(store.start_episode(&episode_start("s1", 1)).await.is_err());
     }
 
-    #[tokio::test]
-    async fn marking_interrupted_touches_only_running_episodes() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn marking_interrupted_touches_only_running_episodes(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store
             .finish_episode(&episode_end("s1", 1), &[], &[])
             .await
@@ -392,9 +377,8 @@ mod tests {
         assert_eq!(end.ended_at, s2[0].start.started_at);
     }
 
-    #[tokio::test]
-    async fn finishing_stores_the_remaining_steps_and_the_states() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn finishing_stores_the_remaining_steps_and_the_states(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store.append_steps(&[step_row("s1", 1, 0)]).await.unwrap();
         let remaining = [step_row("s1", 1, 1), step_row("s1", 1, 2)];
         let states = state_rows("s1", 2, 1.5);
@@ -413,9 +397,8 @@ mod tests {
         assert_eq!(first_episode_status(&store).await, EpisodeStatus::Ended);
     }
 
-    #[tokio::test]
-    async fn finishing_is_atomic_when_a_step_breaks_a_foreign_key() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn finishing_is_atomic_when_a_step_breaks_a_foreign_key(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let first_states = state_rows("s1", 3, 1.0);
         store
             .finish_episode(&episode_end("s1", 1), &[], &first_states)
@@ -447,9 +430,8 @@ mod tests {
         );
     }
 
-    #[tokio::test]
-    async fn refuses_to_finish_an_episode_that_is_not_running() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn refuses_to_finish_an_episode_that_is_not_running(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store
             .finish_episode(&episode_end("s1", 1), &[], &[])
             .await
@@ -473,4 +455,17 @@ mod tests {
             StoreError::EpisodeNotRunning { number: 4, .. }
         ));
     }
+
+    on_both_backends!(
+        a_started_episode_reads_back_running_without_a_summary,
+        an_ended_episode_reads_back_with_its_summary,
+        episodes_are_listed_by_number,
+        the_last_episode_number_is_zero_before_the_first_episode,
+        rejects_an_episode_of_an_unknown_session,
+        rejects_an_episode_number_started_twice,
+        marking_interrupted_touches_only_running_episodes,
+        finishing_stores_the_remaining_steps_and_the_states,
+        finishing_is_atomic_when_a_step_breaks_a_foreign_key,
+        refuses_to_finish_an_episode_that_is_not_running,
+    );
 }

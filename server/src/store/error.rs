@@ -1,4 +1,5 @@
-//! `StoreError`: everything that can go wrong between the service and SQLite.
+//! `StoreError`: everything that can go wrong between the service and its
+//! database (SQLite or PostgreSQL).
 
 use std::path::PathBuf;
 
@@ -27,23 +28,34 @@ pub enum StoreError {
         #[source]
         source: std::io::Error,
     },
-    /// The URL names a database teachbot cannot store in (`postgres://`,
-    /// `mysql://`, ...): only SQLite is supported.
+    /// The URL names a database teachbot cannot store in (`mysql://`, ...):
+    /// only SQLite and PostgreSQL are supported.
     #[error(
-        "unsupported database url {url:?}: teachbot stores in SQLite; give a sqlite:// URL or a file path"
+        "unsupported database url {url:?}: teachbot stores in SQLite or PostgreSQL; give a \
+         sqlite:// URL, a file path, or a postgres://user:password@host:port/database URL"
     )]
     UnsupportedScheme {
-        /// The URL as given.
+        /// The URL as given, its password hidden.
         url: String,
     },
-    /// The database could not be opened.
-    #[error("open database {path:?}")]
+    /// The database could not be opened: a file that cannot be, a server
+    /// that refused the connection, a wrong password, a missing database.
+    #[error("open database {url}: {}", connect_cause(source))]
     Connect {
-        /// The database file.
-        path: PathBuf,
+        /// The database file, or the URL with its password hidden.
+        url: String,
         /// Why it could not be opened.
         #[source]
         source: sqlx::Error,
+    },
+    /// A PostgreSQL server did not answer in time: it is down, or a
+    /// firewall drops the connection.
+    #[error("open database {url}: no answer from the database server within {waited:?}")]
+    ConnectTimedOut {
+        /// The URL, its password hidden.
+        url: String,
+        /// How long opening waited.
+        waited: std::time::Duration,
     },
     /// The schema could not be brought up to date.
     #[error("run migrations")]
@@ -124,6 +136,11 @@ impl StoreError {
         };
         match source {
             sqlx::Error::Database(database_error) => {
+                if let Some(postgres) =
+                    database_error.try_downcast_ref::<sqlx::postgres::PgDatabaseError>()
+                {
+                    return postgres_storage_fault(postgres.code());
+                }
                 // sqlx gives SQLite's extended result code; its low byte is
                 // the primary code (SQLITE_IOERR_WRITE is 778 = 10 + 3 * 256).
                 let code: i32 = database_error.code()?.parse().ok()?;
@@ -135,9 +152,55 @@ impl StoreError {
                 }
             }
             sqlx::Error::Io(_) => Some(StorageFault::Io),
+            // The connection broke mid-statement (a PostgreSQL server that
+            // went away), or none could be had in time (one that is down).
+            sqlx::Error::Protocol(_) | sqlx::Error::Tls(_) => Some(StorageFault::Unreachable),
+            sqlx::Error::PoolTimedOut => Some(StorageFault::Unreachable),
             _ => None,
         }
     }
+}
+
+/// What a PostgreSQL error's SQLSTATE says of the storage
+/// (<https://www.postgresql.org/docs/current/errcodes-appendix.html>).
+fn postgres_storage_fault(sqlstate: &str) -> Option<StorageFault> {
+    match sqlstate {
+        // disk_full, and the rest of class 53, insufficient resources.
+        "53100" => Some(StorageFault::Full),
+        _ if sqlstate.starts_with("53") => Some(StorageFault::Unreachable),
+        // read_only_sql_transaction: a standby, or a database set read-only.
+        "25006" => Some(StorageFault::ReadOnly),
+        // Class 58, system error: io_error, undefined_file, duplicate_file.
+        _ if sqlstate.starts_with("58") => Some(StorageFault::Io),
+        // Class 08, connection exception; admin_shutdown, crash_shutdown,
+        // cannot_connect_now (a server stopping or starting).
+        _ if sqlstate.starts_with("08") => Some(StorageFault::Unreachable),
+        "57P01" | "57P02" | "57P03" => Some(StorageFault::Unreachable),
+        _ => None,
+    }
+}
+
+/// The cause of a failed open, in words, beside sqlx's own.
+fn connect_cause(source: &sqlx::Error) -> String {
+    if let sqlx::Error::Database(database_error) = source {
+        if let Some(postgres) = database_error.try_downcast_ref::<sqlx::postgres::PgDatabaseError>()
+        {
+            let said = match postgres.code() {
+                "28P01" | "28000" => "the database server refused the user or password",
+                "3D000" => "the database does not exist on the server (create it first)",
+                _ => "the database server refused the connection",
+            };
+            return format!("{said}: {}", postgres.message());
+        }
+    }
+    if let sqlx::Error::Io(io) = source {
+        if io.kind() == std::io::ErrorKind::ConnectionRefused {
+            return format!(
+                "nothing accepts connections at that host and port (is the server running?): {io}"
+            );
+        }
+    }
+    source.to_string()
 }
 
 /// SQLite's primary result codes that mean the storage, not the statement,
@@ -155,8 +218,11 @@ pub enum StorageFault {
     /// `SQLITE_READONLY`: the file or its file system is read-only.
     ReadOnly,
     /// `SQLITE_IOERR`, `SQLITE_CANTOPEN`: the disk reports an error, or the
-    /// file cannot be opened.
+    /// file cannot be opened; PostgreSQL's class 58, system errors.
     Io,
+    /// A PostgreSQL server that cannot be reached or is shutting down or
+    /// starting: connections refused or broken, none to be had in time.
+    Unreachable,
 }
 
 impl StorageFault {
@@ -166,6 +232,7 @@ impl StorageFault {
             StorageFault::Full => "disk_full",
             StorageFault::ReadOnly => "read_only",
             StorageFault::Io => "io_error",
+            StorageFault::Unreachable => "unreachable",
         }
     }
 
@@ -175,6 +242,7 @@ impl StorageFault {
             StorageFault::Full => "the database's disk is full",
             StorageFault::ReadOnly => "the database is read-only",
             StorageFault::Io => "the database's disk reports input/output errors",
+            StorageFault::Unreachable => "the database server cannot be reached",
         }
     }
 }

@@ -1,6 +1,11 @@
-//! Fresh databases and sample rows for the store's tests.
+//! Fresh databases and sample rows for the store's tests, which run on
+//! both backends: [`on_both_backends!`] makes a SQLite and a PostgreSQL test
+//! of each test function that takes a [`TestBackend`].
+
+use std::sync::OnceLock;
 
 use tempfile::TempDir;
+use throwaway_postgres::Cluster;
 
 use super::{
     EpisodeEndRow, EpisodeStartRow, EpisodeStatus, SessionRow, StateRow, StepRow, Store,
@@ -27,24 +32,95 @@ pub(super) async fn assert_refused_whole_as_not_running(store: &Store, error: St
     assert!(store.states("s1").await.unwrap().is_empty());
 }
 
-/// The URL of the database file in `dir`.
-pub(super) fn url_of(dir: &TempDir) -> String {
-    format!("sqlite://{}", dir.path().join("teachbot.db").display())
+/// Which database a test runs on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum TestBackend {
+    /// A new SQLite file in a new temporary folder.
+    Sqlite,
+    /// A new database on this test process's throw-away PostgreSQL cluster.
+    Postgres,
 }
 
-/// A store on a new database file in a new temporary folder. Keep the folder
-/// alive as long as the store.
-pub(super) async fn open_fresh() -> (TempDir, Store) {
-    let dir = TempDir::new().expect("create a temporary folder");
-    let store = Store::open(&url_of(&dir))
+/// Makes a `mod sqlite` and a `mod postgres` with one `#[tokio::test]` each
+/// for every named `async fn name(backend: TestBackend)` of the module it is
+/// called in, so each such test runs once on each backend.
+macro_rules! on_both_backends {
+    ($($name:ident),* $(,)?) => {
+        mod sqlite {
+            $(
+                #[tokio::test]
+                async fn $name() {
+                    super::$name(super::TestBackend::Sqlite).await
+                }
+            )*
+        }
+        mod postgres {
+            $(
+                #[tokio::test]
+                async fn $name() {
+                    super::$name(super::TestBackend::Postgres).await
+                }
+            )*
+        }
+    };
+}
+pub(super) use on_both_backends;
+
+/// The PostgreSQL cluster this test process shares between its tests, each
+/// in a database of its own; started by the first that needs it.
+pub(super) fn shared_cluster() -> &'static Cluster {
+    static CLUSTER: OnceLock<Cluster> = OnceLock::new();
+    CLUSTER.get_or_init(|| {
+        Cluster::start().unwrap_or_else(|error| {
+            panic!("start a throw-away PostgreSQL cluster for the store's tests: {error}")
+        })
+    })
+}
+
+/// A fresh, empty database, kept as long as this lives.
+pub(super) struct TestDatabase {
+    url: String,
+    /// The SQLite file's folder.
+    _folder: Option<TempDir>,
+}
+
+/// A new, empty database on `backend`.
+pub(super) fn fresh_database(backend: TestBackend) -> TestDatabase {
+    match backend {
+        TestBackend::Sqlite => {
+            let folder = TempDir::new().expect("create a temporary folder");
+            TestDatabase {
+                url: format!("sqlite://{}", folder.path().join("teachbot.db").display()),
+                _folder: Some(folder),
+            }
+        }
+        TestBackend::Postgres => TestDatabase {
+            url: shared_cluster()
+                .create_database()
+                .expect("create a test database"),
+            _folder: None,
+        },
+    }
+}
+
+/// The URL of `database`.
+pub(super) fn url_of(database: &TestDatabase) -> String {
+    database.url.clone()
+}
+
+/// A store on a new, empty database. Keep the database alive as long as the
+/// store.
+pub(super) async fn open_fresh(backend: TestBackend) -> (TestDatabase, Store) {
+    let database = fresh_database(backend);
+    let store = Store::open(&url_of(&database))
         .await
         .expect("open a fresh database");
-    (dir, store)
+    (database, store)
 }
 
 /// A fresh store holding session `"s1"` with episode 1 running.
-pub(super) async fn open_with_running_episode() -> (TempDir, Store) {
-    let (dir, store) = open_fresh().await;
+pub(super) async fn open_with_running_episode(backend: TestBackend) -> (TestDatabase, Store) {
+    let (dir, store) = open_fresh(backend).await;
     store
         .insert_session(&session_row("s1"))
         .await

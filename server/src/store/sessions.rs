@@ -1,6 +1,6 @@
 //! The `sessions` table: one row per teaching session.
 
-use sqlx::sqlite::SqliteRow;
+use sqlx::any::AnyRow;
 use sqlx::Row;
 
 use super::{SessionRow, Store, StoreError};
@@ -13,7 +13,7 @@ impl Store {
     pub async fn insert_session(&self, row: &SessionRow) -> Result<(), StoreError> {
         sqlx::query(
             "INSERT INTO sessions (id, token_sha256, world, language, params_json, n_beams, created_at) \
-             VALUES (?, ?, ?, ?, ?, ?, ?)",
+             VALUES ($1, $2, $3, $4, $5, $6, $7)",
         )
         .bind(&row.id)
         .bind(&row.token_sha256)
@@ -45,7 +45,7 @@ impl Store {
     /// The session `id`, if there is one.
     pub async fn session(&self, id: &str) -> Result<Option<SessionRow>, StoreError> {
         let row = sqlx::query(&format!(
-            "SELECT {SESSION_COLUMNS} FROM sessions WHERE id = ?"
+            "SELECT {SESSION_COLUMNS} FROM sessions WHERE id = $1"
         ))
         .bind(id)
         .fetch_optional(&self.pool)
@@ -59,7 +59,7 @@ impl Store {
 }
 
 /// Reads a row selected with `SESSION_COLUMNS`.
-fn session_from_row(row: &SqliteRow) -> Result<SessionRow, sqlx::Error> {
+fn session_from_row(row: &AnyRow) -> Result<SessionRow, sqlx::Error> {
     Ok(SessionRow {
         id: row.try_get("id")?,
         token_sha256: row.try_get("token_sha256")?,
@@ -73,26 +73,23 @@ fn session_from_row(row: &SqliteRow) -> Result<SessionRow, sqlx::Error> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{open_fresh, session_row};
+    use super::super::fixtures::{on_both_backends, open_fresh, session_row, TestBackend};
     use super::*;
 
-    #[tokio::test]
-    async fn a_session_reads_back_as_it_was_stored() {
-        let (_dir, store) = open_fresh().await;
+    async fn a_session_reads_back_as_it_was_stored(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         let row = session_row("s1");
         store.insert_session(&row).await.unwrap();
         assert_eq!(store.session("s1").await.unwrap(), Some(row));
     }
 
-    #[tokio::test]
-    async fn an_unknown_session_is_none() {
-        let (_dir, store) = open_fresh().await;
+    async fn an_unknown_session_is_none(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         assert_eq!(store.session("nobody").await.unwrap(), None);
     }
 
-    #[tokio::test]
-    async fn sessions_are_listed_oldest_first() {
-        let (_dir, store) = open_fresh().await;
+    async fn sessions_are_listed_oldest_first(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         let mut late = session_row("a-late");
         late.created_at = "2026-12-15T09:00:00Z".to_owned();
         let mut early = session_row("z-early");
@@ -102,9 +99,8 @@ mod tests {
         assert_eq!(store.sessions().await.unwrap(), vec![early, late]);
     }
 
-    #[tokio::test]
-    async fn rejects_a_second_session_with_the_same_id() {
-        let (_dir, store) = open_fresh().await;
+    async fn rejects_a_second_session_with_the_same_id(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         store.insert_session(&session_row("s1")).await.unwrap();
         let error = store.insert_session(&session_row("s1")).await.unwrap_err();
         assert!(matches!(
@@ -115,4 +111,11 @@ mod tests {
             }
         ));
     }
+
+    on_both_backends!(
+        a_session_reads_back_as_it_was_stored,
+        an_unknown_session_is_none,
+        sessions_are_listed_oldest_first,
+        rejects_a_second_session_with_the_same_id,
+    );
 }

@@ -1,7 +1,8 @@
 //! The `states` table: each session's learner states, their scans and
 //! Q-values, as of the last ended episode.
 
-use sqlx::sqlite::{SqliteConnection, SqliteRow};
+use sqlx::any::AnyRow;
+use sqlx::AnyConnection;
 use sqlx::Row;
 
 use super::readings::{decode_readings, encode_readings};
@@ -13,7 +14,7 @@ impl Store {
         let rows = sqlx::query(
             "SELECT session_id, state_id, prototype, mean, sq_dev, count, q_forward, q_backward, \
              q_left, q_right, created_in_episode \
-             FROM states WHERE session_id = ? ORDER BY state_id",
+             FROM states WHERE session_id = $1 ORDER BY state_id",
         )
         .bind(session_id)
         .fetch_all(&self.pool)
@@ -48,7 +49,7 @@ pub(super) fn check_states(session_id: &str, states: &[StateRow]) -> Result<(), 
 /// Makes the stored state table of `session_id` equal `states` (checked by
 /// `check_states`), on `conn` inside the caller's transaction.
 pub(super) async fn replace_states(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     session_id: &str,
     states: &[StateRow],
 ) -> Result<(), StoreError> {
@@ -58,17 +59,21 @@ pub(super) async fn replace_states(
         sqlx::query(
             "INSERT INTO states (session_id, state_id, prototype, mean, sq_dev, count, q_forward, \
              q_backward, q_left, q_right, created_in_episode) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) \
              ON CONFLICT (session_id, state_id) DO UPDATE SET \
              prototype = excluded.prototype, mean = excluded.mean, sq_dev = excluded.sq_dev, \
              count = excluded.count, q_forward = excluded.q_forward, \
              q_backward = excluded.q_backward, q_left = excluded.q_left, \
              q_right = excluded.q_right, created_in_episode = excluded.created_in_episode \
-             WHERE prototype IS NOT excluded.prototype OR mean IS NOT excluded.mean \
-             OR sq_dev IS NOT excluded.sq_dev OR count IS NOT excluded.count \
-             OR q_forward IS NOT excluded.q_forward OR q_backward IS NOT excluded.q_backward \
-             OR q_left IS NOT excluded.q_left OR q_right IS NOT excluded.q_right \
-             OR created_in_episode IS NOT excluded.created_in_episode",
+             WHERE states.prototype IS DISTINCT FROM excluded.prototype \
+             OR states.mean IS DISTINCT FROM excluded.mean \
+             OR states.sq_dev IS DISTINCT FROM excluded.sq_dev \
+             OR states.count IS DISTINCT FROM excluded.count \
+             OR states.q_forward IS DISTINCT FROM excluded.q_forward \
+             OR states.q_backward IS DISTINCT FROM excluded.q_backward \
+             OR states.q_left IS DISTINCT FROM excluded.q_left \
+             OR states.q_right IS DISTINCT FROM excluded.q_right \
+             OR states.created_in_episode IS DISTINCT FROM excluded.created_in_episode",
         )
         .bind(&state.session_id)
         .bind(state.state_id)
@@ -87,7 +92,7 @@ pub(super) async fn replace_states(
     }
     // `check_states` numbered the states 0..len, so what is left above is stale.
     let n_states = i64::try_from(states.len()).unwrap_or(i64::MAX);
-    sqlx::query("DELETE FROM states WHERE session_id = ? AND state_id >= ?")
+    sqlx::query("DELETE FROM states WHERE session_id = $1 AND state_id >= $2")
         .bind(session_id)
         .bind(n_states)
         .execute(&mut *conn)
@@ -97,7 +102,7 @@ pub(super) async fn replace_states(
 }
 
 /// Reads a row of `states`, decoding its BLOBs of readings.
-fn state_from_row(row: &SqliteRow) -> Result<StateRow, StoreError> {
+fn state_from_row(row: &AnyRow) -> Result<StateRow, StoreError> {
     let read = |source| StoreError::Sql {
         operation: "read state",
         source,
@@ -129,8 +134,8 @@ fn state_from_row(row: &SqliteRow) -> Result<StateRow, StoreError> {
 #[cfg(test)]
 mod tests {
     use super::super::fixtures::{
-        episode_end, episode_start, open_with_running_episode, session_row, state_row, state_rows,
-        N_BEAMS,
+        episode_end, episode_start, on_both_backends, open_with_running_episode, session_row,
+        state_row, state_rows, TestBackend, N_BEAMS,
     };
     use super::*;
 
@@ -149,9 +154,8 @@ mod tests {
             .unwrap();
     }
 
-    #[tokio::test]
-    async fn prototype_readings_round_trip_bit_for_bit() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn prototype_readings_round_trip_bit_for_bit(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         // Every kind of f32 a scan could hold, including ones that a
         // conversion through f64 or text would alter.
         let specials = [
@@ -191,17 +195,15 @@ mod tests {
         assert_eq!(stored[0].sq_dev, state.sq_dev);
     }
 
-    #[tokio::test]
-    async fn every_field_of_a_state_round_trips() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn every_field_of_a_state_round_trips(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let states = state_rows("s1", 4, -3.5);
         end_episode_with(&store, 1, &states).await;
         assert_eq!(store.states("s1").await.unwrap(), states);
     }
 
-    #[tokio::test]
-    async fn a_later_episode_updates_grows_and_shrinks_the_state_table() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn a_later_episode_updates_grows_and_shrinks_the_state_table(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         end_episode_with(&store, 1, &state_rows("s1", 3, 1.0)).await;
 
         let grown = state_rows("s1", 5, 2.0);
@@ -216,9 +218,8 @@ mod tests {
         assert!(store.states("s1").await.unwrap().is_empty());
     }
 
-    #[tokio::test]
-    async fn states_of_other_sessions_are_left_alone() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn states_of_other_sessions_are_left_alone(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store.insert_session(&session_row("s2")).await.unwrap();
         store.start_episode(&episode_start("s2", 1)).await.unwrap();
         let theirs = state_rows("s2", 3, 9.0);
@@ -231,9 +232,8 @@ mod tests {
         assert_eq!(store.states("s2").await.unwrap(), theirs);
     }
 
-    #[tokio::test]
-    async fn rejects_states_not_numbered_from_zero() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn rejects_states_not_numbered_from_zero(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let gapped = vec![state_row("s1", 0, 1.0), state_row("s1", 2, 1.0)];
         let error = store
             .finish_episode(&episode_end("s1", 1), &[], &gapped)
@@ -250,13 +250,21 @@ mod tests {
         assert!(store.episodes("s1").await.unwrap()[0].end.is_none());
     }
 
-    #[tokio::test]
-    async fn rejects_states_of_another_session() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn rejects_states_of_another_session(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let error = store
             .finish_episode(&episode_end("s1", 1), &[], &state_rows("s2", 1, 1.0))
             .await
             .unwrap_err();
         assert!(matches!(error, StoreError::StateOfOtherSession { .. }));
     }
+
+    on_both_backends!(
+        prototype_readings_round_trip_bit_for_bit,
+        every_field_of_a_state_round_trips,
+        a_later_episode_updates_grows_and_shrinks_the_state_table,
+        states_of_other_sessions_are_left_alone,
+        rejects_states_not_numbered_from_zero,
+        rejects_states_of_another_session,
+    );
 }

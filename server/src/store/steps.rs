@@ -1,9 +1,11 @@
 //! The `steps` table: every control step of every episode.
 
-use sqlx::sqlite::{SqliteConnection, SqliteRow};
-use sqlx::{QueryBuilder, Row, Sqlite};
+use sqlx::any::AnyRow;
+use sqlx::AnyConnection;
+use sqlx::Row;
 
-use super::{StepRow, Store, StoreError, BEGIN_WRITE};
+use super::{query_with_missing_reals, values_placeholders, StepRow, Store, StoreError};
+use crate::service::clock::now_rfc3339;
 
 /// Rows per `INSERT` statement. Fewer statements mean fewer round trips to
 /// sqlx's connection thread; 64 rows bind 1024 values, far below SQLite's
@@ -20,11 +22,7 @@ impl Store {
         if rows.is_empty() {
             return Ok(());
         }
-        let mut tx = self
-            .pool
-            .begin_with(BEGIN_WRITE)
-            .await
-            .map_err(StoreError::sql("begin append steps"))?;
+        let mut tx = self.begin_write("begin append steps").await?;
         insert_steps(&mut tx, rows).await?;
         tx.commit()
             .await
@@ -42,7 +40,7 @@ impl Store {
             "SELECT session_id, episode_number, step_idx, x_m, y_m, heading_rad, state_id, \
              state_is_new, first_action, first_weight, second_action, second_weight, linear_m_s, \
              angular_rad_s, reward, user_reward \
-             FROM steps WHERE session_id = ? AND episode_number = ? ORDER BY step_idx",
+             FROM steps WHERE session_id = $1 AND episode_number = $2 ORDER BY step_idx",
         )
         .bind(session_id)
         .bind(episode_number)
@@ -58,36 +56,37 @@ impl Store {
 
 /// Inserts `rows` on `conn`, inside whatever transaction the caller holds.
 pub(super) async fn insert_steps(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     rows: &[StepRow],
 ) -> Result<(), StoreError> {
     for chunk in rows.chunks(STEP_ROWS_PER_STATEMENT) {
-        let mut insert = QueryBuilder::<Sqlite>::new(
+        let statement = format!(
             "INSERT INTO steps (session_id, episode_number, step_idx, x_m, y_m, heading_rad, \
              state_id, state_is_new, first_action, first_weight, second_action, second_weight, \
-             linear_m_s, angular_rad_s, reward, user_reward) ",
+             linear_m_s, angular_rad_s, reward, user_reward) VALUES {}",
+            values_placeholders(chunk.len(), 16)
         );
-        insert.push_values(chunk, |mut values, row| {
-            values
-                .push_bind(row.session_id.as_str())
-                .push_bind(row.episode_number)
-                .push_bind(row.step_idx)
-                .push_bind(row.x_m)
-                .push_bind(row.y_m)
-                .push_bind(row.heading_rad)
-                .push_bind(row.state_id)
-                .push_bind(row.state_is_new)
-                .push_bind(row.first_action.as_deref())
-                .push_bind(row.first_weight)
-                .push_bind(row.second_action.as_deref())
-                .push_bind(row.second_weight)
-                .push_bind(row.linear_m_s)
-                .push_bind(row.angular_rad_s)
-                .push_bind(row.reward)
-                .push_bind(row.user_reward);
-        });
+        let mut insert = query_with_missing_reals(&statement);
+        for row in chunk {
+            insert = insert
+                .bind(row.session_id.as_str())
+                .bind(row.episode_number)
+                .bind(row.step_idx)
+                .bind(row.x_m)
+                .bind(row.y_m)
+                .bind(row.heading_rad)
+                .bind(row.state_id)
+                .bind(i64::from(row.state_is_new))
+                .bind(row.first_action.as_deref())
+                .bind(row.first_weight)
+                .bind(row.second_action.as_deref())
+                .bind(row.second_weight)
+                .bind(row.linear_m_s)
+                .bind(row.angular_rad_s)
+                .bind(row.reward)
+                .bind(row.user_reward);
+        }
         insert
-            .build()
             .execute(&mut *conn)
             .await
             .map_err(StoreError::sql("insert steps"))?;
@@ -104,24 +103,23 @@ pub(super) async fn insert_steps(
     // One statement for the whole batch: a batch of many sessions' steps
     // touches as many episodes, and a statement each was the writer's
     // ceiling (a round trip to sqlx's connection thread per episode: at
-    // 2,000 real-time sessions, 8,000 a second; docs/performance.md).
+    // 2,000 real-time sessions, 8,000 a second; docs/performance.md). The
+    // time is this process's clock, as every other time in the database.
+    let now = now_rfc3339();
     for chunk in episodes.chunks(EPISODES_PER_UPDATE) {
-        let mut update = QueryBuilder::<Sqlite>::new(
-            "UPDATE episodes SET last_step_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE (session_id, number) IN (VALUES ",
+        // `$1` is the time; the episodes' pairs follow from `$2`.
+        let pairs: Vec<String> = (0..chunk.len())
+            .map(|index| format!("(${}, ${})", 2 * index + 2, 2 * index + 3))
+            .collect();
+        let statement = format!(
+            "UPDATE episodes SET last_step_at = $1 WHERE (session_id, number) IN (VALUES {})",
+            pairs.join(", ")
         );
-        let mut episodes = update.separated(", ");
+        let mut update = sqlx::query(&statement).bind(now.as_str());
         for (session_id, episode_number) in chunk {
-            episodes
-                .push("(")
-                .push_bind_unseparated(*session_id)
-                .push_unseparated(", ")
-                .push_bind_unseparated(*episode_number)
-                .push_unseparated(")");
+            update = update.bind(*session_id).bind(*episode_number);
         }
-        update.push(")");
         update
-            .build()
             .execute(&mut *conn)
             .await
             .map_err(StoreError::sql("note the last step's time"))?;
@@ -130,7 +128,7 @@ pub(super) async fn insert_steps(
 }
 
 /// Reads a row of `steps`.
-fn step_from_row(row: &SqliteRow) -> Result<StepRow, sqlx::Error> {
+fn step_from_row(row: &AnyRow) -> Result<StepRow, sqlx::Error> {
     Ok(StepRow {
         session_id: row.try_get("session_id")?,
         episode_number: row.try_get("episode_number")?,
@@ -139,7 +137,7 @@ fn step_from_row(row: &SqliteRow) -> Result<StepRow, sqlx::Error> {
         y_m: row.try_get("y_m")?,
         heading_rad: row.try_get("heading_rad")?,
         state_id: row.try_get("state_id")?,
-        state_is_new: row.try_get("state_is_new")?,
+        state_is_new: row.try_get::<i64, _>("state_is_new")? != 0,
         first_action: row.try_get("first_action")?,
         first_weight: row.try_get("first_weight")?,
         second_action: row.try_get("second_action")?,
@@ -154,13 +152,15 @@ fn step_from_row(row: &SqliteRow) -> Result<StepRow, sqlx::Error> {
 #[cfg(test)]
 mod tests {
     use super::super::fixtures::{
-        episode_start, open_fresh, open_with_running_episode, session_row, step_row,
+        episode_start, on_both_backends, open_fresh, open_with_running_episode, session_row,
+        step_row, TestBackend,
     };
     use super::*;
 
-    #[tokio::test]
-    async fn one_batch_notes_the_last_step_of_every_episode_in_it_and_of_no_other() {
-        let (_dir, store) = open_fresh().await;
+    async fn one_batch_notes_the_last_step_of_every_episode_in_it_and_of_no_other(
+        backend: TestBackend,
+    ) {
+        let (_dir, store) = open_fresh(backend).await;
         for session in ["s1", "s2", "s3"] {
             store.insert_session(&session_row(session)).await.unwrap();
             for number in [1, 2] {
@@ -188,9 +188,8 @@ mod tests {
         assert_eq!(noted, [("s1".to_string(), 1), ("s2".to_string(), 2)]);
     }
 
-    #[tokio::test]
-    async fn steps_read_back_as_they_were_stored() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn steps_read_back_as_they_were_stored(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let rows: Vec<StepRow> = (0..10)
             .map(|step_idx| step_row("s1", 1, step_idx))
             .collect();
@@ -198,9 +197,8 @@ mod tests {
         assert_eq!(store.steps("s1", 1).await.unwrap(), rows);
     }
 
-    #[tokio::test]
-    async fn steps_are_read_by_index_whatever_the_order_they_came_in() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn steps_are_read_by_index_whatever_the_order_they_came_in(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store
             .append_steps(&[step_row("s1", 1, 2), step_row("s1", 1, 0)])
             .await
@@ -216,18 +214,16 @@ mod tests {
         assert_eq!(indices, vec![0, 1, 2]);
     }
 
-    #[tokio::test]
-    async fn a_batch_longer_than_one_statement_is_stored_whole() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn a_batch_longer_than_one_statement_is_stored_whole(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let n = 3 * STEP_ROWS_PER_STATEMENT as i64 + 5;
         let rows: Vec<StepRow> = (0..n).map(|step_idx| step_row("s1", 1, step_idx)).collect();
         store.append_steps(&rows).await.unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap(), rows);
     }
 
-    #[tokio::test]
-    async fn a_batch_with_one_bad_row_stores_none_of_it() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn a_batch_with_one_bad_row_stores_none_of_it(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let mut rows: Vec<StepRow> = (0..100)
             .map(|step_idx| step_row("s1", 1, step_idx))
             .collect();
@@ -244,16 +240,14 @@ mod tests {
         assert!(store.steps("s1", 1).await.unwrap().is_empty());
     }
 
-    #[tokio::test]
-    async fn rejects_a_step_index_stored_twice() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn rejects_a_step_index_stored_twice(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store.append_steps(&[step_row("s1", 1, 0)]).await.unwrap();
         assert!(store.append_steps(&[step_row("s1", 1, 0)]).await.is_err());
     }
 
-    #[tokio::test]
-    async fn steps_of_other_episodes_are_not_listed() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn steps_of_other_episodes_are_not_listed(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store
             .start_episode(&super::super::fixtures::episode_start("s1", 2))
             .await
@@ -270,4 +264,32 @@ mod tests {
         assert_eq!(store.steps("s1", 2).await.unwrap().len(), 2);
         assert!(store.steps("s1", 3).await.unwrap().is_empty());
     }
+
+    async fn a_missing_weight_and_a_number_in_its_place_both_store(backend: TestBackend) {
+        // Alternating, so every connection of the pool runs the statement
+        // with each (see `query_with_missing_reals`).
+        let (_dir, store) = open_with_running_episode(backend).await;
+        let rows: Vec<StepRow> = (0..40)
+            .map(|step_idx| {
+                let mut row = step_row("s1", 1, step_idx);
+                row.second_weight = (step_idx % 2 == 1).then_some(0.5);
+                row
+            })
+            .collect();
+        for row in &rows {
+            store.append_steps(std::slice::from_ref(row)).await.unwrap();
+        }
+        assert_eq!(store.steps("s1", 1).await.unwrap(), rows);
+    }
+
+    on_both_backends!(
+        a_missing_weight_and_a_number_in_its_place_both_store,
+        one_batch_notes_the_last_step_of_every_episode_in_it_and_of_no_other,
+        steps_read_back_as_they_were_stored,
+        steps_are_read_by_index_whatever_the_order_they_came_in,
+        a_batch_longer_than_one_statement_is_stored_whole,
+        a_batch_with_one_bad_row_stores_none_of_it,
+        rejects_a_step_index_stored_twice,
+        steps_of_other_episodes_are_not_listed,
+    );
 }

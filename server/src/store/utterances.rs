@@ -1,18 +1,18 @@
 //! The `utterances` table: everything the teacher said, in order.
 
-use sqlx::sqlite::SqliteRow;
+use sqlx::any::AnyRow;
 use sqlx::Row;
 
-use super::{Store, StoreError, UtteranceRow};
+use super::{query_with_missing_reals, Store, StoreError, UtteranceRow};
 
 impl Store {
     /// Stores something the teacher said. An utterance that names an episode
     /// must come after that episode's start (send both through one writer to
     /// keep them in order); one that names none may come at any time.
     pub async fn insert_utterance(&self, row: &UtteranceRow) -> Result<(), StoreError> {
-        sqlx::query(
+        query_with_missing_reals(
             "INSERT INTO utterances (session_id, episode_number, step_idx, text, source, kind, \
-             words_json, action, reward, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+             words_json, action, reward, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
         )
         .bind(&row.session_id)
         .bind(row.episode_number)
@@ -34,7 +34,7 @@ impl Store {
     pub async fn utterances(&self, session_id: &str) -> Result<Vec<UtteranceRow>, StoreError> {
         let rows = sqlx::query(
             "SELECT session_id, episode_number, step_idx, text, source, kind, words_json, action, \
-             reward, created_at FROM utterances WHERE session_id = ? ORDER BY id",
+             reward, created_at FROM utterances WHERE session_id = $1 ORDER BY id",
         )
         .bind(session_id)
         .fetch_all(&self.pool)
@@ -48,7 +48,7 @@ impl Store {
 }
 
 /// Reads a row of `utterances`.
-fn utterance_from_row(row: &SqliteRow) -> Result<UtteranceRow, sqlx::Error> {
+fn utterance_from_row(row: &AnyRow) -> Result<UtteranceRow, sqlx::Error> {
     Ok(UtteranceRow {
         session_id: row.try_get("session_id")?,
         episode_number: row.try_get("episode_number")?,
@@ -65,11 +65,12 @@ fn utterance_from_row(row: &SqliteRow) -> Result<UtteranceRow, sqlx::Error> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{open_with_running_episode, session_row, utterance_row};
+    use super::super::fixtures::{
+        on_both_backends, open_with_running_episode, session_row, utterance_row, TestBackend,
+    };
 
-    #[tokio::test]
-    async fn utterances_read_back_in_the_order_they_were_stored() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn utterances_read_back_in_the_order_they_were_stored(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let between = utterance_row("s1", None, "hello robot");
         let during = utterance_row("s1", Some(1), "go forward");
         let mut spoken = utterance_row("s1", Some(1), "good");
@@ -84,9 +85,8 @@ mod tests {
         );
     }
 
-    #[tokio::test]
-    async fn utterances_of_other_sessions_are_not_listed() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn utterances_of_other_sessions_are_not_listed(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store.insert_session(&session_row("s2")).await.unwrap();
         store
             .insert_utterance(&utterance_row("s2", None, "hi"))
@@ -95,20 +95,25 @@ mod tests {
         assert!(store.utterances("s1").await.unwrap().is_empty());
     }
 
-    #[tokio::test]
-    async fn rejects_an_utterance_of_an_episode_not_started() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn rejects_an_utterance_of_an_episode_not_started(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         assert!(store
             .insert_utterance(&utterance_row("s1", Some(2), "left"))
             .await
             .is_err());
     }
 
-    #[tokio::test]
-    async fn rejects_an_utterance_from_an_unknown_source() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn rejects_an_utterance_from_an_unknown_source(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let mut row = utterance_row("s1", None, "left");
         row.source = "telepathy".to_owned();
         assert!(store.insert_utterance(&row).await.is_err());
     }
+
+    on_both_backends!(
+        utterances_read_back_in_the_order_they_were_stored,
+        utterances_of_other_sessions_are_not_listed,
+        rejects_an_utterance_of_an_episode_not_started,
+        rejects_an_utterance_from_an_unknown_source,
+    );
 }

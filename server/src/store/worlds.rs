@@ -1,10 +1,10 @@
 //! The `worlds` table: the worlds people uploaded.
 
-use sqlx::sqlite::SqliteRow;
+use sqlx::any::AnyRow;
 use sqlx::Row;
 
 use super::rows::{WorldDelete, WorldInsert, WorldRow, WorldSourceRow};
-use super::{Store, StoreError, BEGIN_WRITE};
+use super::{query_with_missing_reals, Store, StoreError};
 
 /// Every column of `worlds`, in the order `world_from_row` reads them.
 const WORLD_COLUMNS: &str = "name, content_sha256, description, floorplan_png, size_w_m, size_h_m, \
@@ -16,11 +16,7 @@ impl Store {
     /// transaction, so two uploads of one name cannot both store theirs.
     pub async fn insert_world(&self, row: &WorldRow) -> Result<WorldInsert, StoreError> {
         let context = "insert world";
-        let mut tx = self
-            .pool
-            .begin_with(BEGIN_WRITE)
-            .await
-            .map_err(StoreError::sql(context))?;
+        let mut tx = self.begin_write(context).await?;
         let outcome = insert_world_in(&mut tx, row)
             .await
             .map_err(StoreError::sql(context))?;
@@ -47,11 +43,7 @@ impl Store {
     /// in one transaction.
     pub async fn delete_world(&self, name: &str) -> Result<WorldDelete, StoreError> {
         let context = "delete world";
-        let mut tx = self
-            .pool
-            .begin_with(BEGIN_WRITE)
-            .await
-            .map_err(StoreError::sql(context))?;
+        let mut tx = self.begin_write(context).await?;
         let outcome = delete_world_in(&mut tx, name)
             .await
             .map_err(StoreError::sql(context))?;
@@ -63,11 +55,11 @@ impl Store {
 }
 
 async fn insert_world_in(
-    connection: &mut sqlx::SqliteConnection,
+    connection: &mut sqlx::AnyConnection,
     row: &WorldRow,
 ) -> Result<WorldInsert, sqlx::Error> {
     let stored: Option<String> =
-        sqlx::query_scalar("SELECT content_sha256 FROM worlds WHERE name = ?")
+        sqlx::query_scalar("SELECT content_sha256 FROM worlds WHERE name = $1")
             .bind(&row.name)
             .fetch_optional(&mut *connection)
             .await?;
@@ -77,9 +69,9 @@ async fn insert_world_in(
         None => {}
     }
     let statement = format!(
-        "INSERT INTO worlds ({WORLD_COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+        "INSERT INTO worlds ({WORLD_COLUMNS}) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)"
     );
-    let query = sqlx::query(&statement)
+    let query = query_with_missing_reals(&statement)
         .bind(&row.name)
         .bind(&row.content_sha256)
         .bind(&row.description);
@@ -120,24 +112,24 @@ async fn insert_world_in(
 }
 
 async fn delete_world_in(
-    connection: &mut sqlx::SqliteConnection,
+    connection: &mut sqlx::AnyConnection,
     name: &str,
 ) -> Result<WorldDelete, sqlx::Error> {
-    let exists: Option<String> = sqlx::query_scalar("SELECT name FROM worlds WHERE name = ?")
+    let exists: Option<String> = sqlx::query_scalar("SELECT name FROM worlds WHERE name = $1")
         .bind(name)
         .fetch_optional(&mut *connection)
         .await?;
     if exists.is_none() {
         return Ok(WorldDelete::NotFound);
     }
-    let users: i64 = sqlx::query_scalar("SELECT count(*) FROM sessions WHERE world = ?")
+    let users: i64 = sqlx::query_scalar("SELECT count(*) FROM sessions WHERE world = $1")
         .bind(name)
         .fetch_one(&mut *connection)
         .await?;
     if users > 0 {
         return Ok(WorldDelete::InUse(users));
     }
-    sqlx::query("DELETE FROM worlds WHERE name = ?")
+    sqlx::query("DELETE FROM worlds WHERE name = $1")
         .bind(name)
         .execute(&mut *connection)
         .await?;
@@ -145,7 +137,7 @@ async fn delete_world_in(
 }
 
 /// Reads a row selected with `WORLD_COLUMNS`.
-fn world_from_row(row: &SqliteRow) -> Result<WorldRow, sqlx::Error> {
+fn world_from_row(row: &AnyRow) -> Result<WorldRow, sqlx::Error> {
     let toml: Option<String> = row.try_get("world_toml")?;
     let source = match toml {
         Some(text) => WorldSourceRow::Toml(text),
@@ -175,7 +167,7 @@ fn world_from_row(row: &SqliteRow) -> Result<WorldRow, sqlx::Error> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{open_fresh, session_row};
+    use super::super::fixtures::{on_both_backends, open_fresh, session_row, TestBackend};
     use super::*;
 
     fn floorplan_row(name: &str, sha256: &str) -> WorldRow {
@@ -193,9 +185,10 @@ mod tests {
         }
     }
 
-    #[tokio::test]
-    async fn an_uploaded_world_reads_back_as_it_was_stored_and_a_repeat_changes_nothing() {
-        let (_dir, store) = open_fresh().await;
+    async fn an_uploaded_world_reads_back_as_it_was_stored_and_a_repeat_changes_nothing(
+        backend: TestBackend,
+    ) {
+        let (_dir, store) = open_fresh(backend).await;
         let wing = floorplan_row("wing", "aa");
         let file = WorldRow {
             name: "lab".into(),
@@ -224,9 +217,8 @@ mod tests {
         assert_eq!(store.worlds().await.unwrap(), vec![file, wing]);
     }
 
-    #[tokio::test]
-    async fn a_world_a_session_uses_is_not_deleted() {
-        let (_dir, store) = open_fresh().await;
+    async fn a_world_a_session_uses_is_not_deleted(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         store
             .insert_world(&floorplan_row("wing", "aa"))
             .await
@@ -253,4 +245,9 @@ mod tests {
         );
         assert_eq!(store.worlds().await.unwrap().len(), 1);
     }
+
+    on_both_backends!(
+        an_uploaded_world_reads_back_as_it_was_stored_and_a_repeat_changes_nothing,
+        a_world_a_session_uses_is_not_deleted,
+    );
 }

@@ -505,8 +505,8 @@ impl fmt::Display for ErrorChain<'_> {
 mod tests {
     use super::super::fixtures::{
         assert_refused_whole_as_not_running, episode_end, episode_start, first_episode_status,
-        open_fresh, open_with_running_episode, session_row, state_rows, step_row, url_of,
-        utterance_row,
+        on_both_backends, open_fresh, open_with_running_episode, session_row, state_rows, step_row,
+        url_of, utterance_row, TestBackend,
     };
     use super::super::EpisodeStatus;
     use super::*;
@@ -545,9 +545,8 @@ mod tests {
         panic!("the writer never stored {n} steps");
     }
 
-    #[tokio::test]
-    async fn writes_a_full_batch_without_being_asked() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn writes_a_full_batch_without_being_asked(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(4, NEVER));
         for step_idx in 0..5 {
             send_step(&writer, "s1", 1, step_idx).await;
@@ -559,9 +558,8 @@ mod tests {
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 5);
     }
 
-    #[tokio::test]
-    async fn writes_a_partial_batch_once_its_delay_has_passed() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn writes_a_partial_batch_once_its_delay_has_passed(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, Duration::from_millis(20)));
         for step_idx in 0..3 {
             send_step(&writer, "s1", 1, step_idx).await;
@@ -575,9 +573,8 @@ mod tests {
         );
     }
 
-    #[tokio::test]
-    async fn flush_writes_the_buffered_steps_before_it_answers() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn flush_writes_the_buffered_steps_before_it_answers(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         for step_idx in 0..3 {
             writer
@@ -588,9 +585,8 @@ mod tests {
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 3);
     }
 
-    #[tokio::test]
-    async fn closing_the_last_handle_writes_the_buffer_and_stops_the_task() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn closing_the_last_handle_writes_the_buffer_and_stops_the_task(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         let stopped = writer.stopped.clone();
         send_step(&writer, "s1", 1, 0).await;
@@ -600,9 +596,8 @@ mod tests {
         assert!(stopped.has_changed().is_err());
     }
 
-    #[tokio::test]
-    async fn closing_one_of_two_handles_leaves_the_writer_running() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn closing_one_of_two_handles_leaves_the_writer_running(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         let other = writer.clone();
         send_step(&writer, "s1", 1, 0).await;
@@ -612,9 +607,8 @@ mod tests {
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 2);
     }
 
-    #[tokio::test]
-    async fn dropping_every_handle_writes_the_buffer() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn dropping_every_handle_writes_the_buffer(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         send_step(&writer, "s1", 1, 0).await;
         send_step(&writer, "s1", 1, 1).await;
@@ -622,9 +616,8 @@ mod tests {
         assert_eq!(wait_for_steps(&store, 1, 2).await.len(), 2);
     }
 
-    #[tokio::test]
-    async fn commands_are_applied_in_the_order_they_were_sent() {
-        let (_dir, store) = open_fresh().await;
+    async fn commands_are_applied_in_the_order_they_were_sent(backend: TestBackend) {
+        let (_dir, store) = open_fresh(backend).await;
         store.insert_session(&session_row("s1")).await.unwrap();
         let writer = spawn_writer(store.clone(), params(4, NEVER));
         // Nothing is awaited in between: a step written before its episode
@@ -669,9 +662,8 @@ mod tests {
         assert_eq!(store.utterances("s1").await.unwrap().len(), 1);
     }
 
-    #[tokio::test]
-    async fn an_episode_end_takes_its_buffered_steps_into_its_transaction() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn an_episode_end_takes_its_buffered_steps_into_its_transaction(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         for step_idx in 0..3 {
             send_step(&writer, "s1", 1, step_idx).await;
@@ -689,9 +681,8 @@ mod tests {
         assert_refused_whole_as_not_running(&store, error).await;
     }
 
-    #[tokio::test]
-    async fn a_bad_step_loses_only_itself_and_the_writer_carries_on() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn a_bad_step_loses_only_itself_and_the_writer_carries_on(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         send_step(&writer, "s1", 1, 0).await;
         // Episode 9 was never started.
@@ -714,9 +705,8 @@ mod tests {
         assert_eq!(first_episode_status(&store).await, EpisodeStatus::Ended);
     }
 
-    #[tokio::test]
-    async fn a_bad_step_of_another_session_does_not_fail_an_episode_end() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn a_bad_step_of_another_session_does_not_fail_an_episode_end(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         store.insert_session(&session_row("s2")).await.unwrap();
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         send_step(&writer, "s1", 1, 0).await;
@@ -732,7 +722,7 @@ mod tests {
 
     #[tokio::test]
     async fn a_write_the_storage_refuses_is_kept_and_tried_again_not_dropped() {
-        let (dir, store) = open_with_running_episode().await;
+        let (dir, store) = open_with_running_episode(TestBackend::Sqlite).await;
         // The same file opened read-only: every write fails with
         // SQLITE_READONLY, as on a file system mounted read-only.
         let read_only = Store::open(&format!("{}?mode=ro", url_of(&dir)))
@@ -776,13 +766,26 @@ mod tests {
         assert_eq!(closed.storage_fault(), None);
     }
 
-    #[tokio::test]
-    async fn a_closed_store_fails_writes_but_not_the_writer() {
-        let (_dir, store) = open_with_running_episode().await;
+    async fn a_closed_store_fails_writes_but_not_the_writer(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
         let writer = spawn_writer(store.clone(), params(512, NEVER));
         store.close().await;
         send_step(&writer, "s1", 1, 0).await;
         assert!(matches!(writer.flush().await, Err(StoreError::Sql { .. })));
         writer.close().await.unwrap();
     }
+
+    on_both_backends!(
+        writes_a_full_batch_without_being_asked,
+        writes_a_partial_batch_once_its_delay_has_passed,
+        flush_writes_the_buffered_steps_before_it_answers,
+        closing_the_last_handle_writes_the_buffer_and_stops_the_task,
+        closing_one_of_two_handles_leaves_the_writer_running,
+        dropping_every_handle_writes_the_buffer,
+        commands_are_applied_in_the_order_they_were_sent,
+        an_episode_end_takes_its_buffered_steps_into_its_transaction,
+        a_bad_step_loses_only_itself_and_the_writer_carries_on,
+        a_bad_step_of_another_session_does_not_fail_an_episode_end,
+        a_closed_store_fails_writes_but_not_the_writer,
+    );
 }

@@ -1,0 +1,34 @@
+-- Worlds people upload (POST /api/worlds): kept as they were uploaded, a
+-- floorplan PNG with its size, start and goal, or a world file's TOML text,
+-- and rebuilt into walls at every start, so a stored world is always what
+-- the checks of this version of the server accept. Built-in worlds and those
+-- of --world-dir are never stored.
+--
+-- content_sha256 is the SHA-256 of everything that makes the world (not its
+-- name or upload time): uploading the same world again under its name is
+-- recognised by it and changes nothing.
+CREATE TABLE worlds (
+    name TEXT PRIMARY KEY NOT NULL,
+    content_sha256 TEXT NOT NULL,
+    description TEXT NOT NULL,
+    floorplan_png BYTEA,
+    size_w_m DOUBLE PRECISION,
+    size_h_m DOUBLE PRECISION,
+    start_x_m DOUBLE PRECISION,
+    start_y_m DOUBLE PRECISION,
+    start_heading_deg DOUBLE PRECISION,
+    goal_x_m DOUBLE PRECISION,
+    goal_y_m DOUBLE PRECISION,
+    goal_radius_m DOUBLE PRECISION,
+    world_toml TEXT,
+    created_at TEXT NOT NULL,
+    -- Exactly one source: a floorplan with all its numbers, or a world file.
+    CHECK (
+        (floorplan_png IS NOT NULL AND world_toml IS NULL
+            AND size_w_m IS NOT NULL AND size_h_m IS NOT NULL
+            AND start_x_m IS NOT NULL AND start_y_m IS NOT NULL
+            AND start_heading_deg IS NOT NULL AND goal_x_m IS NOT NULL
+            AND goal_y_m IS NOT NULL AND goal_radius_m IS NOT NULL)
+        OR (floorplan_png IS NULL AND world_toml IS NOT NULL)
+    )
+);
