@@ -43,9 +43,19 @@ enum Command {
         /// Address to listen on (port 0 picks a free port).
         #[arg(long, env = "TEACHBOT_ADDR", default_value = "127.0.0.1:8080")]
         addr: String,
-        /// SQLite database, created and migrated at start.
+        /// The database, migrated at start: a SQLite file (`sqlite://PATH` or
+        /// a path; created if missing) or PostgreSQL
+        /// (`postgres://USER:PASSWORD@HOST:PORT/DATABASE`, which several
+        /// instances can share).
         #[arg(long, env = "TEACHBOT_DB", default_value = "sqlite://data/teachbot.db")]
         db: String,
+        /// The URL other instances and clients reach this one at, e.g.
+        /// `http://teachbot-2:8080`: its name as the owner of the sessions it
+        /// runs, and where the others redirect those sessions' requests
+        /// (307). Unique per instance. Default: `http://` and the address it
+        /// listens on.
+        #[arg(long, env = "TEACHBOT_ADVERTISE_URL", value_name = "URL")]
+        advertise_url: Option<String>,
         /// A folder of world files (`*.toml`, each with its floorplan), loaded
         /// at start and offered beside the built-in worlds, read-only.
         #[arg(long, env = "TEACHBOT_WORLD_DIR", value_name = "DIR")]
@@ -283,6 +293,7 @@ fn main() -> anyhow::Result<()> {
         Command::Serve {
             addr,
             db,
+            advertise_url,
             world_dir,
             recognizer,
             vosk_models,
@@ -319,7 +330,15 @@ fn main() -> anyhow::Result<()> {
                 Some(dir) => teachbot::worlds::load_world_dir(dir)?,
                 None => Vec::new(),
             };
-            serve(&addr, &db, more_worlds, &voice, access, limits)
+            serve(
+                &addr,
+                &db,
+                advertise_url.as_deref(),
+                more_worlds,
+                &voice,
+                access,
+                limits,
+            )
         }
         Command::TeacherSweep {
             world,
@@ -562,6 +581,7 @@ fn experiment_spec(choice: &SpecChoice) -> anyhow::Result<ExperimentSpec> {
 fn serve(
     addr: &str,
     db: &str,
+    advertise_url: Option<&str>,
     more_worlds: Vec<teachbot::sim::World>,
     voice: &VoiceConfig,
     access: AccessPolicy,
@@ -583,12 +603,17 @@ fn serve(
         for world in &more_worlds {
             tracing::info!(world = %world.name, "world from --world-dir");
         }
-        let service =
-            teachbot::service::open_service(db, more_worlds, voice, access, limits).await?;
+        // Bound first: the address names this instance when no URL is given.
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .with_context(|| format!("listen on {addr}"))?;
         let address = listener.local_addr().context("listener address")?;
+        let instance_url = advertise_url
+            .map(str::to_owned)
+            .unwrap_or_else(|| format!("http://{address}"));
+        let service =
+            teachbot::service::open_service(db, &instance_url, more_worlds, voice, access, limits)
+                .await?;
         // Tests and scripts read this line to learn the port.
         println!("teachbot listening on http://{address}/");
         teachbot::service::serve(listener, service, shutdown_signal()).await

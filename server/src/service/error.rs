@@ -59,6 +59,21 @@ pub enum ApiError {
     /// once the operator has made room.
     #[error("{0}")]
     StorageUnavailable(String),
+    /// Another instance runs the session (it holds the session's lease):
+    /// answered 307 to that instance's advertised URL, with the request's
+    /// path and query (`redirect_to_owner` adds them).
+    #[error(
+        "session {session_id} is run by the instance at {owner}; send its requests there \
+         (or retry in {retry_after_s} s: it is taken over if that instance is gone)"
+    )]
+    RunElsewhere {
+        /// The session.
+        session_id: String,
+        /// The owner's advertised URL.
+        owner: String,
+        /// Seconds until its lease expires unless renewed.
+        retry_after_s: u64,
+    },
     /// The method is not served on this path.
     #[error("method not allowed on this path")]
     MethodNotAllowed,
@@ -94,6 +109,7 @@ impl ApiError {
             ApiError::Conflict(_) | ApiError::CodedConflict { .. } => StatusCode::CONFLICT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::RunElsewhere { .. } => StatusCode::TEMPORARY_REDIRECT,
             ApiError::Unavailable(_) | ApiError::StorageUnavailable(_) => {
                 StatusCode::SERVICE_UNAVAILABLE
             }
@@ -113,6 +129,7 @@ impl ApiError {
             ApiError::CodedConflict { code, .. } => code,
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::MethodNotAllowed => "method_not_allowed",
+            ApiError::RunElsewhere { .. } => "session_elsewhere",
             ApiError::Unavailable(_) => "unavailable",
             ApiError::StorageUnavailable(_) => "storage_unavailable",
             ApiError::Internal(_) => "internal",
@@ -128,6 +145,36 @@ impl ApiError {
             },
         }
     }
+}
+
+/// The advertised URL of the instance that runs a session, on a
+/// [`ApiError::RunElsewhere`] response until `redirect_to_owner` turns it
+/// into the `Location` header.
+#[derive(Clone, Debug)]
+pub struct SessionOwner(pub String);
+
+/// Middleware: a response that names the session's owner gets `Location`,
+/// the owner's URL with this request's path and query, so a client that
+/// follows redirects reaches the instance that runs the session.
+pub async fn redirect_to_owner(
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let path_and_query = request
+        .uri()
+        .path_and_query()
+        .map(|path| path.as_str().to_owned())
+        .unwrap_or_default();
+    let mut response = next.run(request).await;
+    if let Some(SessionOwner(owner)) = response.extensions_mut().remove::<SessionOwner>() {
+        let location = format!("{}{path_and_query}", owner.trim_end_matches('/'));
+        if let Ok(value) = axum::http::HeaderValue::from_str(&location) {
+            response
+                .headers_mut()
+                .insert(axum::http::header::LOCATION, value);
+        }
+    }
+    response
 }
 
 /// The JSON body of every error response.
@@ -154,7 +201,23 @@ impl IntoResponse for ApiError {
         if let ApiError::StorageUnavailable(message) = &self {
             tracing::warn!(%message, "request refused: storage unavailable");
         }
-        (self.status(), Json(self.body())).into_response()
+        let mut response = (self.status(), Json(self.body())).into_response();
+        if let ApiError::RunElsewhere {
+            owner,
+            retry_after_s,
+            ..
+        } = &self
+        {
+            if let Ok(value) = axum::http::HeaderValue::from_str(&retry_after_s.to_string()) {
+                response
+                    .headers_mut()
+                    .insert(axum::http::header::RETRY_AFTER, value);
+            }
+            response
+                .extensions_mut()
+                .insert(SessionOwner(owner.clone()));
+        }
+        response
     }
 }
 

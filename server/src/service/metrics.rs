@@ -28,6 +28,9 @@ pub struct Metrics {
     recognition_buckets: [AtomicU64; RECOGNITION_BUCKETS_S.len()],
     recognition_count: AtomicU64,
     recognition_micros: AtomicU64,
+    lease_renewals: AtomicU64,
+    lease_takeovers: AtomicU64,
+    lease_losses: AtomicU64,
 }
 
 /// Figures read at scrape time rather than counted.
@@ -42,9 +45,27 @@ pub struct Gauges {
     pub storage_unavailable: bool,
     /// Writes that failed for the storage, every try counted.
     pub storage_errors: u64,
+    /// Sessions whose lease this instance holds.
+    pub sessions_owned: usize,
 }
 
 impl Metrics {
+    /// Leases renewed, each one counted.
+    pub fn count_lease_renewals(&self, renewed: usize) {
+        self.lease_renewals
+            .fetch_add(renewed as u64, Ordering::Relaxed);
+    }
+
+    /// A session taken over from another instance whose lease expired.
+    pub fn count_lease_takeover(&self) {
+        self.lease_takeovers.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A lease found taken over by another instance at renewal.
+    pub fn count_lease_loss(&self) {
+        self.lease_losses.fetch_add(1, Ordering::Relaxed);
+    }
+
     /// One simulated step taken by some session.
     pub fn count_step(&self) {
         self.steps.fetch_add(1, Ordering::Relaxed);
@@ -127,6 +148,30 @@ impl Metrics {
             "gauge",
             "Sessions whose task runs in memory.",
             &plain(gauges.sessions_loaded.to_string()),
+        );
+        metric(
+            "teachbot_sessions_owned",
+            "gauge",
+            "Sessions whose lease this instance holds (it runs them; others send their requests here).",
+            &plain(gauges.sessions_owned.to_string()),
+        );
+        metric(
+            "teachbot_lease_renewals_total",
+            "counter",
+            "Session leases renewed, each counted.",
+            &plain(self.lease_renewals.load(Ordering::Relaxed).to_string()),
+        );
+        metric(
+            "teachbot_lease_takeovers_total",
+            "counter",
+            "Sessions taken over from an instance whose lease had expired.",
+            &plain(self.lease_takeovers.load(Ordering::Relaxed).to_string()),
+        );
+        metric(
+            "teachbot_lease_losses_total",
+            "counter",
+            "Leases this instance found taken over by another at renewal.",
+            &plain(self.lease_losses.load(Ordering::Relaxed).to_string()),
         );
         metric(
             "teachbot_episodes_running",
@@ -270,13 +315,21 @@ mod tests {
         metrics.observe_recognition(Duration::from_millis(3));
         metrics.observe_recognition(Duration::from_millis(300));
         let socket = metrics.live_socket_opened();
+        metrics.count_lease_renewals(7);
+        metrics.count_lease_takeover();
+        metrics.count_lease_loss();
         let text = metrics.render(Gauges {
             sessions: 4,
             sessions_loaded: 2,
             storage_unavailable: true,
             storage_errors: 5,
+            sessions_owned: 2,
         });
         for line in [
+            "teachbot_sessions_owned 2",
+            "teachbot_lease_renewals_total 7",
+            "teachbot_lease_takeovers_total 1",
+            "teachbot_lease_losses_total 1",
             "teachbot_sessions 4",
             "teachbot_sessions_loaded 2",
             "teachbot_episodes_running 1",

@@ -43,8 +43,8 @@ use tower_http::trace::TraceLayer;
 use crate::interpret::Vocabulary;
 use crate::service::auth::AccessPolicy;
 use crate::service::voice::VoiceConfig;
-use crate::store::{spawn_writer, Store, StoreError, WriterHandle, WriterParams};
-use registry::{Registry, SessionLimits};
+use crate::store::{spawn_writer, HeldLeases, Store, StoreError, WriterHandle, WriterParams};
+use registry::{Instance, Registry, SessionLimits};
 use routes::AppState;
 
 /// How long a stopping server waits for its last writes to be stored.
@@ -61,16 +61,27 @@ pub struct Service {
 /// Opens (creating and migrating) the database, loads the sessions it holds
 /// and the speech engines `voice` allows; `access` guards session creation
 /// and the sockets.
+///
+/// `instance_url` is this instance's advertised URL: its name as a lease
+/// owner, where other instances send the requests of the sessions it runs.
 pub async fn open_service(
     database_url: &str,
+    instance_url: &str,
     more_worlds: Vec<crate::sim::World>,
     voice: &VoiceConfig,
     access: AccessPolicy,
     limits: SessionLimits,
 ) -> anyhow::Result<Service> {
-    let store = Store::open(database_url)
+    // The error names the database with its password hidden.
+    let store = Store::open(database_url).await?;
+    tracing::info!(backend = store.backend().name(), "database open");
+    let held = Arc::new(HeldLeases::default());
+    // An instance that had this URL before is gone: its leases are free.
+    store
+        .release_leases_at_start(instance_url)
         .await
-        .with_context(|| format!("open database {database_url}"))?;
+        .context("give up the leases of this instance's last run")?;
+    let store = store.fenced_by(held.clone());
     let writer = spawn_writer(store.clone(), WriterParams::default());
     mark_interrupted_episodes(&writer)
         .await
@@ -91,6 +102,10 @@ pub async fn open_service(
     };
     let registry = Registry::load(
         store,
+        Instance {
+            url: instance_url.to_owned(),
+            held,
+        },
         writer.clone(),
         more_worlds,
         vocabularies,
@@ -231,6 +246,7 @@ pub fn router(state: AppState) -> Router {
         .layer(TraceLayer::new_for_http().make_span_with(request_span))
         // Outermost, so it sees every route's answer, the fallbacks' too.
         .layer(axum::middleware::from_fn(unread_body::drain_unread_body))
+        .layer(axum::middleware::from_fn(error::redirect_to_owner))
         .with_state(state)
 }
 
@@ -276,11 +292,24 @@ pub async fn serve(
             tracing::debug!(%error, "could not set TCP_NODELAY");
         }
     });
+    // Every lease this instance holds is renewed well within its lifetime.
+    let renewer = {
+        let registry = service.state.clone();
+        tokio::spawn(async move {
+            let mut ticks = tokio::time::interval(registry::LEASE_RENEWAL);
+            loop {
+                ticks.tick().await;
+                registry.renew_leases().await;
+            }
+        })
+    };
+    let registry = service.state.clone();
     let served = axum::serve(listener, router(service.state))
         .with_graceful_shutdown(shutdown)
         .await
         .context("serve");
     reaper.abort();
+    renewer.abort();
     served?;
     // A database that takes no writes would hold the flush for as long as it
     // lasts; a stopping server waits a while, then says what it drops.
@@ -295,5 +324,7 @@ pub async fn serve(
             SHUTDOWN_FLUSH_WAIT.as_secs()
         ),
     }
+    // Everything is stored: another instance may take the sessions at once.
+    registry.release_all_leases().await;
     Ok(())
 }

@@ -29,7 +29,8 @@ use crate::service::wire::{CreateSessionRequest, SessionCreated};
 use crate::service::world_catalog::{CatalogWorld, WorldCatalog, WorldOrigin};
 use crate::sim::{RobotParams, World};
 use crate::store::{
-    SessionRow, Store, WorldDelete, WorldInsert, WorldRow, WorldSourceRow, WriterHandle,
+    HeldLeases, LeaseAcquire, SessionRow, Store, WorldDelete, WorldInsert, WorldRow,
+    WorldSourceRow, WriterHandle,
 };
 use crate::teacher::TeacherParams;
 use crate::worlds::step_limits::{EpisodeStepLimits, LEARN_STEPS, TRACE_STEPS};
@@ -123,9 +124,26 @@ impl Default for SessionLimits {
 /// request may still be on its way to the task.
 const LRU_EVICTION_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
 
+/// How long a session's lease lasts unless renewed: at most this long after
+/// the instance running a session dies, another takes it over.
+pub const LEASE_TTL: std::time::Duration = std::time::Duration::from_secs(6);
+
+/// How often an instance renews its leases: three tries within one lease's
+/// life, so one slow round trip to the database loses none.
+pub const LEASE_RENEWAL: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// This instance among those sharing the database.
+pub struct Instance {
+    /// Its advertised URL (`--advertise-url`), its name as a lease owner.
+    pub url: String,
+    /// The leases it holds; its store's writes are fenced by them.
+    pub held: Arc<HeldLeases>,
+}
+
 /// Every session of the server.
 pub struct Registry {
     store: Store,
+    instance: Instance,
     writer: WriterHandle,
     /// Every world sessions may use. Creating a session holds it for
     /// reading until the session is stored, and deleting a world holds it
@@ -148,6 +166,7 @@ impl Registry {
     /// [`crate::worlds::load_world_dir`] has checked are their own).
     pub async fn load(
         store: Store,
+        instance: Instance,
         writer: WriterHandle,
         more_worlds: Vec<World>,
         vocabularies: HashMap<String, Arc<Vocabulary>>,
@@ -167,6 +186,7 @@ impl Registry {
             .collect();
         Ok(Registry {
             store,
+            instance,
             writer,
             worlds: RwLock::new(worlds),
             vocabularies,
@@ -218,6 +238,7 @@ impl Registry {
                     entry.task = None;
                     evicted += 1;
                     tracing::info!(session = %id, "idle session left memory");
+                    self.release_lease(&id);
                 }
             }
         }
@@ -237,6 +258,7 @@ impl Registry {
             sessions_loaded: sessions.values().filter(|e| e.task.is_some()).count(),
             storage_unavailable: self.writer.storage_fault().is_some(),
             storage_errors: self.writer.storage_errors(),
+            sessions_owned: self.instance.held.len(),
         }
     }
 
@@ -526,6 +548,7 @@ impl Registry {
     ) -> Result<(SessionHandle, Access), ApiError> {
         let token = token.ok_or(ApiError::Unauthorized)?;
         let presented = token_sha256(token);
+        self.know_session(id).await?;
         let access = self
             .sessions
             .lock()
@@ -538,6 +561,152 @@ impl Registry {
                 Err(ApiError::NotFound(format!("no session {id:?}")))
             }
             None => Err(ApiError::Unauthorized),
+        }
+    }
+
+    /// Makes sure the registry knows session `id` if the database holds it:
+    /// another instance on the same database may have created it since this
+    /// one started.
+    async fn know_session(&self, id: &str) -> Result<(), ApiError> {
+        if self.sessions.lock().await.contains_key(id) {
+            return Ok(());
+        }
+        let Some(row) = self.store.session(id).await? else {
+            return Ok(());
+        };
+        let mut tokens = self.tokens.lock().await;
+        for (sha256, session_id) in token_entries(&row) {
+            tokens.insert(sha256, session_id);
+        }
+        drop(tokens);
+        self.sessions
+            .lock()
+            .await
+            .entry(id.to_owned())
+            .or_insert_with(|| SessionEntry::new(row));
+        Ok(())
+    }
+
+    /// Takes session `id`'s lease for this instance (a new epoch), or says
+    /// which instance runs it.
+    async fn take_lease(&self, id: &str) -> Result<(), ApiError> {
+        let control_step_s = f64::from(crate::sim::SimParams::default().control_step_s);
+        let now_ms = crate::service::clock::unix_ms_now() as i64;
+        let answer = self
+            .store
+            .acquire_lease(
+                id,
+                &self.instance.url,
+                now_ms,
+                LEASE_TTL.as_millis() as i64,
+                control_step_s,
+            )
+            .await?;
+        match answer {
+            LeaseAcquire::Granted {
+                epoch,
+                took_over_from,
+                interrupted,
+            } => {
+                self.instance.held.insert(id, epoch);
+                if let Some(previous) = took_over_from {
+                    self.metrics.count_lease_takeover();
+                    tracing::warn!(
+                        session = %id,
+                        from = %previous,
+                        epoch,
+                        interrupted,
+                        "session taken over from an instance whose lease expired",
+                    );
+                }
+                Ok(())
+            }
+            LeaseAcquire::HeldBy {
+                owner,
+                expires_in_ms,
+            } => Err(ApiError::RunElsewhere {
+                session_id: id.to_owned(),
+                owner,
+                retry_after_s: (expires_in_ms as u64).div_ceil(1000).max(1),
+            }),
+        }
+    }
+
+    /// Gives up session `id`'s lease in the background, once everything it
+    /// sent the writer is stored, so another instance may take it at once.
+    /// The lease stays held (and its writes allowed) until then; a new grant
+    /// meanwhile (the session loaded again) is left alone.
+    fn release_lease(&self, id: &str) {
+        let Some(epoch) = self.instance.held.epoch_of(id) else {
+            return;
+        };
+        let (store, writer, held) = (
+            self.store.clone(),
+            self.writer.clone(),
+            self.instance.held.clone(),
+        );
+        let (id, owner) = (id.to_owned(), self.instance.url.clone());
+        tokio::spawn(async move {
+            if let Err(error) = writer.flush().await {
+                tracing::warn!(session = %id, %error, "lease kept until it expires: flush failed");
+                return;
+            }
+            if !held.remove_if(&id, epoch) {
+                return;
+            }
+            if let Err(error) = store.release_lease(&id, &owner, epoch).await {
+                tracing::warn!(session = %id, %error, "lease kept until it expires");
+            }
+        });
+    }
+
+    /// Gives up every lease (at shutdown, once the writer is flushed).
+    pub async fn release_all_leases(&self) {
+        for (id, epoch) in self.instance.held.all() {
+            self.instance.held.remove_if(&id, epoch);
+            if let Err(error) = self
+                .store
+                .release_lease(&id, &self.instance.url, epoch)
+                .await
+            {
+                tracing::warn!(session = %id, %error, "lease kept until it expires");
+            }
+        }
+    }
+
+    /// Renews every lease held; a lease another instance took over means
+    /// this one no longer runs that session: its task leaves memory (its
+    /// writes were refused since the takeover).
+    pub async fn renew_leases(&self) {
+        let held = self.instance.held.all();
+        if held.is_empty() {
+            return;
+        }
+        let expires_at_ms =
+            crate::service::clock::unix_ms_now() as i64 + LEASE_TTL.as_millis() as i64;
+        let renewed = match self
+            .store
+            .renew_leases(&self.instance.url, &held, expires_at_ms)
+            .await
+        {
+            Ok(renewed) => renewed,
+            Err(error) => {
+                tracing::warn!(%error, "leases not renewed; tried again shortly");
+                return;
+            }
+        };
+        self.metrics.count_lease_renewals(renewed.len());
+        let renewed: std::collections::HashSet<String> = renewed.into_iter().collect();
+        for (id, epoch) in held {
+            if renewed.contains(&id) || self.instance.held.epoch_of(&id) != Some(epoch) {
+                continue;
+            }
+            self.instance.held.remove_if(&id, epoch);
+            self.metrics.count_lease_loss();
+            if let Some(entry) = self.sessions.lock().await.get_mut(&id) {
+                entry.task = None;
+            }
+            tracing::warn!(session = %id, epoch, "lease lost to another instance: session left memory");
         }
     }
 
@@ -573,6 +742,7 @@ impl Registry {
                         e.task = None;
                     }
                     tracing::info!(session = %other, "least recently used session left memory");
+                    self.release_lease(&other);
                     freed = true;
                     break;
                 }
@@ -584,7 +754,14 @@ impl Registry {
                 )));
             }
         }
-        let setup = self.setup(&row).await?;
+        self.take_lease(id).await?;
+        let setup = match self.setup(&row).await {
+            Ok(setup) => setup,
+            Err(error) => {
+                self.release_lease(id);
+                return Err(error);
+            }
+        };
         let entry = sessions
             .get_mut(id)
             .ok_or_else(|| ApiError::NotFound(format!("no session {id:?}")))?;

@@ -5,7 +5,6 @@ use sqlx::any::AnyRow;
 use sqlx::Row;
 
 use super::states::{check_states, replace_states};
-use super::steps::insert_steps;
 use super::{
     EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, StateRow, StepRow, Store, StoreError,
 };
@@ -14,9 +13,11 @@ impl Store {
     /// Stores the start of an episode, with status running. Fails if the
     /// session is unknown or the episode number is taken.
     pub async fn start_episode(&self, row: &EpisodeStartRow) -> Result<(), StoreError> {
+        let mut tx = self.begin_write("begin start episode").await?;
+        self.check_fence(&mut tx, &row.session_id).await?;
         sqlx::query(
-            "INSERT INTO episodes (session_id, number, mode, speed, max_steps, started_at, status) \
-             VALUES ($1, $2, $3, $4, $5, $6, $7)",
+            "INSERT INTO episodes (session_id, number, mode, speed, max_steps, started_at, status, \
+             lease_epoch) VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
         )
         .bind(&row.session_id)
         .bind(row.number)
@@ -25,9 +26,13 @@ impl Store {
         .bind(row.max_steps)
         .bind(&row.started_at)
         .bind(EpisodeStatus::Running.as_str())
-        .execute(&self.pool)
+        .bind(self.fence_epoch(&row.session_id))
+        .execute(&mut *tx)
         .await
         .map_err(StoreError::sql("start episode"))?;
+        tx.commit()
+            .await
+            .map_err(StoreError::sql("commit start episode"))?;
         Ok(())
     }
 
@@ -49,6 +54,7 @@ impl Store {
     ) -> Result<(), StoreError> {
         check_states(&end.session_id, states)?;
         let mut tx = self.begin_write("begin finish episode").await?;
+        self.check_fence(&mut tx, &end.session_id).await?;
         // Inside one transaction the order of the writes does not matter to
         // what commits; the summary goes first so a finished or unknown
         // episode is refused before anything else is written.
@@ -83,7 +89,7 @@ impl Store {
             });
         }
         replace_states(&mut tx, &end.session_id, states).await?;
-        insert_steps(&mut tx, remaining_steps).await?;
+        self.insert_fenced_steps(&mut tx, remaining_steps).await?;
         tx.commit()
             .await
             .map_err(StoreError::sql("commit finish episode"))?;
@@ -103,59 +109,19 @@ impl Store {
         control_step_s: f64,
     ) -> Result<u64, StoreError> {
         let mut tx = self.begin_write("begin mark interrupted").await?;
+        // Sessions another instance runs now keep their episodes running.
         let left: Vec<(String, i64, String, Option<String>)> = sqlx::query_as(
             "SELECT session_id, number, started_at, last_step_at FROM episodes \
-             WHERE status = $1 OR (status = $2 AND end_reason IS NULL)",
+             WHERE (status = $1 OR (status = $2 AND end_reason IS NULL)) \
+             AND session_id NOT IN (SELECT session_id FROM session_leases WHERE expires_at_ms >= $3)",
         )
         .bind(EpisodeStatus::Running.as_str())
         .bind(EpisodeStatus::Interrupted.as_str())
+        .bind(crate::service::clock::unix_ms_now() as i64)
         .fetch_all(&mut *tx)
         .await
         .map_err(StoreError::sql("find running episodes"))?;
-        for (session_id, number, started_at, last_step_at) in &left {
-            let steps: Vec<(f64, f64, i64, f64, f64)> = sqlx::query_as(
-                "SELECT x_m, y_m, state_is_new, reward, user_reward FROM steps \
-                 WHERE session_id = $1 AND episode_number = $2 ORDER BY step_idx",
-            )
-            .bind(session_id)
-            .bind(number)
-            .fetch_all(&mut *tx)
-            .await
-            .map_err(StoreError::sql("read an interrupted episode's steps"))?;
-            let words: i64 = sqlx::query_scalar(
-                "SELECT COUNT(*) FROM utterances WHERE session_id = $1 AND episode_number = $2",
-            )
-            .bind(session_id)
-            .bind(number)
-            .fetch_one(&mut *tx)
-            .await
-            .map_err(StoreError::sql("count an interrupted episode's words"))?;
-            let path_length_m: f64 = steps
-                .windows(2)
-                .map(|pair| (pair[1].0 - pair[0].0).hypot(pair[1].1 - pair[0].1))
-                .sum();
-            sqlx::query(
-                "UPDATE episodes SET status = $1, steps = $2, total_reward = $3, user_reward = $4, \
-                 reached_goal = 0, collided = 0, end_reason = $5, sim_seconds = $6, \
-                 path_length_m = $7, feedback_events = $8, states_created = $9, ended_at = $10 \
-                 WHERE session_id = $11 AND number = $12",
-            )
-            .bind(EpisodeStatus::Interrupted.as_str())
-            .bind(steps.len() as i64)
-            .bind(steps.iter().map(|step| step.3).sum::<f64>())
-            .bind(steps.iter().map(|step| step.4).sum::<f64>())
-            .bind(INTERRUPTED_END_REASON)
-            .bind(steps.len() as f64 * control_step_s)
-            .bind(path_length_m)
-            .bind(words)
-            .bind(steps.iter().filter(|step| step.2 != 0).count() as i64)
-            .bind(last_step_at.as_ref().unwrap_or(started_at))
-            .bind(session_id)
-            .bind(number)
-            .execute(&mut *tx)
-            .await
-            .map_err(StoreError::sql("mark an episode interrupted"))?;
-        }
+        interrupt_episodes(&mut tx, &left, control_step_s).await?;
         tx.commit()
             .await
             .map_err(StoreError::sql("commit mark interrupted"))?;
@@ -189,6 +155,82 @@ impl Store {
 
 /// The `end_reason` of an episode a stopped process left running.
 pub const INTERRUPTED_END_REASON: &str = "interrupted";
+
+/// Interrupts the running episodes of `session_id` in `tx`, as
+/// [`Store::mark_running_episodes_interrupted`] does those of every session:
+/// a new lease's holder does it for the one it takes over. Returns how many.
+pub(super) async fn interrupt_running_episodes_of(
+    tx: &mut sqlx::AnyConnection,
+    session_id: &str,
+    control_step_s: f64,
+) -> Result<u64, StoreError> {
+    let left: Vec<(String, i64, String, Option<String>)> = sqlx::query_as(
+        "SELECT session_id, number, started_at, last_step_at FROM episodes \
+         WHERE session_id = $1 AND (status = $2 OR (status = $3 AND end_reason IS NULL))",
+    )
+    .bind(session_id)
+    .bind(EpisodeStatus::Running.as_str())
+    .bind(EpisodeStatus::Interrupted.as_str())
+    .fetch_all(&mut *tx)
+    .await
+    .map_err(StoreError::sql("find running episodes"))?;
+    interrupt_episodes(tx, &left, control_step_s).await?;
+    Ok(left.len() as u64)
+}
+
+/// Gives each of `left` (session, number, start, last step's time) the
+/// summary of what it committed, status interrupted.
+async fn interrupt_episodes(
+    tx: &mut sqlx::AnyConnection,
+    left: &[(String, i64, String, Option<String>)],
+    control_step_s: f64,
+) -> Result<(), StoreError> {
+    for (session_id, number, started_at, last_step_at) in left {
+        let steps: Vec<(f64, f64, i64, f64, f64)> = sqlx::query_as(
+            "SELECT x_m, y_m, state_is_new, reward, user_reward FROM steps \
+             WHERE session_id = $1 AND episode_number = $2 ORDER BY step_idx",
+        )
+        .bind(session_id)
+        .bind(number)
+        .fetch_all(&mut *tx)
+        .await
+        .map_err(StoreError::sql("read an interrupted episode's steps"))?;
+        let words: i64 = sqlx::query_scalar(
+            "SELECT COUNT(*) FROM utterances WHERE session_id = $1 AND episode_number = $2",
+        )
+        .bind(session_id)
+        .bind(number)
+        .fetch_one(&mut *tx)
+        .await
+        .map_err(StoreError::sql("count an interrupted episode's words"))?;
+        let path_length_m: f64 = steps
+            .windows(2)
+            .map(|pair| (pair[1].0 - pair[0].0).hypot(pair[1].1 - pair[0].1))
+            .sum();
+        sqlx::query(
+            "UPDATE episodes SET status = $1, steps = $2, total_reward = $3, user_reward = $4, \
+             reached_goal = 0, collided = 0, end_reason = $5, sim_seconds = $6, \
+             path_length_m = $7, feedback_events = $8, states_created = $9, ended_at = $10 \
+             WHERE session_id = $11 AND number = $12",
+        )
+        .bind(EpisodeStatus::Interrupted.as_str())
+        .bind(steps.len() as i64)
+        .bind(steps.iter().map(|step| step.3).sum::<f64>())
+        .bind(steps.iter().map(|step| step.4).sum::<f64>())
+        .bind(INTERRUPTED_END_REASON)
+        .bind(steps.len() as f64 * control_step_s)
+        .bind(path_length_m)
+        .bind(words)
+        .bind(steps.iter().filter(|step| step.2 != 0).count() as i64)
+        .bind(last_step_at.as_ref().unwrap_or(started_at))
+        .bind(session_id)
+        .bind(number)
+        .execute(&mut *tx)
+        .await
+        .map_err(StoreError::sql("mark an episode interrupted"))?;
+    }
+    Ok(())
+}
 
 /// Reads a row of `episodes`; the summary only if the episode ended or was
 /// interrupted (and then made from its committed steps).

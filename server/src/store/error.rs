@@ -110,6 +110,14 @@ pub enum StoreError {
         /// The stored text.
         status: String,
     },
+    /// A write of a session's rows was refused: the session's lease is no
+    /// longer this instance's (another took it over), so its rows are not
+    /// this instance's to write.
+    #[error("session {session_id:?} is run by another instance now: its lease moved")]
+    LeaseLost {
+        /// The session.
+        session_id: String,
+    },
     /// The writer task has stopped, so a command could not be queued or its
     /// answer never came.
     #[error("the store writer has stopped")]

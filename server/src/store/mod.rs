@@ -34,6 +34,7 @@ mod episodes;
 mod error;
 #[cfg(test)]
 mod fixtures;
+pub mod leases;
 mod readings;
 pub mod rows;
 mod sessions;
@@ -54,6 +55,7 @@ use sqlx::sqlite::SqliteConnectOptions;
 use sqlx::{AnyPool, ConnectOptions, Connection, Executor};
 
 pub use error::{StorageFault, StoreError};
+pub use leases::{HeldLeases, LeaseAcquire};
 pub use rows::{
     EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, SessionRow, StateRow, StepRow,
     UtteranceRow, WorldDelete, WorldInsert, WorldRow, WorldSourceRow,
@@ -112,6 +114,24 @@ impl Backend {
         }
     }
 
+    /// What ends a `SELECT` of lease rows a transaction is about to change:
+    /// PostgreSQL locks them; SQLite's `BEGIN IMMEDIATE` locked everything.
+    fn lock_for_update(self) -> &'static str {
+        match self {
+            Backend::Sqlite => "",
+            Backend::Postgres => " FOR UPDATE",
+        }
+    }
+
+    /// What ends a `SELECT` of lease rows a transaction relies on until it
+    /// commits: PostgreSQL keeps others from changing them meanwhile.
+    fn lock_for_share(self) -> &'static str {
+        match self {
+            Backend::Sqlite => "",
+            Backend::Postgres => " FOR SHARE",
+        }
+    }
+
     fn migrator(self) -> &'static Migrator {
         match self {
             Backend::Sqlite => &SQLITE_MIGRATOR,
@@ -126,6 +146,9 @@ pub struct Store {
     pool: AnyPool,
     backend: Backend,
     retired: Arc<RetiredConnections>,
+    /// The leases this instance holds, when its writes are fenced by them
+    /// ([`Store::fenced_by`]).
+    fence: Option<Arc<HeldLeases>>,
 }
 
 /// Which connections the pool must close rather than hand out again: those
@@ -326,6 +349,7 @@ impl Store {
             pool,
             backend,
             retired,
+            fence: None,
         })
     }
 

@@ -23,7 +23,7 @@ impl Store {
             return Ok(());
         }
         let mut tx = self.begin_write("begin append steps").await?;
-        insert_steps(&mut tx, rows).await?;
+        self.insert_fenced_steps(&mut tx, rows).await?;
         tx.commit()
             .await
             .map_err(StoreError::sql("commit append steps"))?;
@@ -51,6 +51,40 @@ impl Store {
             .map(step_from_row)
             .collect::<Result<_, _>>()
             .map_err(StoreError::sql("read step"))
+    }
+}
+
+impl Store {
+    /// Inserts those of `rows` whose session's lease this store's fence
+    /// holds, inside the caller's transaction; the others are dropped and
+    /// said in the log (their session runs elsewhere now, from its last
+    /// committed state: these steps are of a runner that lost it).
+    pub(super) async fn insert_fenced_steps(
+        &self,
+        conn: &mut AnyConnection,
+        rows: &[StepRow],
+    ) -> Result<(), StoreError> {
+        if self.fence.is_none() || rows.is_empty() {
+            return insert_steps(conn, rows).await;
+        }
+        let mut sessions: Vec<&str> = rows.iter().map(|row| row.session_id.as_str()).collect();
+        sessions.sort_unstable();
+        sessions.dedup();
+        let refused = self.sessions_fenced_out(conn, &sessions).await?;
+        if refused.is_empty() {
+            return insert_steps(conn, rows).await;
+        }
+        let kept: Vec<StepRow> = rows
+            .iter()
+            .filter(|row| !refused.contains(&row.session_id))
+            .cloned()
+            .collect();
+        tracing::warn!(
+            sessions = ?refused,
+            dropped = rows.len() - kept.len(),
+            "steps of sessions whose lease moved to another instance are not stored",
+        );
+        insert_steps(conn, &kept).await
     }
 }
 

@@ -10,6 +10,8 @@ impl Store {
     /// must come after that episode's start (send both through one writer to
     /// keep them in order); one that names none may come at any time.
     pub async fn insert_utterance(&self, row: &UtteranceRow) -> Result<(), StoreError> {
+        let mut tx = self.begin_write("begin insert utterance").await?;
+        self.check_fence(&mut tx, &row.session_id).await?;
         query_with_missing_reals(
             "INSERT INTO utterances (session_id, episode_number, step_idx, text, source, kind, \
              words_json, action, reward, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
@@ -24,9 +26,12 @@ impl Store {
         .bind(row.action.as_deref())
         .bind(row.reward)
         .bind(&row.created_at)
-        .execute(&self.pool)
+        .execute(&mut *tx)
         .await
         .map_err(StoreError::sql("insert utterance"))?;
+        tx.commit()
+            .await
+            .map_err(StoreError::sql("commit insert utterance"))?;
         Ok(())
     }
 
