@@ -117,8 +117,39 @@ impl TestServer {
         Ok(server)
     }
 
+    /// Starts `teachbot serve` on port 0 with the database at `database_url`
+    /// (`postgres://...`, say) and more command-line arguments. Its
+    /// `db_path` is empty: the SQLite-only helpers do not apply.
+    pub async fn start_on_database(
+        database_url: &str,
+        extra_args: &[&str],
+    ) -> anyhow::Result<TestServer> {
+        TestServer::start_process_on(
+            &[],
+            database_url,
+            Path::new(""),
+            "127.0.0.1:0",
+            extra_args,
+            "teachbot=warn",
+        )
+        .await
+    }
+
     async fn start_process(
         wrapper: &[&str],
+        db_path: &Path,
+        addr: &str,
+        extra_args: &[&str],
+        rust_log: &str,
+    ) -> anyhow::Result<TestServer> {
+        let database_url = format!("sqlite://{}", db_path.display());
+        TestServer::start_process_on(wrapper, &database_url, db_path, addr, extra_args, rust_log)
+            .await
+    }
+
+    async fn start_process_on(
+        wrapper: &[&str],
+        database_url: &str,
         db_path: &Path,
         addr: &str,
         extra_args: &[&str],
@@ -135,8 +166,7 @@ impl TestServer {
         };
         let mut child = command
             .current_dir(workspace_root())
-            .args(["serve", "--addr", addr, "--db"])
-            .arg(format!("sqlite://{}", db_path.display()))
+            .args(["serve", "--addr", addr, "--db", database_url])
             .args(extra_args)
             .env("RUST_LOG", rust_log)
             .stdout(Stdio::piped())
@@ -388,6 +418,18 @@ impl TestClient {
     pub fn new(base_url: &str) -> TestClient {
         TestClient {
             http: reqwest::Client::new(),
+            base_url: base_url.trim_end_matches('/').to_string(),
+        }
+    }
+
+    /// A client for `base_url` that does not follow redirects: it sees a
+    /// 307 to the instance that runs a session as it is.
+    pub fn without_redirects(base_url: &str) -> TestClient {
+        TestClient {
+            http: reqwest::Client::builder()
+                .redirect(reqwest::redirect::Policy::none())
+                .build()
+                .expect("a reqwest client"),
             base_url: base_url.trim_end_matches('/').to_string(),
         }
     }

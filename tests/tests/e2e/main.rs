@@ -11,6 +11,7 @@ mod page_browser;
 mod page_modules;
 mod page_new_world;
 mod proxy_nginx;
+mod scale_postgres;
 mod service_bad_input;
 mod service_crash;
 mod service_crash_rounds;
