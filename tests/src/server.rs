@@ -124,11 +124,21 @@ impl TestServer {
         database_url: &str,
         extra_args: &[&str],
     ) -> anyhow::Result<TestServer> {
+        TestServer::start_on_database_at(database_url, "127.0.0.1:0", extra_args).await
+    }
+
+    /// [`TestServer::start_on_database`] listening on `addr` (the port of a
+    /// killed instance, say, so the proxy in front finds it again).
+    pub async fn start_on_database_at(
+        database_url: &str,
+        addr: &str,
+        extra_args: &[&str],
+    ) -> anyhow::Result<TestServer> {
         TestServer::start_process_on(
             &[],
             database_url,
             Path::new(""),
-            "127.0.0.1:0",
+            addr,
             extra_args,
             "teachbot=warn",
         )

@@ -8,10 +8,11 @@
 //! instance died under a socket's request; bodies as large as the server
 //! takes passed on, a larger one refused by nginx in the server's JSON shape.
 //!
-//! Each instance has its own SQLite file (the shared PostgreSQL store does
-//! not exist yet), so a session answers only on the instance that created
-//! it: a request routed elsewhere is a 401 (the server does not say
-//! whether a session it cannot open exists), which is how routing shows.
+//! Each instance has its own SQLite file, so a session answers only on the
+//! instance that created it: a request routed elsewhere is a 401 (the
+//! server does not say whether a session it cannot open exists), which is
+//! how routing shows. Instances sharing one PostgreSQL behind this file are
+//! `scale_postgres`'s.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
@@ -66,22 +67,20 @@ fn replace_counted(text: &str, from: &str, to: &str, expected: usize) -> anyhow:
 /// log folder in place of its own; nothing else changes.
 fn instance_config(
     shipped: &str,
-    upstreams: [&str; 2],
+    upstreams: &[&str],
     listen: &str,
     log_folder: &Path,
 ) -> anyhow::Result<String> {
+    let (first, rest) = upstreams.split_first().context("at least one upstream")?;
     let config = replace_counted(
         shipped,
         SHIPPED_FIRST_UPSTREAM,
-        &format!("server {};", upstreams[0]),
+        &format!("server {first};"),
         2,
     )?;
-    let config = replace_counted(
-        &config,
-        SHIPPED_SECOND_UPSTREAM,
-        &format!("server {};", upstreams[1]),
-        2,
-    )?;
+    // The second upstream's line names the rest, one `server` line each.
+    let rest: Vec<String> = rest.iter().map(|addr| format!("server {addr};")).collect();
+    let config = replace_counted(&config, SHIPPED_SECOND_UPSTREAM, &rest.join("\n    "), 2)?;
     let config = replace_counted(&config, SHIPPED_LISTEN, &format!("listen {listen};"), 1)?;
     replace_counted(
         &config,
@@ -92,24 +91,24 @@ fn instance_config(
 }
 
 /// A free port on 127.0.0.1 (bound and released: nginx binds it next).
-fn free_port() -> anyhow::Result<u16> {
+pub(crate) fn free_port() -> anyhow::Result<u16> {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").context("bind port 0")?;
     Ok(listener.local_addr().context("local address")?.port())
 }
 
 /// nginx in the foreground, run by this test with everything it writes in
 /// its own folder.
-struct Nginx {
+pub(crate) struct Nginx {
     child: Child,
     folder: tempfile::TempDir,
     /// `http://127.0.0.1:PORT`.
-    base_url: String,
+    pub(crate) base_url: String,
 }
 
 impl Nginx {
     /// Starts nginx with the shipped config in front of `upstreams`
     /// (`127.0.0.1:PORT` each) and waits until it answers `/healthz`.
-    async fn start(upstreams: [&str; 2]) -> anyhow::Result<Nginx> {
+    pub(crate) async fn start(upstreams: &[&str]) -> anyhow::Result<Nginx> {
         let binary = nginx_binary()?;
         let shipped_path = workspace_root().join("docker/nginx/teachbot.conf");
         let shipped = std::fs::read_to_string(&shipped_path)
@@ -329,7 +328,7 @@ async fn the_shipped_nginx_config_keeps_each_session_on_one_instance_and_logs_no
     let mut second = TestServer::start_fresh(&[])
         .await
         .expect("second instance starts");
-    let nginx = Nginx::start([first.addr(), second.addr()])
+    let nginx = Nginx::start(&[first.addr(), second.addr()])
         .await
         .expect("nginx starts with the shipped config");
     let proxy = nginx.client();

@@ -15,7 +15,7 @@ use anyhow::{bail, Context};
 use reqwest::Method;
 use serde_json::{json, Value};
 use sqlx::{Connection, PgConnection};
-use teachbot_e2e::server::{TestServer, TestSession};
+use teachbot_e2e::server::{TestClient, TestServer, TestSession};
 use throwaway_postgres::Cluster;
 
 /// The takeover bound the issue asks for: a lease lives 6 s.
@@ -285,6 +285,223 @@ async fn postgres_restarted_under_a_learning_session_loses_nothing() -> anyhow::
         episodes[1]["steps"].as_i64().unwrap_or(0) > 4,
         "the episode went on through the outage: {}",
         episodes[1]
+    );
+    Ok(())
+}
+
+/// Instances behind nginx in the rounds test.
+const INSTANCES: usize = 3;
+/// Sessions taught through nginx in the rounds test.
+const ROUND_SESSIONS: usize = 6;
+/// Rounds of `kill -9`.
+const ROUNDS: usize = 20;
+
+/// A request through the proxy with the session's token, following a 307
+/// to the instance that runs the session by hand (with the token: an HTTP
+/// client drops it on a redirect to another host). `None` while nobody can
+/// answer for the session (its runner just died and its lease lives on).
+async fn through_proxy(
+    http: &reqwest::Client,
+    proxy: &str,
+    method: Method,
+    path: &str,
+    session: &TestSession,
+    body: Option<Value>,
+) -> anyhow::Result<Option<(u16, Value)>> {
+    let mut url = format!("{proxy}{path}");
+    for _ in 0..3 {
+        let mut request = http
+            .request(method.clone(), &url)
+            .bearer_auth(&session.token);
+        if let Some(body) = &body {
+            request = request.json(body);
+        }
+        let answer = match request.send().await {
+            Ok(answer) => answer,
+            // The Location named the instance that just died.
+            Err(error) if error.is_connect() => return Ok(None),
+            Err(error) => return Err(error.into()),
+        };
+        let status = answer.status().as_u16();
+        if status == 307 {
+            url = answer
+                .headers()
+                .get("location")
+                .context("a 307 without Location")?
+                .to_str()?
+                .to_owned();
+            continue;
+        }
+        // nginx found no instance to answer (all it tried were down).
+        if status == 502 || status == 504 {
+            return Ok(None);
+        }
+        let text = answer.text().await?;
+        return Ok(Some((
+            status,
+            serde_json::from_str(&text).unwrap_or(Value::Null),
+        )));
+    }
+    Ok(None)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_instances_behind_nginx_survive_twenty_kills_at_random_moments() -> anyhow::Result<()>
+{
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+    let cluster = Cluster::start().map_err(anyhow::Error::msg)?;
+    let database_url = cluster.create_database().map_err(anyhow::Error::msg)?;
+    let mut addrs = Vec::new();
+    let mut instances = Vec::new();
+    for _ in 0..INSTANCES {
+        let addr = format!("127.0.0.1:{}", super::proxy_nginx::free_port()?);
+        instances.push(Some(
+            TestServer::start_on_database_at(&database_url, &addr, &[]).await?,
+        ));
+        addrs.push(addr);
+    }
+    let upstreams: Vec<&str> = addrs.iter().map(String::as_str).collect();
+    let nginx = super::proxy_nginx::Nginx::start(&upstreams).await?;
+    let proxy = nginx.base_url.clone();
+    let http = reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .timeout(Duration::from_secs(10))
+        .build()?;
+    let client = TestClient::new(&proxy);
+    let mut sessions = Vec::new();
+    for _ in 0..ROUND_SESSIONS {
+        sessions.push(
+            client
+                .create_session(json!({"world": "t1", "language": "en"}))
+                .await?,
+        );
+    }
+    // Keeps every session learning, slowly (four times real time): an
+    // episode is started wherever none runs. Returns how long until every
+    // session answered, and the episodes seen ended.
+    let keep_learning = |sessions: Vec<TestSession>| {
+        let http = http.clone();
+        let proxy = proxy.clone();
+        async move {
+            let started = Instant::now();
+            let mut ended = Vec::new();
+            for session in &sessions {
+                loop {
+                    let path = format!("/api/sessions/{}", session.id);
+                    match through_proxy(&http, &proxy, Method::GET, &path, session, None).await? {
+                        Some((200, status)) => {
+                            if status["phase"] == "idle" {
+                                let path = format!("/api/sessions/{}/episodes", session.id);
+                                let body =
+                                    json!({"mode": "learn", "speed": 4.0, "max_steps": 2400});
+                                let answer = through_proxy(
+                                    &http,
+                                    &proxy,
+                                    Method::POST,
+                                    &path,
+                                    session,
+                                    Some(body),
+                                )
+                                .await?;
+                                if !matches!(answer, Some((201, _))) {
+                                    tokio::time::sleep(Duration::from_millis(100)).await;
+                                    continue;
+                                }
+                            }
+                            let path = format!("/api/sessions/{}/episodes", session.id);
+                            if let Some((200, episodes)) =
+                                through_proxy(&http, &proxy, Method::GET, &path, session, None)
+                                    .await?
+                            {
+                                for episode in episodes.as_array().into_iter().flatten() {
+                                    if episode["status"] == "ended" {
+                                        ended.push((
+                                            session.id.clone(),
+                                            episode["number"].as_i64().unwrap_or(0),
+                                            episode["steps"].as_i64().unwrap_or(-1),
+                                        ));
+                                    }
+                                }
+                            }
+                            break;
+                        }
+                        Some((status, body)) if status != 503 => {
+                            bail!("session {}: {status} {body}", session.id)
+                        }
+                        _ => {}
+                    }
+                    if started.elapsed() > WAIT {
+                        bail!("session {} never answered again", session.id);
+                    }
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
+            anyhow::Ok((started.elapsed(), ended))
+        }
+    };
+    keep_learning(sessions.clone()).await?;
+    let mut ended_seen = Vec::new();
+    let mut slowest = Duration::ZERO;
+    for round in 0..ROUNDS {
+        tokio::time::sleep(Duration::from_millis(rng.random_range(500..3500))).await;
+        let victim = rng.random_range(0..INSTANCES);
+        let mut killed = instances[victim].take().context("every instance runs")?;
+        killed.kill_9()?;
+        let (answered_in, ended) = keep_learning(sessions.clone()).await?;
+        assert!(
+            answered_in <= TAKEOVER_BOUND,
+            "round {round}: the sessions answered again only after {answered_in:?}"
+        );
+        slowest = slowest.max(answered_in);
+        ended_seen.extend(ended);
+        instances[victim] =
+            Some(TestServer::start_on_database_at(&database_url, &addrs[victim], &[]).await?);
+    }
+    eprintln!("{ROUNDS} kills: every session answered again within {slowest:?}");
+
+    // From the database: no ended episode lost or changed, no step lost or
+    // added, one owner an epoch, and each session's episodes run under
+    // non-decreasing epochs (never advanced by two instances).
+    let mut db = PgConnection::connect(&database_url).await?;
+    for (session_id, number, steps) in &ended_seen {
+        let stored: (String, Option<i64>) = sqlx::query_as(
+            "SELECT status, steps FROM episodes WHERE session_id = $1 AND number = $2",
+        )
+        .bind(session_id)
+        .bind(number)
+        .fetch_one(&mut db)
+        .await?;
+        assert_eq!(stored, ("ended".to_owned(), Some(*steps)));
+    }
+    let mut takeovers = 0;
+    for session in &sessions {
+        let stored = check_the_database(&database_url, &session.id).await?;
+        let running = stored
+            .iter()
+            .filter(|episode| episode.1 == "running")
+            .count();
+        assert!(running <= 1, "{stored:?}");
+        takeovers += lease_owners(&database_url, &session.id).await?.len() - 1;
+    }
+    assert!(
+        takeovers >= ROUNDS / INSTANCES,
+        "only {takeovers} takeovers"
+    );
+    let integrity: Vec<(String, i64)> = sqlx::query_as(
+        "SELECT 'steps without episode', COUNT(*) FROM steps s WHERE NOT EXISTS \
+         (SELECT 1 FROM episodes e WHERE e.session_id = s.session_id AND e.number = s.episode_number) \
+         UNION ALL SELECT 'grants without session', COUNT(*) FROM session_lease_grants g \
+         WHERE NOT EXISTS (SELECT 1 FROM sessions x WHERE x.id = g.session_id)",
+    )
+    .fetch_all(&mut db)
+    .await?;
+    for (what, count) in integrity {
+        assert_eq!(count, 0, "{what}");
+    }
+    eprintln!(
+        "{takeovers} takeovers, {} ended episodes checked",
+        ended_seen.len()
     );
     Ok(())
 }
