@@ -15,12 +15,16 @@ services:
     image: teachbot
     ports:
       - "127.0.0.1:8080:8080"
+    # Both are passed on from the environment compose runs in, and left
+    # unset when it has none. (Not `${TEACHBOT_ADMIN_KEY:-}`: podman-compose
+    # 1.0 does not substitute an empty default and would pass that text on
+    # as the admin key.)
     environment:
       # Set before exposing the port beyond localhost: creating a session
       # then needs this key (header X-Admin-Key, or the page's key field).
-      TEACHBOT_ADMIN_KEY: ${TEACHBOT_ADMIN_KEY:-}
+      TEACHBOT_ADMIN_KEY:
       # Other origins whose pages may open the sockets, comma-separated.
-      TEACHBOT_ALLOWED_ORIGINS: ${TEACHBOT_ALLOWED_ORIGINS:-}
+      TEACHBOT_ALLOWED_ORIGINS:
     # command: ["--vosk-model", "es=/models/vosk-model-small-es-0.42"]
     volumes:
       - teachbot-data:/data
