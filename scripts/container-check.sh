@@ -17,7 +17,9 @@
 # check fails. docs/operations.md, "Containers, scaled out", describes it.
 #
 # Run as root (podman runs rootful here). Downloads are cached under
-# ~/.cache/teachbot/container-check (TEACHBOT_CACHE moves ~/.cache/teachbot).
+# ~/.cache/teachbot/container-check (TEACHBOT_CACHE moves ~/.cache/teachbot),
+# and the last run's container logs, nginx's access log and the figures are
+# kept in its last-run/.
 # Environment: TEACHBOT_SCALE_PORT (nginx's port on 127.0.0.1, default 8080),
 # TEACHBOT_CHECK_SESSIONS (sessions driven before the kill, default 6).
 set -euo pipefail
@@ -124,6 +126,26 @@ seconds_since() { # seconds_since START_NS: elapsed seconds, one decimal
 # podman-compose's output goes to a log, shown when something fails.
 compose() { "${COMPOSE[@]}" "$@" >>"$COMPOSE_LOG" 2>&1; }
 
+# The run's logs and figures, kept after the teardown for a look later.
+LAST_RUN_DIR="$CACHE_DIR/last-run"
+save_last_run() {
+    rm -rf "$LAST_RUN_DIR"
+    mkdir -p "$LAST_RUN_DIR"
+    printf '%s\n' "${FIGURES[@]}" >"$LAST_RUN_DIR/figures.txt"
+    cp "$COMPOSE_LOG" "$LAST_RUN_DIR/podman-compose.log" 2>/dev/null || true
+    local service container
+    for service in postgres teachbot-1 teachbot-2 nginx; do
+        container="$(container_of "$service" 2>/dev/null || true)"
+        if [ -n "$container" ]; then
+            podman logs "$container" >"$LAST_RUN_DIR/$service.log" 2>&1 || true
+        fi
+    done
+    if [ -n "${NGINX_CONTAINER:-}" ]; then
+        podman exec "$NGINX_CONTAINER" cat /var/log/nginx/teachbot-access.log \
+            >"$LAST_RUN_DIR/nginx-access.log" 2>/dev/null || true
+    fi
+}
+
 container_of() { # container_of SERVICE: its container's name
     podman ps -a --filter "label=io.podman.compose.project=$PROJECT" \
         --filter "label=com.docker.compose.service=$1" --format '{{.Names}}' | head -n 1
@@ -131,6 +153,7 @@ container_of() { # container_of SERVICE: its container's name
 
 teardown() {
     local status=$?
+    save_last_run
     if [ "$status" -ne 0 ] || [ "$CHECKS_FAILED" -gt 0 ]; then
         log "the last lines of each container's log:"
         for service in postgres teachbot-1 teachbot-2 nginx; do
@@ -520,7 +543,8 @@ require "sessions on both instances" test "$(count_on teachbot-1)" -gt 0 -a "$(c
 # 7. Kill teachbot-1 (SIGKILL) while every session runs a real-time learning
 # episode, then see what answers.
 
-for id in "${SESSION_IDS[@]}"; do
+SESSIONS_AT_KILL=("${SESSION_IDS[@]}")
+for id in "${SESSIONS_AT_KILL[@]}"; do
     http POST "/api/sessions/$id/episodes" '{"mode": "learn", "speed": 1}' "${TOKEN_OF[$id]}"
 done
 sleep 2
@@ -532,15 +556,27 @@ check "teachbot-1 is dead after podman kill" wait_until 10 bash -c "! podman ins
 sleep 1
 check "teachbot-1 stays down (podman restarts no killed container)" bash -c "! podman inspect --format '{{.State.Running}}' '$KILLED_CONTAINER' | grep -q true"
 
+# /healthz goes round-robin, so about every other request is sent to the
+# dead instance first. How long those take says how nginx notices: a refused
+# connection is instant, a vanished address waits for the connect to fail.
 healthz_ok=0
-healthz_slowest_s=0
-for _ in $(seq 1 20); do
+healthz_slow=()
+for _ in $(seq 1 30); do
+    sent_at_s="$(seconds_since "$kill_ns")"
     http GET /healthz
     if status_is 200; then healthz_ok=$((healthz_ok + 1)); fi
-    healthz_slowest_s="$(awk -v a="$healthz_slowest_s" -v b="$HTTP_TIME_S" 'BEGIN { print (b > a) ? b : a }')"
+    if awk -v t="$HTTP_TIME_S" 'BEGIN { exit !(t > 1) }'; then
+        healthz_slow+=("sent at +${sent_at_s} s took $(printf '%.1f' "$HTTP_TIME_S") s")
+    fi
+    sleep 0.5
 done
-check "/healthz through nginx answers 200 after the kill (20 of 20)" test "$healthz_ok" -eq 20
-figure "after the kill: /healthz $healthz_ok of 20 answered 200, slowest ${healthz_slowest_s} s"
+check "/healthz through nginx answers 200 after the kill (30 of 30)" test "$healthz_ok" -eq 30
+slow_text=""
+if [ "${#healthz_slow[@]}" -gt 0 ]; then
+    slow_text="$(printf '; %s' "${healthz_slow[@]}")"
+    slow_text=":${slow_text#;}"
+fi
+figure "after the kill: /healthz $healthz_ok of 30 answered 200 (one every 0.5 s), ${#healthz_slow[@]} took over 1 s$slow_text"
 
 survivors_ok=0
 survivors=0
@@ -583,8 +619,11 @@ else
 fi
 figure "after the kill: the checks above took $(seconds_since "$kill_ns") s"
 
-for id in "${SESSION_IDS[@]}"; do
-    http POST "/api/sessions/$id/episodes/current/stop" "" "${TOKEN_OF[$id]}"
+# The real-time episodes would run on until the teardown.
+for id in "${SESSIONS_AT_KILL[@]}"; do
+    if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-2 ]; then
+        http POST "/api/sessions/$id/episodes/current/stop" "" "${TOKEN_OF[$id]}"
+    fi
 done
 
 # ---------------------------------------------------------------------------
