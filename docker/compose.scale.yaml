@@ -19,8 +19,11 @@
 # What both instances share. `command` is the flags after `teachbot serve`.
 x-teachbot: &teachbot
   image: teachbot
+  # Docker Compose waits for PostgreSQL's health check; podman-compose 1.0
+  # reads only the order (scripts/container-check.sh waits itself).
   depends_on:
-    - postgres
+    postgres:
+      condition: service_healthy
   # Both are passed on from the environment compose runs in, and left unset
   # when it has none. (Not `${TEACHBOT_ADMIN_KEY:-}`: podman-compose 1.0
   # does not substitute an empty default and passes the text on as it is.)
@@ -76,9 +79,12 @@ services:
 
   nginx:
     image: docker.io/library/nginx:1.22
+    # nginx resolves its upstreams' names at start, so it starts after them.
     depends_on:
-      - teachbot-1
-      - teachbot-2
+      teachbot-1:
+        condition: service_healthy
+      teachbot-2:
+        condition: service_healthy
     ports:
       - "127.0.0.1:${TEACHBOT_SCALE_PORT:-8080}:8080"
     volumes:

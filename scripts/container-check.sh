@@ -175,6 +175,8 @@ teardown() {
     else
         log "tearing down (podman-compose down -v)"
         "${COMPOSE[@]}" down -v >>"$COMPOSE_LOG" 2>&1 || log "podman-compose down failed, see $COMPOSE_LOG"
+        # podman-compose 1.0 leaves the network it made.
+        podman network rm "${PROJECT}_default" >/dev/null 2>&1 || true
     fi
     rm -rf "$WORK"
     exit "$status"
