@@ -11,10 +11,12 @@
 # are missing; configures podman for this machine; makes local stand-ins for
 # the official base images once (docker/standins/README.md); builds the
 # image; brings the compose file up; checks PostgreSQL's password login,
-# each instance's health and nginx; drives sessions through nginx by REST;
-# kills one instance and checks what still answers; prints the figures; and
-# tears everything down (`podman-compose down -v`). It exits non-zero if any
-# check fails. docs/operations.md, "Containers, scaled out", describes it.
+# each instance's health and database, and nginx; drives sessions through
+# nginx by REST; kills one instance and checks what still answers; restarts
+# the other and brings the killed one back, checking what the shared store
+# kept; prints the figures; and tears everything down (`podman-compose down
+# -v`). It exits non-zero if any check fails. docs/operations.md,
+# "Containers, scaled out", describes it.
 #
 # Run as root (podman runs rootful here). Downloads are cached under
 # ~/.cache/teachbot/container-check (TEACHBOT_CACHE moves ~/.cache/teachbot),
@@ -394,10 +396,16 @@ compose up -d teachbot-1 teachbot-2
 # Run by hand: podman schedules an image's health checks with systemd
 # timers, and this machine runs no systemd, so nothing else runs them.
 healthy() { podman healthcheck run "$1"; }
+# /healthz names the instance's database and whether it answered just now.
+stores_in_postgres() {
+    podman exec "$1" curl -fsS http://127.0.0.1:8080/healthz |
+        jq -e '.database.backend == "postgres" and .database.reachable == true' >/dev/null
+}
 for service in teachbot-1 teachbot-2; do
     container="$(container_of "$service")"
     require "$service passes its image's health check within 120 s" wait_until 120 healthy "$container"
     figure "$service healthy: $(seconds_since "$instances_start_ns") s after the instances' up"
+    check "$service stores in PostgreSQL, and reaches it (its /healthz)" stores_in_postgres "$container"
 done
 
 log "starting nginx"
@@ -454,15 +462,25 @@ SEND_ADMIN_KEY=1
 check "a session without the admin key is refused (401 admin_key_required)" \
     test "$HTTP_STATUS:$(jq -r '.error.code' <<<"$HTTP_BODY" 2>/dev/null)" = 401:admin_key_required
 
+ACCESS_LOG="$WORK/access.log"
+read_access_log() { podman exec "$NGINX_CONTAINER" cat /var/log/nginx/teachbot-access.log >"$ACCESS_LOG"; }
+
 declare -A TOKEN_OF=()
+declare -A CREATOR_OF=()
 SESSION_IDS=()
+# POST /api/sessions goes round-robin, so the instance that makes a session
+# need not be the one its id hashes to: nginx's last line for that route
+# says which made it.
 new_session() { # new_session SEED: appends to SESSION_IDS, or returns 1
     http POST /api/sessions "{\"world\": \"t1\", \"language\": \"en\", \"params\": {\"seed\": $1}}"
     status_is 201 || return 1
-    local id
+    local id upstream
     id="$(jq -r .id <<<"$HTTP_BODY")"
     TOKEN_OF["$id"]="$(jq -r .token <<<"$HTTP_BODY")"
     SESSION_IDS+=("$id")
+    read_access_log
+    upstream="$(grep -F '"POST /api/sessions HTTP/' "$ACCESS_LOG" | tail -n 1 | sed -n 's/.* upstream="\([^"]*\)".*/\1/p')"
+    CREATOR_OF["$id"]="${INSTANCE_OF_ADDRESS[$upstream]:-$upstream}"
 }
 
 # A learning episode as fast as the CPU allows, waited for: true once the
@@ -493,8 +511,6 @@ teach() { # teach ID
 
 # Which instance served a session: the upstream of its requests in nginx's
 # access log, or "several: ..." if they did not all go to one.
-ACCESS_LOG="$WORK/access.log"
-read_access_log() { podman exec "$NGINX_CONTAINER" cat /var/log/nginx/teachbot-access.log >"$ACCESS_LOG"; }
 declare -A INSTANCE_OF_SESSION=()
 note_instance_of() { # note_instance_of ID
     local upstreams
@@ -518,6 +534,8 @@ count_on() { # count_on SERVICE: the sessions it served
 # instance has none: the kill below needs sessions on both. Where a session
 # lands depends on the hash of its random id.
 drive_start_ns="$(date +%s%N)"
+TAUGHT_SESSIONS=()
+declare -A IS_TAUGHT=()
 sessions_tried=0
 sessions_taught=0
 while [ "$sessions_tried" -lt $((3 * N_SESSIONS)) ]; do
@@ -528,9 +546,14 @@ while [ "$sessions_tried" -lt $((3 * N_SESSIONS)) ]; do
     if new_session "$sessions_tried" && teach "${SESSION_IDS[-1]}"; then
         sessions_taught=$((sessions_taught + 1))
         note_instance_of "${SESSION_IDS[-1]}"
+        TAUGHT_SESSIONS+=("${SESSION_IDS[-1]}")
+        IS_TAUGHT["${SESSION_IDS[-1]}"]=1
+    elif [ "${#SESSION_IDS[@]}" -gt 0 ] && [ -n "${CREATOR_OF[${SESSION_IDS[-1]}]:-}" ]; then
+        id="${SESSION_IDS[-1]}"
+        note_instance_of "$id"
+        log "session $sessions_tried (${id:0:8}, made on ${CREATOR_OF[$id]}, served by ${INSTANCE_OF_SESSION[$id]}): $HTTP_STATUS $HTTP_BODY"
     else
         log "session $sessions_tried: $HTTP_STATUS $HTTP_BODY"
-        if [ "${#SESSION_IDS[@]}" -gt 0 ]; then note_instance_of "${SESSION_IDS[-1]}"; fi
     fi
 done
 check "every session made through nginx was taught (a trace, then learning): $sessions_taught of $sessions_tried" \
@@ -538,14 +561,20 @@ check "every session made through nginx was taught (a trace, then learning): $se
 figure "sessions taught before the kill: $sessions_taught of $sessions_tried in $(seconds_since "$drive_start_ns") s"
 sessions_on_one_instance=$(($(count_on teachbot-1) + $(count_on teachbot-2)))
 check "every session's requests went to one instance" test "$sessions_on_one_instance" -eq "${#SESSION_IDS[@]}"
-figure "sessions by instance: teachbot-1 $(count_on teachbot-1), teachbot-2 $(count_on teachbot-2)"
+made_elsewhere=0
+for id in "${SESSION_IDS[@]}"; do
+    if [ "${CREATOR_OF[$id]}" != "${INSTANCE_OF_SESSION[$id]}" ]; then made_elsewhere=$((made_elsewhere + 1)); fi
+done
+figure "sessions by instance: teachbot-1 $(count_on teachbot-1), teachbot-2 $(count_on teachbot-2); $made_elsewhere of ${#SESSION_IDS[@]} made by the other instance (POST /api/sessions goes round-robin)"
 require "sessions on both instances" test "$(count_on teachbot-1)" -gt 0 -a "$(count_on teachbot-2)" -gt 0
 
 # ---------------------------------------------------------------------------
-# 7. Kill teachbot-1 (SIGKILL) while every session runs a real-time learning
-# episode, then see what answers.
+# 7. Kill teachbot-1 (SIGKILL) while every session taught runs a real-time
+# learning episode, then see what answers; then restart teachbot-2 and bring
+# teachbot-1 back.
 
-SESSIONS_AT_KILL=("${SESSION_IDS[@]}")
+# The sessions that were taught; one that never answered has nothing to lose.
+SESSIONS_AT_KILL=("${TAUGHT_SESSIONS[@]}")
 for id in "${SESSIONS_AT_KILL[@]}"; do
     http POST "/api/sessions/$id/episodes" '{"mode": "learn", "speed": 1}' "${TOKEN_OF[$id]}"
 done
@@ -580,38 +609,46 @@ if [ "${#healthz_slow[@]}" -gt 0 ]; then
 fi
 figure "after the kill: /healthz $healthz_ok of 30 answered 200 (one every 0.5 s), ${#healthz_slow[@]} took over 1 s$slow_text"
 
-survivors_ok=0
-survivors=0
+# Every session as it answers now, the ones never taught too.
 declare -A AFTER_KILL=()
+declare -A EPISODES_AFTER_KILL=()
+declare -A PHASE_AFTER_KILL=()
 for id in "${SESSION_IDS[@]}"; do
     token="${TOKEN_OF[$id]}"
     http GET "/api/sessions/$id" "" "$token"
     session_status="$HTTP_STATUS"
-    phase="$(jq -r '.phase // empty' <<<"$HTTP_BODY" 2>/dev/null || true)"
+    PHASE_AFTER_KILL["$id"]="$(jq -r '.phase // empty' <<<"$HTTP_BODY" 2>/dev/null || true)"
     http GET "/api/sessions/$id/episodes" "" "$token"
-    episodes="$(jq -r 'if type == "array" then [.[] | "\(.number):\(.mode):\(.status)"] | join(",") else empty end' <<<"$HTTP_BODY" 2>/dev/null || true)"
-    AFTER_KILL["$id"]="GET session $session_status (phase ${phase:-none}), GET episodes $HTTP_STATUS [${episodes}], in ${HTTP_TIME_S} s"
-    if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-2 ]; then
-        survivors=$((survivors + 1))
-        if [ "$session_status" = 200 ] && [ "$phase" = learn ]; then survivors_ok=$((survivors_ok + 1)); fi
-    fi
+    EPISODES_AFTER_KILL["$id"]="$(jq -r 'if type == "array" then [.[] | "\(.number):\(.mode):\(.status)"] | join(",") else empty end' <<<"$HTTP_BODY" 2>/dev/null || true)"
+    AFTER_KILL["$id"]="GET session $session_status (phase ${PHASE_AFTER_KILL[$id]:-none}), GET episodes $HTTP_STATUS [${EPISODES_AFTER_KILL[$id]}], in ${HTTP_TIME_S} s"
+    never_taught=", never taught"
+    if [ -n "${IS_TAUGHT[$id]:-}" ]; then never_taught=""; fi
+    figure "after the kill, session ${id:0:8} (made on ${CREATOR_OF[$id]}, served by ${INSTANCE_OF_SESSION[$id]}$never_taught): ${AFTER_KILL[$id]}"
+done
+
+# The checks, over the sessions that were taught: those on teachbot-2 must
+# go on as they were; those of teachbot-1 are what the shared store is for,
+# and must answer from teachbot-2 with the episodes they had.
+survivors=0
+survivors_ok=0
+orphans=0
+orphans_ok=0
+for id in "${SESSIONS_AT_KILL[@]}"; do
+    case "${INSTANCE_OF_SESSION[$id]}" in
+        teachbot-2)
+            survivors=$((survivors + 1))
+            if [ "${PHASE_AFTER_KILL[$id]}" = learn ]; then survivors_ok=$((survivors_ok + 1)); fi
+            ;;
+        teachbot-1)
+            orphans=$((orphans + 1))
+            case "${EPISODES_AFTER_KILL[$id]}" in "1:trace:ended,2:learn:ended"*) orphans_ok=$((orphans_ok + 1)) ;; esac
+            ;;
+    esac
 done
 check "the sessions on teachbot-2 still answer, their episodes running ($survivors_ok of $survivors)" \
     test "$survivors_ok" -eq "$survivors"
-
-# What the sessions of the dead instance answer is the point of the shared
-# store: reported per session, and checked to answer at all.
-orphans=0
-orphans_answered=0
-for id in "${SESSION_IDS[@]}"; do
-    if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-1 ]; then
-        orphans=$((orphans + 1))
-        case "${AFTER_KILL[$id]}" in "GET session 200"*) orphans_answered=$((orphans_answered + 1)) ;; esac
-    fi
-    figure "after the kill, session ${id:0:8} (was on ${INSTANCE_OF_SESSION[$id]}): ${AFTER_KILL[$id]}"
-done
-check "the sessions of teachbot-1 are served by teachbot-2 ($orphans_answered of $orphans)" \
-    test "$orphans_answered" -eq "$orphans"
+check "the sessions of teachbot-1 answer from teachbot-2 with their episodes ($orphans_ok of $orphans)" \
+    test "$orphans_ok" -eq "$orphans"
 
 # New work after the kill goes to the surviving instance.
 if new_session 100 && teach "${SESSION_IDS[-1]}"; then
@@ -625,6 +662,86 @@ figure "after the kill: the checks above took $(seconds_since "$kill_ns") s"
 for id in "${SESSIONS_AT_KILL[@]}"; do
     if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-2 ]; then
         http POST "/api/sessions/$id/episodes/current/stop" "" "${TOKEN_OF[$id]}"
+    fi
+done
+
+# The shared store itself: every session made, by either instance, and
+# every episode, in the one database.
+sessions_in_database="$(psql_on_network "$TEACHBOT_PG_PASSWORD" 'SELECT count(*) FROM sessions' 2>&1 || true)"
+episodes_in_database="$(psql_on_network "$TEACHBOT_PG_PASSWORD" 'SELECT count(*) FROM episodes' 2>&1 || true)"
+check "PostgreSQL holds every session made through nginx, by either instance ($sessions_in_database of ${#SESSION_IDS[@]})" \
+    test "$sessions_in_database" = "${#SESSION_IDS[@]}"
+figure "in PostgreSQL after the kill: $sessions_in_database sessions, $episodes_in_database episodes"
+
+# An instance knows the sessions it found at its start and those it made
+# since; restarted, teachbot-2 finds every session in the database. What
+# teachbot-1's sessions answer then, asked of teachbot-2 directly, shows what
+# the store kept of them.
+survivor="$(container_of teachbot-2)"
+address_of() { podman inspect --format '{{range .NetworkSettings.Networks}}{{.IPAddress}}{{end}}' "$1"; }
+address_before="$(address_of "$survivor")"
+restart_ns="$(date +%s%N)"
+podman restart "$survivor" >/dev/null
+require "teachbot-2 passes its health check again within 120 s of its restart" wait_until 120 healthy "$survivor"
+address_after="$(address_of "$survivor")"
+figure "teachbot-2 restarted: healthy after $(seconds_since "$restart_ns") s; its address $address_before before, $address_after after"
+INSTANCE_OF_ADDRESS["$address_after:8080"]=teachbot-2
+
+episodes_from() { # episodes_from CONTAINER ID: "N:MODE:STATUS,..." as that instance answers
+    podman exec "$1" curl -sS --max-time 10 -H "authorization: Bearer ${TOKEN_OF[$2]}" \
+        "http://127.0.0.1:8080/api/sessions/$2/episodes" |
+        jq -r 'if type == "array" then [.[] | "\(.number):\(.mode):\(.status)"] | join(",") else .error.code end' 2>/dev/null || true
+}
+orphans_ok=0
+for id in "${SESSIONS_AT_KILL[@]}"; do
+    if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-1 ]; then
+        episodes="$(episodes_from "$survivor" "$id")"
+        figure "after teachbot-2's restart, session ${id:0:8} (was on teachbot-1), asked of teachbot-2: [$episodes]"
+        case "$episodes" in "1:trace:ended,2:learn:ended"*) orphans_ok=$((orphans_ok + 1)) ;; esac
+    fi
+done
+check "restarted, teachbot-2 serves the sessions of teachbot-1 from PostgreSQL ($orphans_ok of $orphans)" \
+    test "$orphans_ok" -eq "$orphans"
+
+# nginx resolved both names at its start and keeps those addresses, so the
+# restarted teachbot-2 is out of its reach if its address changed; and a
+# reload resolves every name again, teachbot-1's too, which no longer
+# resolves while its container is down.
+if podman exec "$NGINX_CONTAINER" nginx -s reload >"$WORK/reload.log" 2>&1; then
+    figure "nginx reload with teachbot-1 down: succeeded"
+else
+    figure "nginx reload with teachbot-1 down: refused ($(grep -o 'host not found in upstream "[^"]*"' "$WORK/reload.log" | head -n 1 || tail -n 1 "$WORK/reload.log")); nginx runs on with its old addresses"
+fi
+if wait_until 10 healthz_through_nginx; then
+    figure "through nginx after teachbot-2's restart, before teachbot-1 is back: /healthz answers"
+else
+    figure "through nginx after teachbot-2's restart, before teachbot-1 is back: /healthz does not answer (503)"
+fi
+
+# Back to two instances: teachbot-1 again (it loads every session at start),
+# then nginx reloaded, and every session that was taught answers through
+# nginx from whichever instance its id hashes to.
+back_ns="$(date +%s%N)"
+podman start "$KILLED_CONTAINER" >/dev/null
+require "teachbot-1 passes its health check again within 120 s of its start" wait_until 120 healthy "$KILLED_CONTAINER"
+INSTANCE_OF_ADDRESS["$(address_of "$KILLED_CONTAINER"):8080"]=teachbot-1
+reload_nginx() { podman exec "$NGINX_CONTAINER" nginx -s reload; }
+check "nginx reloads once teachbot-1 is back" reload_nginx
+check "/healthz answers through nginx again" wait_until 30 healthz_through_nginx
+figure "teachbot-1 back and nginx reloaded: $(seconds_since "$back_ns") s"
+sessions_back=0
+for id in "${TAUGHT_SESSIONS[@]}"; do
+    http GET "/api/sessions/$id/episodes" "" "${TOKEN_OF[$id]}"
+    case "$(jq -r '[.[] | "\(.number):\(.mode):\(.status)"] | join(",")' <<<"$HTTP_BODY" 2>/dev/null || true)" in
+        "1:trace:ended,2:learn:ended"*) sessions_back=$((sessions_back + 1)) ;;
+    esac
+done
+check "with both instances back, every session taught answers through nginx with its episodes ($sessions_back of ${#TAUGHT_SESSIONS[@]})" \
+    test "$sessions_back" -eq "${#TAUGHT_SESSIONS[@]}"
+for id in "${SESSIONS_AT_KILL[@]}"; do
+    if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-1 ]; then
+        http GET "/api/sessions/$id/episodes" "" "${TOKEN_OF[$id]}"
+        figure "after the recovery, session ${id:0:8}'s episode 3, running on teachbot-1 at the kill: $(jq -r '.[2] | "\(.status) after \(.steps) steps"' <<<"$HTTP_BODY" 2>/dev/null || true)"
     fi
 done
 
