@@ -60,12 +60,13 @@ services:
       retries: 10
     restart: unless-stopped
 
-  # --advertise-url http://teachbot-N:8080 (the address the other instance
-  # reaches this one by) belongs here once the server has the flag; the
-  # binary of main does not know it yet, and refuses unknown flags.
+  # --advertise-url is the URL the other instance reaches this one at: its
+  # name as the owner of the sessions it runs, and where the other redirects
+  # (307) requests for them.
   teachbot-1:
     <<: *teachbot
-    command: ["--db", "postgres://teachbot:${TEACHBOT_PG_PASSWORD:?set TEACHBOT_PG_PASSWORD}@postgres:5432/teachbot"]
+    command: ["--db", "postgres://teachbot:${TEACHBOT_PG_PASSWORD:?set TEACHBOT_PG_PASSWORD}@postgres:5432/teachbot",
+              "--advertise-url", "http://teachbot-1:8080"]
     # The instance's working folder. With the database in PostgreSQL nothing
     # is kept here but what the server caches.
     volumes:
@@ -73,7 +74,8 @@ services:
 
   teachbot-2:
     <<: *teachbot
-    command: ["--db", "postgres://teachbot:${TEACHBOT_PG_PASSWORD:?set TEACHBOT_PG_PASSWORD}@postgres:5432/teachbot"]
+    command: ["--db", "postgres://teachbot:${TEACHBOT_PG_PASSWORD:?set TEACHBOT_PG_PASSWORD}@postgres:5432/teachbot",
+              "--advertise-url", "http://teachbot-2:8080"]
     volumes:
       - teachbot-2-data:/data
 

@@ -430,9 +430,9 @@ done
 REQUESTS_SENT=0
 declare -A REQUESTS_BY_STATUS=()
 SEND_ADMIN_KEY=1
-http() { # http METHOD PATH [JSON_BODY] [TOKEN]: sets HTTP_STATUS, HTTP_BODY, HTTP_TIME_S
+http() { # http METHOD PATH [JSON_BODY] [TOKEN]: sets HTTP_STATUS, HTTP_BODY, HTTP_TIME_S, HTTP_LOCATION
     local method="$1" path="$2" body="${3:-}" token="${4:-}" answer
-    local args=(-sS -X "$method" -o "$WORK/body" -w '%{http_code} %{time_total}' --max-time 60)
+    local args=(-sS -X "$method" -o "$WORK/body" -w '%{http_code} %{time_total} %{redirect_url}' --max-time 60)
     if [ -n "$body" ]; then
         args+=(-H 'content-type: application/json' --data "$body")
     fi
@@ -444,13 +444,15 @@ http() { # http METHOD PATH [JSON_BODY] [TOKEN]: sets HTTP_STATUS, HTTP_BODY, HT
     fi
     : >"$WORK/body"
     answer="$(curl "${args[@]}" "$BASE_URL$path" 2>/dev/null || true)"
-    HTTP_STATUS="${answer%% *}"
-    HTTP_TIME_S="${answer#* }"
-    if [ -z "$answer" ]; then
-        HTTP_STATUS=000
-        HTTP_TIME_S=0
+    HTTP_STATUS=000
+    HTTP_TIME_S=0
+    HTTP_LOCATION=""
+    if [ -n "$answer" ]; then
+        read -r HTTP_STATUS HTTP_TIME_S HTTP_LOCATION <<<"$answer"
     fi
     HTTP_BODY="$(cat "$WORK/body")"
+    # A redirect's answer is its Location: where the session's owner is.
+    if [ -n "$HTTP_LOCATION" ]; then HTTP_BODY="${HTTP_BODY:+$HTTP_BODY }(Location: $HTTP_LOCATION)"; fi
     REQUESTS_SENT=$((REQUESTS_SENT + 1))
     REQUESTS_BY_STATUS["$HTTP_STATUS"]=$((${REQUESTS_BY_STATUS["$HTTP_STATUS"]:-0} + 1))
 }
@@ -586,6 +588,36 @@ kill_ns="$(date +%s%N)"
 check "teachbot-1 is dead after podman kill" wait_until 10 bash -c "! podman inspect --format '{{.State.Running}}' '$KILLED_CONTAINER' | grep -q true"
 sleep 1
 check "teachbot-1 stays down (podman restarts no killed container)" bash -c "! podman inspect --format '{{.State.Running}}' '$KILLED_CONTAINER' | grep -q true"
+
+# How long teachbot-1's sessions are out of reach: a session's lease names
+# the instance that runs it, and teachbot-2 takes one over only once it has
+# expired. One of them is asked every 0.5 s until it answers 200.
+orphan=""
+for id in "${SESSIONS_AT_KILL[@]}"; do
+    if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-1 ]; then
+        orphan="$id"
+        break
+    fi
+done
+takeover_answers=()
+takeover_s=""
+while [ -n "$orphan" ]; do
+    http GET "/api/sessions/$orphan" "" "${TOKEN_OF[$orphan]}"
+    takeover_answers+=("$HTTP_STATUS")
+    if status_is 200; then
+        takeover_s="$(seconds_since "$kill_ns")"
+        break
+    fi
+    if awk -v t="$(seconds_since "$kill_ns")" 'BEGIN { exit !(t > 60) }'; then break; fi
+    sleep 0.5
+done
+if [ -n "$orphan" ]; then
+    answers="$(printf '%s\n' "${takeover_answers[@]}" | uniq -c | awk '{ printf "%s%s x%s", sep, $2, $1; sep = ", " }')"
+    outcome="no 200 within 60 s"
+    if [ -n "$takeover_s" ]; then outcome="200 after $takeover_s s"; fi
+    figure "after the kill, session ${orphan:0:8} (of teachbot-1) through nginx: $outcome; its answers in order: $answers"
+    check "a session of teachbot-1 answers through nginx within 60 s of the kill" test -n "$takeover_s"
+fi
 
 # /healthz goes round-robin, so about every other request is sent to the
 # dead instance first. How long those take says how nginx notices: a refused
@@ -730,18 +762,27 @@ check "nginx reloads once teachbot-1 is back" reload_nginx
 check "/healthz answers through nginx again" wait_until 30 healthz_through_nginx
 figure "teachbot-1 back and nginx reloaded: $(seconds_since "$back_ns") s"
 sessions_back=0
+declare -A ANSWER_BACK=()
 for id in "${TAUGHT_SESSIONS[@]}"; do
     http GET "/api/sessions/$id/episodes" "" "${TOKEN_OF[$id]}"
-    case "$(jq -r '[.[] | "\(.number):\(.mode):\(.status)"] | join(",")' <<<"$HTTP_BODY" 2>/dev/null || true)" in
-        "1:trace:ended,2:learn:ended"*) sessions_back=$((sessions_back + 1)) ;;
+    if status_is 200; then
+        ANSWER_BACK["$id"]="200 [$(jq -r '[.[] | "\(.number):\(.mode):\(.status)"] | join(",")' <<<"$HTTP_BODY" 2>/dev/null || true)]"
+    else
+        ANSWER_BACK["$id"]="$HTTP_STATUS $HTTP_BODY"
+    fi
+    case "${ANSWER_BACK[$id]}" in
+        "200 [1:trace:ended,2:learn:ended"*) sessions_back=$((sessions_back + 1)) ;;
+        *) figure "after the recovery, session ${id:0:8} (served by ${INSTANCE_OF_SESSION[$id]} before the kill): ${ANSWER_BACK[$id]}" ;;
     esac
 done
 check "with both instances back, every session taught answers through nginx with its episodes ($sessions_back of ${#TAUGHT_SESSIONS[@]})" \
     test "$sessions_back" -eq "${#TAUGHT_SESSIONS[@]}"
+# The episode that ran on teachbot-1 at the kill, as the store kept it.
 for id in "${SESSIONS_AT_KILL[@]}"; do
     if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-1 ]; then
-        http GET "/api/sessions/$id/episodes" "" "${TOKEN_OF[$id]}"
-        figure "after the recovery, session ${id:0:8}'s episode 3, running on teachbot-1 at the kill: $(jq -r '.[2] | "\(.status) after \(.steps) steps"' <<<"$HTTP_BODY" 2>/dev/null || true)"
+        figure "session ${id:0:8}'s episode 3, running on teachbot-1 at the kill, asked of teachbot-2: $(podman exec "$survivor" curl -sS --max-time 10 \
+            -H "authorization: Bearer ${TOKEN_OF[$id]}" "http://127.0.0.1:8080/api/sessions/$id/episodes" |
+            jq -r '.[2] | "\(.status) after \(.steps) steps"' 2>/dev/null || true)"
     fi
 done
 
