@@ -17,6 +17,10 @@ CREATE TABLE session_leases (
     -- The instance's advertised URL (--advertise-url): unique per instance.
     owner TEXT NOT NULL,
     epoch BIGINT NOT NULL CHECK (epoch >= 1),
+    -- Another instance that received requests for the session (nginx sends
+    -- them there by the hash of its id): the holder hands the session over
+    -- once it is idle, so it runs where its requests arrive.
+    wanted_by TEXT,
     expires_at_ms BIGINT NOT NULL
 );
 

@@ -624,11 +624,19 @@ impl Registry {
             LeaseAcquire::HeldBy {
                 owner,
                 expires_in_ms,
-            } => Err(ApiError::RunElsewhere {
-                session_id: id.to_owned(),
-                owner,
-                retry_after_s: (expires_in_ms as u64).div_ceil(1000).max(1),
-            }),
+            } => {
+                // Its requests arrive here: the holder hands it over once
+                // idle, within a renewal period.
+                if let Err(error) = self.store.want_lease(id, &self.instance.url).await {
+                    tracing::warn!(session = %id, %error, "could not ask for the lease");
+                }
+                let retry_after_ms = (expires_in_ms as u64).min(LEASE_RENEWAL.as_millis() as u64);
+                Err(ApiError::RunElsewhere {
+                    session_id: id.to_owned(),
+                    owner,
+                    retry_after_s: retry_after_ms.div_ceil(1000).max(1),
+                })
+            }
         }
     }
 
@@ -696,7 +704,16 @@ impl Registry {
             }
         };
         self.metrics.count_lease_renewals(renewed.len());
-        let renewed: std::collections::HashSet<String> = renewed.into_iter().collect();
+        let mut wanted = Vec::new();
+        let renewed: std::collections::HashSet<String> = renewed
+            .into_iter()
+            .map(|(id, wanted_by)| {
+                if wanted_by.is_some() {
+                    wanted.push(id.clone());
+                }
+                id
+            })
+            .collect();
         for (id, epoch) in held {
             if renewed.contains(&id) || self.instance.held.epoch_of(&id) != Some(epoch) {
                 continue;
@@ -707,6 +724,34 @@ impl Registry {
                 entry.task = None;
             }
             tracing::warn!(session = %id, epoch, "lease lost to another instance: session left memory");
+        }
+        // Sessions whose requests now reach another instance (the proxy's
+        // hash moved back after an instance returned) go there once idle.
+        for id in wanted {
+            let Some(task) = self
+                .sessions
+                .lock()
+                .await
+                .get(&id)
+                .and_then(|entry| entry.task.clone())
+            else {
+                continue;
+            };
+            if !task.is_unwatched() || !is_idle(&task).await {
+                continue;
+            }
+            let mut sessions = self.sessions.lock().await;
+            if let Some(entry) = sessions.get_mut(&id) {
+                if entry
+                    .task
+                    .as_ref()
+                    .is_some_and(|current| current.is_same_task(&task) && current.is_unwatched())
+                {
+                    entry.task = None;
+                    tracing::info!(session = %id, "session handed over to the instance its requests reach");
+                    self.release_lease(&id);
+                }
+            }
         }
     }
 

@@ -160,8 +160,8 @@ impl Store {
                 // The row is locked (PostgreSQL) or the database is (SQLite):
                 // the condition only guards against a store without locks.
                 let updated = sqlx::query(
-                    "UPDATE session_leases SET owner = $1, epoch = $2, expires_at_ms = $3 \
-                     WHERE session_id = $4 AND epoch = $5",
+                    "UPDATE session_leases SET owner = $1, epoch = $2, expires_at_ms = $3, \
+                     wanted_by = NULL WHERE session_id = $4 AND epoch = $5",
                 )
                 .bind(owner)
                 .bind(epoch + 1)
@@ -207,14 +207,15 @@ impl Store {
     }
 
     /// Extends every lease of `held` that `owner` still holds at that epoch
-    /// to `expires_at_ms`; returns the session ids it extended. A lease
+    /// to `expires_at_ms`; returns the session ids it extended, each with
+    /// the instance that wants it ([`Store::want_lease`]), if any. A lease
     /// missing from the answer was taken over.
     pub async fn renew_leases(
         &self,
         owner: &str,
         held: &[(String, i64)],
         expires_at_ms: i64,
-    ) -> Result<Vec<String>, StoreError> {
+    ) -> Result<Vec<(String, Option<String>)>, StoreError> {
         let mut renewed = Vec::with_capacity(held.len());
         let mut tx = self.begin_write("begin renew leases").await?;
         for chunk in held.chunks(LEASES_PER_STATEMENT) {
@@ -224,16 +225,15 @@ impl Store {
                 .collect();
             let statement = format!(
                 "UPDATE session_leases SET expires_at_ms = $1 \
-                 WHERE owner = $2 AND (session_id, epoch) IN (VALUES {}) RETURNING session_id",
+                 WHERE owner = $2 AND (session_id, epoch) IN (VALUES {}) \
+                 RETURNING session_id, wanted_by",
                 pairs.join(", ")
             );
-            let mut update = sqlx::query_scalar(&statement)
-                .bind(expires_at_ms)
-                .bind(owner);
+            let mut update = sqlx::query_as(&statement).bind(expires_at_ms).bind(owner);
             for (session_id, epoch) in chunk {
                 update = update.bind(session_id.as_str()).bind(*epoch);
             }
-            let extended: Vec<String> = update
+            let extended: Vec<(String, Option<String>)> = update
                 .fetch_all(&mut *tx)
                 .await
                 .map_err(StoreError::sql("renew leases"))?;
@@ -243,6 +243,20 @@ impl Store {
             .await
             .map_err(StoreError::sql("commit renew leases"))?;
         Ok(renewed)
+    }
+
+    /// Notes that instance `by` received a request for `session_id`, whose
+    /// lease another instance holds: the holder hands it over once idle.
+    pub async fn want_lease(&self, session_id: &str, by: &str) -> Result<(), StoreError> {
+        sqlx::query(
+            "UPDATE session_leases SET wanted_by = $1 WHERE session_id = $2 AND owner <> $1",
+        )
+        .bind(by)
+        .bind(session_id)
+        .execute(&self.pool)
+        .await
+        .map_err(StoreError::sql("want lease"))?;
+        Ok(())
     }
 
     /// Gives up `session_id`'s lease if `owner` holds it at `epoch`: it
@@ -462,7 +476,15 @@ mod tests {
             .renew_leases("http://b", &[("s1".into(), 2)], 20_000)
             .await
             .unwrap();
-        assert_eq!(renewed, ["s1"]);
+        assert_eq!(renewed, [("s1".to_owned(), None)]);
+        // A asks for it (requests reach A): B's next renewal says so, and
+        // A's next grant clears it.
+        store.want_lease("s1", "http://a").await.unwrap();
+        let renewed = store
+            .renew_leases("http://b", &[("s1".into(), 2)], 20_000)
+            .await
+            .unwrap();
+        assert_eq!(renewed, [("s1".to_owned(), Some("http://a".to_owned()))]);
         assert_eq!(
             store.lease("s1").await.unwrap(),
             Some(("http://b".into(), 2, 20_000))

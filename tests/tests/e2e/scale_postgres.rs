@@ -211,6 +211,46 @@ async fn a_killed_instances_session_goes_on_on_another_from_what_it_committed() 
         Some(1.0),
         "{metrics}"
     );
+
+    // The first comes back at its address, and the session's requests reach
+    // it (as a proxy's hash would send them): the second, holding the idle
+    // session, hands it over within a renewal or two.
+    let first_addr = first.addr().to_owned();
+    drop(first);
+    let first = TestServer::start_on_database_at(&database_url, &first_addr, &[]).await?;
+    let asked_at = Instant::now();
+    let handed_over_in = loop {
+        let answer = status_at(&first.base_url, &session).await?;
+        if answer.status() == 200 {
+            break asked_at.elapsed();
+        }
+        assert_eq!(answer.status(), 307, "until the second hands it over");
+        if asked_at.elapsed() > WAIT {
+            bail!("never handed over");
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    eprintln!("handed back to the instance its requests reach in {handed_over_in:?}");
+    assert!(handed_over_in <= TAKEOVER_BOUND, "{handed_over_in:?}");
+    first
+        .client()
+        .start_episode(&session, "learn", 0.0, 300)
+        .await?;
+    first.client().wait_until_idle(&session, WAIT).await?;
+    assert_eq!(
+        lease_owners(&database_url, &session.id).await?,
+        [
+            first.base_url.clone(),
+            second.base_url.clone(),
+            first.base_url.clone()
+        ]
+    );
+    let statuses: Vec<String> = check_the_database(&database_url, &session.id)
+        .await?
+        .into_iter()
+        .map(|episode| episode.1)
+        .collect();
+    assert_eq!(statuses, ["ended", "interrupted", "ended", "ended"]);
     Ok(())
 }
 
