@@ -98,6 +98,25 @@ async fn status_at(base_url: &str, session: &TestSession) -> anyhow::Result<reqw
         .await?)
 }
 
+/// How long until the instance at `base_url` answers the session itself,
+/// having answered 307 (to the instance that held it) until then.
+async fn time_until_it_answers(base_url: &str, session: &TestSession) -> anyhow::Result<Duration> {
+    let asked_at = Instant::now();
+    loop {
+        let answer = status_at(base_url, session).await?;
+        if answer.status() == 200 {
+            return Ok(asked_at.elapsed());
+        }
+        if answer.status() != 307 {
+            bail!("{} before it answered", answer.status());
+        }
+        if asked_at.elapsed() > WAIT {
+            bail!("never answered the session itself");
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_killed_instances_session_goes_on_on_another_from_what_it_committed() -> anyhow::Result<()>
 {
@@ -154,18 +173,7 @@ async fn a_killed_instances_session_goes_on_on_another_from_what_it_committed() 
     // Mid-learning, the first dies.
     tokio::time::sleep(Duration::from_millis(1500)).await;
     first.kill_9()?;
-    let killed_at = Instant::now();
-    let taken_over_in = loop {
-        let answer = status_at(&second.base_url, &session).await?;
-        if answer.status() == 200 {
-            break killed_at.elapsed();
-        }
-        assert_eq!(answer.status(), 307, "until the lease expires");
-        if killed_at.elapsed() > WAIT {
-            bail!("never taken over");
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    };
+    let taken_over_in = time_until_it_answers(&second.base_url, &session).await?;
     assert!(
         taken_over_in <= TAKEOVER_BOUND,
         "taken over after {taken_over_in:?}"
@@ -218,18 +226,7 @@ async fn a_killed_instances_session_goes_on_on_another_from_what_it_committed() 
     let first_addr = first.addr().to_owned();
     drop(first);
     let first = TestServer::start_on_database_at(&database_url, &first_addr, &[]).await?;
-    let asked_at = Instant::now();
-    let handed_over_in = loop {
-        let answer = status_at(&first.base_url, &session).await?;
-        if answer.status() == 200 {
-            break asked_at.elapsed();
-        }
-        assert_eq!(answer.status(), 307, "until the second hands it over");
-        if asked_at.elapsed() > WAIT {
-            bail!("never handed over");
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    };
+    let handed_over_in = time_until_it_answers(&first.base_url, &session).await?;
     eprintln!("handed back to the instance its requests reach in {handed_over_in:?}");
     assert!(handed_over_in <= TAKEOVER_BOUND, "{handed_over_in:?}");
     first
