@@ -76,12 +76,19 @@ pub async fn open_service(
     let store = Store::open(database_url).await?;
     tracing::info!(backend = store.backend().name(), "database open");
     let held = Arc::new(HeldLeases::default());
-    // An instance that had this URL before is gone: its leases are free.
-    store
-        .release_leases_at_start(instance_url)
-        .await
-        .context("give up the leases of this instance's last run")?;
-    let store = store.fenced_by(held.clone());
+    // Leases keep several instances on one PostgreSQL from running one
+    // session twice. A SQLite file serves one instance: no leases, and a
+    // read-only file still serves reads.
+    let store = if store.backend().shares_sessions() {
+        // An instance that had this URL before is gone: its leases are free.
+        // A database that takes no writes now keeps them until they expire.
+        if let Err(error) = store.release_leases_at_start(instance_url).await {
+            tracing::warn!(%error, "the leases of this instance's last run expire by themselves");
+        }
+        store.fenced_by(held.clone())
+    } else {
+        store
+    };
     let writer = spawn_writer(store.clone(), WriterParams::default());
     mark_interrupted_episodes(&writer)
         .await

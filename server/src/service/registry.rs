@@ -588,8 +588,12 @@ impl Registry {
     }
 
     /// Takes session `id`'s lease for this instance (a new epoch), or says
-    /// which instance runs it.
+    /// which instance runs it. On SQLite, which serves one instance, there
+    /// are no leases.
     async fn take_lease(&self, id: &str) -> Result<(), ApiError> {
+        if !self.store.backend().shares_sessions() {
+            return Ok(());
+        }
         let control_step_s = f64::from(crate::sim::SimParams::default().control_step_s);
         let now_ms = crate::service::clock::unix_ms_now() as i64;
         let answer = self

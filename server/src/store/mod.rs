@@ -103,6 +103,13 @@ impl Backend {
         }
     }
 
+    /// Whether several instances may share the database, so sessions are
+    /// run under leases ([`leases`]): PostgreSQL. A SQLite file serves one
+    /// instance.
+    pub fn shares_sessions(self) -> bool {
+        self == Backend::Postgres
+    }
+
     /// The statement that opens every writing transaction. SQLite's
     /// `IMMEDIATE` takes the write lock up front, so a transaction waits (up
     /// to `BUSY_TIMEOUT`) for another writer instead of failing when it
