@@ -46,13 +46,24 @@ async fn robot_line_with(browser: &Browser, action: &str, what: &str) -> String 
     let script = format!(
         "const t = document.getElementById('robot-info').textContent; return t.includes('{action}') ? t : '';"
     );
-    browser
+    match browser
         .wait_until(&format!("a {action} step"), &script, WAIT)
         .await
-        .unwrap_or_else(|error| panic!("{what}: {error}"))
-        .as_str()
-        .unwrap_or_default()
-        .to_string()
+    {
+        Ok(line) => line.as_str().unwrap_or_default().to_string(),
+        Err(error) => {
+            // What the page showed, so a timeout says whether the command was
+            // not heard, not carried out, or the episode had ended.
+            let shown = browser
+                .execute(
+                    "const t = (id) => (document.getElementById(id) || {}).textContent; return {robot: t('robot-info'), phase: t('phase'), heard: t('heard'), mic: t('mic-label')};",
+                    json!([]),
+                )
+                .await
+                .unwrap_or_else(|error| json!(format!("the page could not be read: {error}")));
+            panic!("{what}: {error}; the page showed {shown}")
+        }
+    }
 }
 
 /// Starts a trace from the page and commands forward with its button, until
@@ -801,7 +812,7 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
 
     // The held stream looped the recording more than once: until the
     // release's last result is back, a second "turn left" may still come and
-    // undo the forward below.
+    // undo the right turn below.
     browser
         .wait_until(
             "the released utterance's last result",
@@ -812,12 +823,12 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
         .expect("the release's reset is answered");
 
     // From the keyboard: Space held on the focused mic button talks while
-    // held, as the mouse did. Forward first, so a new "left" shows.
-    browser
-        .click("[data-action=forward]")
-        .await
-        .expect("forward");
-    robot_line_with(&browser, "forward", "the robot goes forward").await;
+    // held, as the mouse did. Right first, so a new "left" shows: turning on
+    // the spot, the robot cannot end the episode against a wall while the
+    // focus and the recognizer take their time on a busy machine (driving
+    // forward, it did, once in CI).
+    browser.click("[data-action=right]").await.expect("right");
+    robot_line_with(&browser, "right", "the robot turns right").await;
     browser
         .tab_to("#mic", 40)
         .await
@@ -842,12 +853,9 @@ async fn the_mic_button_hears_a_spoken_command_and_the_robot_does_it() {
         .expect("released, the mic stops listening");
 
     // "Keep listening": the stream stays open and the engine's endpointing
-    // ends each utterance. Forward first, so a new "left" shows.
-    browser
-        .click("[data-action=forward]")
-        .await
-        .expect("forward");
-    robot_line_with(&browser, "forward", "the robot goes forward").await;
+    // ends each utterance. Right first, so a new "left" shows.
+    browser.click("[data-action=right]").await.expect("right");
+    robot_line_with(&browser, "right", "the robot turns right").await;
     browser.click("#mic-toggle").await.expect("toggle");
     browser.click("#mic").await.expect("mic on");
     robot_line_with(
