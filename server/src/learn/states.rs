@@ -151,6 +151,14 @@ impl StateStore {
         self.representation
     }
 
+    /// How many scans `state` has merged. A Gaussian state's statistics
+    /// change exactly when it grows (`absorb`); a Pearson state's prototype
+    /// never changes, so this and the Q-values tell whether a stored state is
+    /// out of date.
+    pub fn count(&self, state: StateId) -> u32 {
+        self.counts[state]
+    }
+
     /// The prototype scan of `state`.
     pub fn prototype(&self, state: StateId) -> &[f32] {
         &self.prototypes[state * self.n_beams..(state + 1) * self.n_beams]

@@ -10,7 +10,7 @@ use crate::service::wire::{
 };
 use crate::service::world_catalog::CatalogWorld;
 use crate::sim::World;
-use crate::store::{EpisodeRow, EpisodeStatus, StateRow, StepRow};
+use crate::store::{EpisodeRow, EpisodeStatus, StateRow, StateTableChange, StepRow};
 
 /// The wire name of how an episode ended.
 pub fn end_reason_name(end: EpisodeEnd) -> &'static str {
@@ -120,25 +120,83 @@ pub fn state_rows(
     learner: &Learner,
     created_in_episode: &[i64],
 ) -> Vec<StateRow> {
+    (0..learner.states.len())
+        .map(|state| state_row(session_id, learner, created_in_episode, state))
+        .collect()
+}
+
+/// The row of one state of a learner.
+fn state_row(
+    session_id: &str,
+    learner: &Learner,
+    created_in_episode: &[i64],
+    state: usize,
+) -> StateRow {
     let gaussian = matches!(
         learner.states.representation(),
         crate::learn::states::StateRepresentation::Gaussian { .. }
     );
+    let stored = learner.states.export_state(state);
+    StateRow {
+        session_id: session_id.to_string(),
+        state_id: state as i64,
+        mean: gaussian.then(|| stored.mean.clone()),
+        sq_dev: gaussian.then(|| stored.sq_dev.clone()),
+        count: i64::from(stored.count),
+        prototype: stored.prototype,
+        q: learner.q.row(state),
+        created_in_episode: created_in_episode.get(state).copied().unwrap_or(0),
+    }
+}
+
+/// What tells whether a state's stored row is out of date: its Q-values
+/// (bit for bit), its count (a state's scans change only with it, see
+/// `StateStore::count`) and the episode that created it. A few bytes a
+/// state, where a copy of the rows would double the learners' memory.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StoredStateMark {
+    q_bits: [u64; N_ACTIONS],
+    count: u32,
+    created_in_episode: i64,
+}
+
+/// The mark of every state of a learner, as it is now.
+pub fn state_marks(learner: &Learner, created_in_episode: &[i64]) -> Vec<StoredStateMark> {
     (0..learner.states.len())
-        .map(|state| {
-            let stored = learner.states.export_state(state);
-            StateRow {
-                session_id: session_id.to_string(),
-                state_id: state as i64,
-                mean: gaussian.then(|| stored.mean.clone()),
-                sq_dev: gaussian.then(|| stored.sq_dev.clone()),
-                count: i64::from(stored.count),
-                prototype: stored.prototype,
-                q: learner.q.row(state),
-                created_in_episode: created_in_episode.get(state).copied().unwrap_or(0),
-            }
-        })
+        .map(|state| state_mark(learner, created_in_episode, state))
         .collect()
+}
+
+fn state_mark(learner: &Learner, created_in_episode: &[i64], state: usize) -> StoredStateMark {
+    StoredStateMark {
+        q_bits: learner.q.row(state).map(f64::to_bits),
+        count: learner.states.count(state),
+        created_in_episode: created_in_episode.get(state).copied().unwrap_or(0),
+    }
+}
+
+/// The change that brings a stored state table marked `stored` to the
+/// learner's: the rows of the states that are new or whose mark differs.
+/// `stored` becomes the learner's marks, as they will be once the change
+/// has committed (if it does not, the caller forgets them, and the next
+/// change is the whole table).
+pub fn state_table_change(
+    session_id: &str,
+    learner: &Learner,
+    created_in_episode: &[i64],
+    stored: &mut Vec<StoredStateMark>,
+) -> StateTableChange {
+    let now = state_marks(learner, created_in_episode);
+    let changed = (0..now.len())
+        .filter(|&state| stored.get(state) != Some(&now[state]))
+        .map(|state| state_row(session_id, learner, created_in_episode, state))
+        .collect();
+    let n_states = now.len();
+    *stored = now;
+    StateTableChange {
+        n_states: i64::try_from(n_states).unwrap_or(i64::MAX),
+        changed,
+    }
 }
 
 /// Rebuilds a learner from its stored states, and the episode each state was

@@ -4,9 +4,10 @@
 use sqlx::any::AnyRow;
 use sqlx::Row;
 
-use super::states::{check_states, replace_states};
+use super::states::{apply_state_change, check_state_change};
 use super::{
-    EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, StateRow, StepRow, Store, StoreError,
+    EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, LogRow, StateTableChange, Store,
+    StoreError,
 };
 
 impl Store {
@@ -36,23 +37,23 @@ impl Store {
         Ok(())
     }
 
-    /// Ends an episode atomically: the remaining steps, the episode's summary
-    /// (status ended), and the session's whole state table (upsert every given
-    /// state; delete stored states of the session with
-    /// `state_id >= states.len()`).
+    /// Ends an episode atomically: the remaining log rows, the episode's
+    /// summary (status ended), and the change of the session's state table
+    /// (upsert the changed states; delete stored states of the session with
+    /// `state_id >= n_states`; refuse the whole if the table then lacks an id).
     ///
     /// Either all of it commits or none: after a crash the Q-table on disk is
-    /// that of the last ended episode. The episode must be running. `states`
-    /// must belong to the episode's session and be given in id order from 0;
-    /// `remaining_steps` may belong to any episode (the writer passes the rows
-    /// it has buffered).
+    /// that of the last ended episode. The episode must be running. The
+    /// changed states must belong to the episode's session and be given in
+    /// increasing id order; `remaining` may belong to any episode (the writer
+    /// passes the rows it has buffered of this session).
     pub async fn finish_episode(
         &self,
         end: &EpisodeEndRow,
-        remaining_steps: &[StepRow],
-        states: &[StateRow],
+        remaining: &[LogRow],
+        states: &StateTableChange,
     ) -> Result<(), StoreError> {
-        check_states(&end.session_id, states)?;
+        check_state_change(&end.session_id, states)?;
         let mut tx = self.begin_write("begin finish episode").await?;
         self.check_fence(&mut tx, &end.session_id).await?;
         // Inside one transaction the order of the writes does not matter to
@@ -88,8 +89,8 @@ impl Store {
                 number: end.number,
             });
         }
-        replace_states(&mut tx, &end.session_id, states).await?;
-        self.insert_fenced_steps(&mut tx, remaining_steps).await?;
+        apply_state_change(&mut tx, &end.session_id, states).await?;
+        self.insert_fenced_log(&mut tx, remaining).await?;
         tx.commit()
             .await
             .map_err(StoreError::sql("commit finish episode"))?;
@@ -315,7 +316,11 @@ mod tests {
     async fn an_ended_episode_reads_back_with_its_summary(backend: TestBackend) {
         let (_dir, store) = open_with_running_episode(backend).await;
         store
-            .finish_episode(&episode_end("s1", 1), &[], &[])
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[],
+                &StateTableChange::whole(Vec::new()),
+            )
             .await
             .unwrap();
         let episodes = store.episodes("s1").await.unwrap();
@@ -381,7 +386,11 @@ mod tests {
     async fn marking_interrupted_touches_only_running_episodes(backend: TestBackend) {
         let (_dir, store) = open_with_running_episode(backend).await;
         store
-            .finish_episode(&episode_end("s1", 1), &[], &[])
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[],
+                &StateTableChange::whole(Vec::new()),
+            )
             .await
             .unwrap();
         store.start_episode(&episode_start("s1", 2)).await.unwrap();
@@ -422,10 +431,17 @@ mod tests {
     async fn finishing_stores_the_remaining_steps_and_the_states(backend: TestBackend) {
         let (_dir, store) = open_with_running_episode(backend).await;
         store.append_steps(&[step_row("s1", 1, 0)]).await.unwrap();
-        let remaining = [step_row("s1", 1, 1), step_row("s1", 1, 2)];
+        let remaining = [
+            LogRow::Step(step_row("s1", 1, 1)),
+            LogRow::Step(step_row("s1", 1, 2)),
+        ];
         let states = state_rows("s1", 2, 1.5);
         store
-            .finish_episode(&episode_end("s1", 1), &remaining, &states)
+            .finish_episode(
+                &episode_end("s1", 1),
+                &remaining,
+                &StateTableChange::whole(states.clone()),
+            )
             .await
             .unwrap();
 
@@ -443,16 +459,27 @@ mod tests {
         let (_dir, store) = open_with_running_episode(backend).await;
         let first_states = state_rows("s1", 3, 1.0);
         store
-            .finish_episode(&episode_end("s1", 1), &[], &first_states)
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[],
+                &StateTableChange::whole(first_states.clone()),
+            )
             .await
             .unwrap();
         store.start_episode(&episode_start("s1", 2)).await.unwrap();
 
         // The summary, the new states and the first step are written before
         // the step of episode 9, which was never started, fails.
-        let remaining = [step_row("s1", 2, 0), step_row("s1", 9, 0)];
+        let remaining = [
+            LogRow::Step(step_row("s1", 2, 0)),
+            LogRow::Step(step_row("s1", 9, 0)),
+        ];
         let error = store
-            .finish_episode(&episode_end("s1", 2), &remaining, &state_rows("s1", 5, 7.0))
+            .finish_episode(
+                &episode_end("s1", 2),
+                &remaining,
+                &StateTableChange::whole(state_rows("s1", 5, 7.0)),
+            )
             .await
             .unwrap_err();
 
@@ -475,21 +502,29 @@ mod tests {
     async fn refuses_to_finish_an_episode_that_is_not_running(backend: TestBackend) {
         let (_dir, store) = open_with_running_episode(backend).await;
         store
-            .finish_episode(&episode_end("s1", 1), &[], &[])
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[],
+                &StateTableChange::whole(Vec::new()),
+            )
             .await
             .unwrap();
         let error = store
             .finish_episode(
                 &episode_end("s1", 1),
-                &[step_row("s1", 1, 0)],
-                &state_rows("s1", 1, 0.0),
+                &[LogRow::Step(step_row("s1", 1, 0))],
+                &StateTableChange::whole(state_rows("s1", 1, 0.0)),
             )
             .await
             .unwrap_err();
         assert_refused_whole_as_not_running(&store, error).await;
 
         let unknown = store
-            .finish_episode(&episode_end("s1", 4), &[], &[])
+            .finish_episode(
+                &episode_end("s1", 4),
+                &[],
+                &StateTableChange::whole(Vec::new()),
+            )
             .await
             .unwrap_err();
         assert!(matches!(

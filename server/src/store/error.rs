@@ -88,13 +88,30 @@ pub enum StoreError {
         /// The id of the state.
         state_id: i64,
     },
-    /// The states given with an episode's end are not numbered 0, 1, 2, ...
-    #[error("state at index {index} has id {state_id}; states must be given in id order from 0")]
-    StateIdNotIndex {
-        /// Position of the state in the slice.
+    /// The states given with an episode's end are not in increasing id
+    /// order below the table's new length.
+    #[error(
+        "changed state at index {index} has id {state_id}; changed states must be given in \
+         increasing id order, each below the table's length {n_states}"
+    )]
+    StatesOutOfOrder {
+        /// Position of the state among the changed ones.
         index: usize,
         /// The id it carries.
         state_id: i64,
+        /// The table's length after the end.
+        n_states: i64,
+    },
+    /// An episode's end would leave the state table without one of its ids
+    /// (a new state was not among the changed ones).
+    #[error("session {session_id:?} would have {stored} of its {n_states} states stored")]
+    StateTableIncomplete {
+        /// The session whose episode ended.
+        session_id: String,
+        /// The table's length after the end.
+        n_states: i64,
+        /// The rows it would have.
+        stored: i64,
     },
     /// A stored BLOB of readings is not a whole number of f32 values.
     #[error("{column} holds {len} bytes, not a whole number of f32 values")]

@@ -410,7 +410,7 @@ mod tests {
         episode_end, episode_start, on_both_backends, open_with_running_episode, state_rows,
         step_row, url_of, utterance_row, TestBackend,
     };
-    use super::super::EpisodeStatus;
+    use super::super::{EpisodeStatus, StateTableChange};
     use super::*;
 
     const TTL_MS: i64 = 6_000;
@@ -544,7 +544,11 @@ mod tests {
         a.append_steps(&[step_row("s1", 1, 1)]).await.unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 1);
         let refused = a
-            .finish_episode(&episode_end("s1", 1), &[], &state_rows("s1", 2, 1.0))
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[],
+                &StateTableChange::whole(state_rows("s1", 2, 1.0)),
+            )
             .await
             .unwrap_err();
         assert!(matches!(refused, StoreError::LeaseLost { .. }), "{refused}");

@@ -35,6 +35,7 @@ mod error;
 #[cfg(test)]
 mod fixtures;
 pub mod leases;
+mod log;
 mod readings;
 pub mod rows;
 mod sessions;
@@ -57,8 +58,8 @@ use sqlx::{AnyPool, ConnectOptions, Connection, Executor};
 pub use error::{StorageFault, StoreError};
 pub use leases::{HeldLeases, LeaseAcquire};
 pub use rows::{
-    EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, SessionRow, StateRow, StepRow,
-    UtteranceRow, WorldDelete, WorldInsert, WorldRow, WorldSourceRow,
+    EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, LogRow, SessionRow, StateRow,
+    StateTableChange, StepRow, UtteranceRow, WorldDelete, WorldInsert, WorldRow, WorldSourceRow,
 };
 pub use writer::{spawn_writer, WriteCommand, WriterHandle, WriterParams};
 
@@ -399,8 +400,8 @@ impl Store {
     }
 }
 
-/// A statement that may bind a missing real (`None::<f64>`), prepared anew
-/// each time it runs instead of once a connection.
+/// A statement that may bind a missing real (`None::<f64>`): on PostgreSQL
+/// prepared anew each time it runs instead of once a connection.
 ///
 /// sqlx 0.8's `Any` driver sends a missing `f64` to PostgreSQL typed as a
 /// 4-byte `REAL` (its `AnyArguments` swaps the two float kinds of a NULL). A
@@ -409,10 +410,16 @@ impl Store {
 /// bind parameter". Prepared for each run, each parameter has the type of
 /// its value; the column converts a `REAL` NULL as any other. The store's
 /// tests on PostgreSQL fail if this is taken away.
+///
+/// SQLite types values, not parameters, so there the statement is prepared
+/// once and cached: the step log's inserts of 64 rows were parsed anew for
+/// every batch, a share of the writer's time under load
+/// (docs/performance.md).
 fn query_with_missing_reals(
+    backend: Backend,
     statement: &str,
 ) -> sqlx::query::Query<'_, sqlx::Any, sqlx::any::AnyArguments<'_>> {
-    sqlx::query(statement).persistent(false)
+    sqlx::query(statement).persistent(backend == Backend::Sqlite)
 }
 
 /// `"($1, $2, $3), ($4, $5, $6)"`: placeholders for `rows` rows of `columns`
@@ -465,8 +472,8 @@ mod tests {
         store
             .finish_episode(
                 &episode_end("s1", 1),
-                &[step_row("s1", 1, 1)],
-                &state_rows("s1", 3, 2.0),
+                &[LogRow::Step(step_row("s1", 1, 1))],
+                &StateTableChange::whole(state_rows("s1", 3, 2.0)),
             )
             .await
             .unwrap();

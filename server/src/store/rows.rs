@@ -171,6 +171,52 @@ pub struct StateRow {
     pub created_in_episode: i64,
 }
 
+/// What an episode's end changes in its session's state table: the table's
+/// length after it, and the rows that are new or changed since the last end
+/// that committed. Unchanged rows are not sent, so an episode that touched a
+/// few states of a large table writes a few rows (the writer's queue is the
+/// one instance's ceiling: docs/performance.md).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StateTableChange {
+    /// How many states the session has after the end: ids `0..n_states`.
+    /// Stored states with an id from `n_states` on are deleted.
+    pub n_states: i64,
+    /// The new and changed states, in increasing id order, each below
+    /// `n_states`. Every id the table lacked must be among them.
+    pub changed: Vec<StateRow>,
+}
+
+impl StateTableChange {
+    /// The whole table, every row sent: what a first end, or one after a
+    /// failed end, writes.
+    pub fn whole(states: Vec<StateRow>) -> StateTableChange {
+        StateTableChange {
+            n_states: i64::try_from(states.len()).unwrap_or(i64::MAX),
+            changed: states,
+        }
+    }
+}
+
+/// A row of a session's log that the writer batches with others into one
+/// transaction: a step, or something the teacher said.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LogRow {
+    /// A control step.
+    Step(StepRow),
+    /// An utterance.
+    Utterance(UtteranceRow),
+}
+
+impl LogRow {
+    /// The session the row belongs to.
+    pub fn session_id(&self) -> &str {
+        match self {
+            LogRow::Step(row) => &row.session_id,
+            LogRow::Utterance(row) => &row.session_id,
+        }
+    }
+}
+
 /// One thing the teacher said, typed or spoken.
 #[derive(Clone, Debug, PartialEq)]
 pub struct UtteranceRow {

@@ -6,7 +6,7 @@ use sqlx::AnyConnection;
 use sqlx::Row;
 
 use super::readings::{decode_readings, encode_readings};
-use super::{StateRow, Store, StoreError};
+use super::{values_placeholders, StateRow, StateTableChange, Store, StoreError};
 
 impl Store {
     /// The states of a session, by id.
@@ -24,11 +24,16 @@ impl Store {
     }
 }
 
-/// Checks that `states` is a whole state table of `session_id`: its rows
-/// numbered 0, 1, 2, ... in order, so that deleting the ids from
-/// `states.len()` on leaves exactly these.
-pub(super) fn check_states(session_id: &str, states: &[StateRow]) -> Result<(), StoreError> {
-    for (index, state) in states.iter().enumerate() {
+/// Checks that `change` can be applied to the state table of `session_id`:
+/// its rows are the session's, in increasing id order, each below the
+/// table's new length. (That no new id is missing is checked once applied,
+/// by `apply_state_change`.)
+pub(super) fn check_state_change(
+    session_id: &str,
+    change: &StateTableChange,
+) -> Result<(), StoreError> {
+    let mut previous: Option<i64> = None;
+    for (index, state) in change.changed.iter().enumerate() {
         if state.session_id != session_id {
             return Err(StoreError::StateOfOtherSession {
                 expected: session_id.to_owned(),
@@ -36,68 +41,84 @@ pub(super) fn check_states(session_id: &str, states: &[StateRow]) -> Result<(), 
                 state_id: state.state_id,
             });
         }
-        if usize::try_from(state.state_id).ok() != Some(index) {
-            return Err(StoreError::StateIdNotIndex {
+        let in_order = previous.is_none_or(|previous| state.state_id > previous);
+        if !in_order || state.state_id < 0 || state.state_id >= change.n_states {
+            return Err(StoreError::StatesOutOfOrder {
                 index,
                 state_id: state.state_id,
+                n_states: change.n_states,
             });
         }
+        previous = Some(state.state_id);
     }
     Ok(())
 }
 
-/// Makes the stored state table of `session_id` equal `states` (checked by
-/// `check_states`), on `conn` inside the caller's transaction.
-pub(super) async fn replace_states(
+/// States per upsert statement: eleven values each, far below SQLite's
+/// limit of 32766.
+const STATE_ROWS_PER_STATEMENT: usize = 64;
+
+/// Applies `change` (checked by `check_state_change`) to the stored state
+/// table of `session_id`, on `conn` inside the caller's transaction, and
+/// refuses it if the table then lacks one of its ids: a change that left
+/// out a new state would otherwise leave a gap the session could not be
+/// loaded from.
+pub(super) async fn apply_state_change(
     conn: &mut AnyConnection,
     session_id: &str,
-    states: &[StateRow],
+    change: &StateTableChange,
 ) -> Result<(), StoreError> {
-    for state in states {
-        // The `WHERE` skips rows that did not change, so an episode that
-        // visits few states rewrites few pages of a large table.
-        sqlx::query(
+    for chunk in change.changed.chunks(STATE_ROWS_PER_STATEMENT) {
+        // Several rows a statement: on PostgreSQL each statement is a round
+        // trip to the server, on SQLite one to sqlx's connection thread.
+        let statement = format!(
             "INSERT INTO states (session_id, state_id, prototype, mean, sq_dev, count, q_forward, \
-             q_backward, q_left, q_right, created_in_episode) \
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) \
+             q_backward, q_left, q_right, created_in_episode) VALUES {} \
              ON CONFLICT (session_id, state_id) DO UPDATE SET \
              prototype = excluded.prototype, mean = excluded.mean, sq_dev = excluded.sq_dev, \
              count = excluded.count, q_forward = excluded.q_forward, \
              q_backward = excluded.q_backward, q_left = excluded.q_left, \
-             q_right = excluded.q_right, created_in_episode = excluded.created_in_episode \
-             WHERE states.prototype IS DISTINCT FROM excluded.prototype \
-             OR states.mean IS DISTINCT FROM excluded.mean \
-             OR states.sq_dev IS DISTINCT FROM excluded.sq_dev \
-             OR states.count IS DISTINCT FROM excluded.count \
-             OR states.q_forward IS DISTINCT FROM excluded.q_forward \
-             OR states.q_backward IS DISTINCT FROM excluded.q_backward \
-             OR states.q_left IS DISTINCT FROM excluded.q_left \
-             OR states.q_right IS DISTINCT FROM excluded.q_right \
-             OR states.created_in_episode IS DISTINCT FROM excluded.created_in_episode",
-        )
-        .bind(&state.session_id)
-        .bind(state.state_id)
-        .bind(encode_readings(&state.prototype))
-        .bind(state.mean.as_deref().map(encode_readings))
-        .bind(state.sq_dev.as_deref().map(encode_readings))
-        .bind(state.count)
-        .bind(state.q[0])
-        .bind(state.q[1])
-        .bind(state.q[2])
-        .bind(state.q[3])
-        .bind(state.created_in_episode)
-        .execute(&mut *conn)
-        .await
-        .map_err(StoreError::sql("save state"))?;
+             q_right = excluded.q_right, created_in_episode = excluded.created_in_episode",
+            values_placeholders(chunk.len(), 11)
+        );
+        let mut upsert = sqlx::query(&statement);
+        for state in chunk {
+            upsert = upsert
+                .bind(state.session_id.as_str())
+                .bind(state.state_id)
+                .bind(encode_readings(&state.prototype))
+                .bind(state.mean.as_deref().map(encode_readings))
+                .bind(state.sq_dev.as_deref().map(encode_readings))
+                .bind(state.count)
+                .bind(state.q[0])
+                .bind(state.q[1])
+                .bind(state.q[2])
+                .bind(state.q[3])
+                .bind(state.created_in_episode);
+        }
+        upsert
+            .execute(&mut *conn)
+            .await
+            .map_err(StoreError::sql("save states"))?;
     }
-    // `check_states` numbered the states 0..len, so what is left above is stale.
-    let n_states = i64::try_from(states.len()).unwrap_or(i64::MAX);
     sqlx::query("DELETE FROM states WHERE session_id = $1 AND state_id >= $2")
         .bind(session_id)
-        .bind(n_states)
+        .bind(change.n_states)
         .execute(&mut *conn)
         .await
         .map_err(StoreError::sql("delete stale states"))?;
+    let stored: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM states WHERE session_id = $1")
+        .bind(session_id)
+        .fetch_one(&mut *conn)
+        .await
+        .map_err(StoreError::sql("count states"))?;
+    if stored != change.n_states {
+        return Err(StoreError::StateTableIncomplete {
+            session_id: session_id.to_owned(),
+            n_states: change.n_states,
+            stored,
+        });
+    }
     Ok(())
 }
 
@@ -142,6 +163,12 @@ mod tests {
     /// Ends episode `number` of `"s1"` (starting it first unless it is 1)
     /// with `states` as the state table.
     async fn end_episode_with(store: &Store, number: i64, states: &[StateRow]) {
+        end_episode_changing(store, number, &StateTableChange::whole(states.to_vec())).await;
+    }
+
+    /// Ends episode `number` of `"s1"` (starting it first unless it is 1)
+    /// with `change` to its state table.
+    async fn end_episode_changing(store: &Store, number: i64, change: &StateTableChange) {
         if number > 1 {
             store
                 .start_episode(&episode_start("s1", number))
@@ -149,7 +176,7 @@ mod tests {
                 .unwrap();
         }
         store
-            .finish_episode(&episode_end("s1", number), &[], states)
+            .finish_episode(&episode_end("s1", number), &[], change)
             .await
             .unwrap();
     }
@@ -224,7 +251,11 @@ mod tests {
         store.start_episode(&episode_start("s2", 1)).await.unwrap();
         let theirs = state_rows("s2", 3, 9.0);
         store
-            .finish_episode(&episode_end("s2", 1), &[], &theirs)
+            .finish_episode(
+                &episode_end("s2", 1),
+                &[],
+                &StateTableChange::whole(theirs.clone()),
+            )
             .await
             .unwrap();
 
@@ -232,20 +263,79 @@ mod tests {
         assert_eq!(store.states("s2").await.unwrap(), theirs);
     }
 
-    async fn rejects_states_not_numbered_from_zero(backend: TestBackend) {
+    async fn a_change_of_a_few_states_leaves_the_others_as_stored(backend: TestBackend) {
         let (_dir, store) = open_with_running_episode(backend).await;
-        let gapped = vec![state_row("s1", 0, 1.0), state_row("s1", 2, 1.0)];
+        let first = state_rows("s1", 4, 1.0);
+        end_episode_with(&store, 1, &first).await;
+        // Episode 2 changed state 1 and created state 4.
+        let mut changed_one = first[1].clone();
+        changed_one.q = [9.0, -9.0, 0.5, 0.25];
+        changed_one.count += 3;
+        let mut created = state_row("s1", 4, 6.0);
+        created.created_in_episode = 2;
+        let change = StateTableChange {
+            n_states: 5,
+            changed: vec![changed_one.clone(), created.clone()],
+        };
+        end_episode_changing(&store, 2, &change).await;
+        let expected = vec![
+            first[0].clone(),
+            changed_one,
+            first[2].clone(),
+            first[3].clone(),
+            created,
+        ];
+        assert_eq!(store.states("s1").await.unwrap(), expected);
+    }
+
+    async fn rejects_a_change_that_leaves_out_a_new_state(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
+        // Three states, but only the first two sent: the table would have a
+        // gap at 2 that no session could be loaded from.
+        let change = StateTableChange {
+            n_states: 3,
+            changed: state_rows("s1", 2, 1.0),
+        };
         let error = store
-            .finish_episode(&episode_end("s1", 1), &[], &gapped)
+            .finish_episode(&episode_end("s1", 1), &[], &change)
             .await
             .unwrap_err();
-        assert!(matches!(
-            error,
-            StoreError::StateIdNotIndex {
-                index: 1,
-                state_id: 2
-            }
-        ));
+        assert!(
+            matches!(
+                error,
+                StoreError::StateTableIncomplete {
+                    n_states: 3,
+                    stored: 2,
+                    ..
+                }
+            ),
+            "{error}"
+        );
+        // Nothing was written: the episode still runs, no state is stored.
+        assert!(store.episodes("s1").await.unwrap()[0].end.is_none());
+        assert!(store.states("s1").await.unwrap().is_empty());
+    }
+
+    async fn rejects_changed_states_out_of_order_or_past_the_end(backend: TestBackend) {
+        let (_dir, store) = open_with_running_episode(backend).await;
+        let backwards = StateTableChange {
+            n_states: 3,
+            changed: vec![state_row("s1", 2, 1.0), state_row("s1", 0, 1.0)],
+        };
+        let past_the_end = StateTableChange {
+            n_states: 2,
+            changed: vec![state_row("s1", 0, 1.0), state_row("s1", 2, 1.0)],
+        };
+        for change in [backwards, past_the_end] {
+            let error = store
+                .finish_episode(&episode_end("s1", 1), &[], &change)
+                .await
+                .unwrap_err();
+            assert!(
+                matches!(error, StoreError::StatesOutOfOrder { index: 1, .. }),
+                "{error}"
+            );
+        }
         // Nothing was written: the episode still runs.
         assert!(store.episodes("s1").await.unwrap()[0].end.is_none());
     }
@@ -253,7 +343,11 @@ mod tests {
     async fn rejects_states_of_another_session(backend: TestBackend) {
         let (_dir, store) = open_with_running_episode(backend).await;
         let error = store
-            .finish_episode(&episode_end("s1", 1), &[], &state_rows("s2", 1, 1.0))
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[],
+                &StateTableChange::whole(state_rows("s2", 1, 1.0)),
+            )
             .await
             .unwrap_err();
         assert!(matches!(error, StoreError::StateOfOtherSession { .. }));
@@ -264,7 +358,9 @@ mod tests {
         every_field_of_a_state_round_trips,
         a_later_episode_updates_grows_and_shrinks_the_state_table,
         states_of_other_sessions_are_left_alone,
-        rejects_states_not_numbered_from_zero,
+        a_change_of_a_few_states_leaves_the_others_as_stored,
+        rejects_a_change_that_leaves_out_a_new_state,
+        rejects_changed_states_out_of_order_or_past_the_end,
         rejects_states_of_another_session,
     );
 }

@@ -4,7 +4,9 @@ use sqlx::any::AnyRow;
 use sqlx::AnyConnection;
 use sqlx::Row;
 
-use super::{query_with_missing_reals, values_placeholders, StepRow, Store, StoreError};
+use super::{
+    query_with_missing_reals, values_placeholders, Backend, LogRow, StepRow, Store, StoreError,
+};
 use crate::service::clock::now_rfc3339;
 
 /// Rows per `INSERT` statement. Fewer statements mean fewer round trips to
@@ -19,15 +21,8 @@ const EPISODES_PER_UPDATE: usize = 1024;
 impl Store {
     /// Stores a batch of steps in one transaction: all of them or none.
     pub async fn append_steps(&self, rows: &[StepRow]) -> Result<(), StoreError> {
-        if rows.is_empty() {
-            return Ok(());
-        }
-        let mut tx = self.begin_write("begin append steps").await?;
-        self.insert_fenced_steps(&mut tx, rows).await?;
-        tx.commit()
-            .await
-            .map_err(StoreError::sql("commit append steps"))?;
-        Ok(())
+        let rows: Vec<LogRow> = rows.iter().cloned().map(LogRow::Step).collect();
+        self.append_log(&rows).await
     }
 
     /// The steps of an episode, by index.
@@ -54,45 +49,16 @@ impl Store {
     }
 }
 
-impl Store {
-    /// Inserts those of `rows` whose session's lease this store's fence
-    /// holds, inside the caller's transaction; the others are dropped and
-    /// said in the log (their session runs elsewhere now, from its last
-    /// committed state: these steps are of a runner that lost it).
-    pub(super) async fn insert_fenced_steps(
-        &self,
-        conn: &mut AnyConnection,
-        rows: &[StepRow],
-    ) -> Result<(), StoreError> {
-        if self.fence.is_none() || rows.is_empty() {
-            return insert_steps(conn, rows).await;
-        }
-        let mut sessions: Vec<&str> = rows.iter().map(|row| row.session_id.as_str()).collect();
-        sessions.sort_unstable();
-        sessions.dedup();
-        let refused = self.sessions_fenced_out(conn, &sessions).await?;
-        if refused.is_empty() {
-            return insert_steps(conn, rows).await;
-        }
-        let kept: Vec<StepRow> = rows
-            .iter()
-            .filter(|row| !refused.contains(&row.session_id))
-            .cloned()
-            .collect();
-        tracing::warn!(
-            sessions = ?refused,
-            dropped = rows.len() - kept.len(),
-            "steps of sessions whose lease moved to another instance are not stored",
-        );
-        insert_steps(conn, &kept).await
-    }
-}
-
-/// Inserts `rows` on `conn`, inside whatever transaction the caller holds.
+/// Inserts `rows` on `conn`, inside whatever transaction the caller holds,
+/// and notes when each of their episodes' latest steps committed.
 pub(super) async fn insert_steps(
     conn: &mut AnyConnection,
-    rows: &[StepRow],
+    backend: Backend,
+    rows: &[&StepRow],
 ) -> Result<(), StoreError> {
+    if rows.is_empty() {
+        return Ok(());
+    }
     for chunk in rows.chunks(STEP_ROWS_PER_STATEMENT) {
         let statement = format!(
             "INSERT INTO steps (session_id, episode_number, step_idx, x_m, y_m, heading_rad, \
@@ -100,7 +66,7 @@ pub(super) async fn insert_steps(
              linear_m_s, angular_rad_s, reward, user_reward) VALUES {}",
             values_placeholders(chunk.len(), 16)
         );
-        let mut insert = query_with_missing_reals(&statement);
+        let mut insert = query_with_missing_reals(backend, &statement);
         for row in chunk {
             insert = insert
                 .bind(row.session_id.as_str())

@@ -1,9 +1,11 @@
 //! The `utterances` table: everything the teacher said, in order.
 
 use sqlx::any::AnyRow;
-use sqlx::Row;
+use sqlx::{AnyConnection, Row};
 
-use super::{query_with_missing_reals, Store, StoreError, UtteranceRow};
+use super::{
+    query_with_missing_reals, values_placeholders, Backend, Store, StoreError, UtteranceRow,
+};
 
 impl Store {
     /// Stores something the teacher said. An utterance that names an episode
@@ -12,23 +14,7 @@ impl Store {
     pub async fn insert_utterance(&self, row: &UtteranceRow) -> Result<(), StoreError> {
         let mut tx = self.begin_write("begin insert utterance").await?;
         self.check_fence(&mut tx, &row.session_id).await?;
-        query_with_missing_reals(
-            "INSERT INTO utterances (session_id, episode_number, step_idx, text, source, kind, \
-             words_json, action, reward, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
-        )
-        .bind(&row.session_id)
-        .bind(row.episode_number)
-        .bind(row.step_idx)
-        .bind(&row.text)
-        .bind(&row.source)
-        .bind(&row.kind)
-        .bind(&row.words_json)
-        .bind(row.action.as_deref())
-        .bind(row.reward)
-        .bind(&row.created_at)
-        .execute(&mut *tx)
-        .await
-        .map_err(StoreError::sql("insert utterance"))?;
+        insert_utterances(&mut tx, self.backend(), &[row]).await?;
         tx.commit()
             .await
             .map_err(StoreError::sql("commit insert utterance"))?;
@@ -50,6 +36,45 @@ impl Store {
             .collect::<Result<_, _>>()
             .map_err(StoreError::sql("read utterance"))
     }
+}
+
+/// Utterances per `INSERT` statement: ten values each, far below SQLite's
+/// limit of 32766.
+const UTTERANCE_ROWS_PER_STATEMENT: usize = 64;
+
+/// Inserts `rows` on `conn` in their order, inside whatever transaction the
+/// caller holds.
+pub(super) async fn insert_utterances(
+    conn: &mut AnyConnection,
+    backend: Backend,
+    rows: &[&UtteranceRow],
+) -> Result<(), StoreError> {
+    for chunk in rows.chunks(UTTERANCE_ROWS_PER_STATEMENT) {
+        let statement = format!(
+            "INSERT INTO utterances (session_id, episode_number, step_idx, text, source, kind, \
+             words_json, action, reward, created_at) VALUES {}",
+            values_placeholders(chunk.len(), 10)
+        );
+        let mut insert = query_with_missing_reals(backend, &statement);
+        for row in chunk {
+            insert = insert
+                .bind(row.session_id.as_str())
+                .bind(row.episode_number)
+                .bind(row.step_idx)
+                .bind(row.text.as_str())
+                .bind(row.source.as_str())
+                .bind(row.kind.as_str())
+                .bind(row.words_json.as_str())
+                .bind(row.action.as_deref())
+                .bind(row.reward)
+                .bind(row.created_at.as_str());
+        }
+        insert
+            .execute(&mut *conn)
+            .await
+            .map_err(StoreError::sql("insert utterance"))?;
+    }
+    Ok(())
 }
 
 /// Reads a row of `utterances`.

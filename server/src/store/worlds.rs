@@ -4,7 +4,7 @@ use sqlx::any::AnyRow;
 use sqlx::Row;
 
 use super::rows::{WorldDelete, WorldInsert, WorldRow, WorldSourceRow};
-use super::{query_with_missing_reals, Store, StoreError};
+use super::{query_with_missing_reals, Backend, Store, StoreError};
 
 /// Every column of `worlds`, in the order `world_from_row` reads them.
 const WORLD_COLUMNS: &str = "name, content_sha256, description, floorplan_png, size_w_m, size_h_m, \
@@ -17,7 +17,7 @@ impl Store {
     pub async fn insert_world(&self, row: &WorldRow) -> Result<WorldInsert, StoreError> {
         let context = "insert world";
         let mut tx = self.begin_write(context).await?;
-        let outcome = insert_world_in(&mut tx, row)
+        let outcome = insert_world_in(&mut tx, self.backend(), row)
             .await
             .map_err(StoreError::sql(context))?;
         // Anything but an insert wrote nothing; dropping `tx` rolls it back.
@@ -56,6 +56,7 @@ impl Store {
 
 async fn insert_world_in(
     connection: &mut sqlx::AnyConnection,
+    backend: Backend,
     row: &WorldRow,
 ) -> Result<WorldInsert, sqlx::Error> {
     let stored: Option<String> =
@@ -71,7 +72,7 @@ async fn insert_world_in(
     let statement = format!(
         "INSERT INTO worlds ({WORLD_COLUMNS}) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)"
     );
-    let query = query_with_missing_reals(&statement)
+    let query = query_with_missing_reals(backend, &statement)
         .bind(&row.name)
         .bind(&row.content_sha256)
         .bind(&row.description);

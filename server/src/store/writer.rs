@@ -1,11 +1,11 @@
-//! The writer: one tokio task that batches step rows so logging a step never
-//! waits for the disk.
+//! The writer: one tokio task that batches the sessions' log so logging a
+//! step never waits for the disk.
 //!
-//! Commands are processed in the order they were sent. Steps wait in a
-//! buffer that is written in one transaction when it holds `max_batch_rows`,
-//! when `max_delay` has passed since its first row, and before any other
-//! command, so order is kept. An episode's end takes that episode's buffered
-//! steps into its own transaction. A write that fails for its data (a broken
+//! Commands are processed in the order they were sent. Steps and utterances
+//! wait in a buffer that is written in one transaction when it holds
+//! `max_batch_rows`, when `max_delay` has passed since its first row, and
+//! before any other command, so order is kept. An episode's end takes its
+//! session's buffered rows into its own transaction. A write that fails for its data (a broken
 //! constraint) is logged and, where the command carries a `done` channel,
 //! reported there; it never stops the task.
 //!
@@ -30,8 +30,8 @@ use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::Instant;
 
 use super::{
-    EpisodeEndRow, EpisodeStartRow, StateRow, StepRow, StorageFault, Store, StoreError,
-    UtteranceRow,
+    EpisodeEndRow, EpisodeStartRow, LogRow, StateTableChange, StepRow, StorageFault, Store,
+    StoreError, UtteranceRow,
 };
 
 /// The first pause before a write that failed for the storage is tried again.
@@ -43,9 +43,10 @@ pub const MAX_RETRY_PAUSE: Duration = Duration::from_secs(1);
 /// Tunables of the writer.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WriterParams {
-    /// Buffered steps that trigger a write. At least 1 is used.
+    /// Buffered rows (steps and utterances) that trigger a write. At least
+    /// 1 is used.
     pub max_batch_rows: usize,
-    /// Longest a step waits in the buffer before it is written.
+    /// Longest a row waits in the buffer before it is written.
     pub max_delay: Duration,
     /// Commands the queue holds before `send` waits and `try_send` fails.
     /// At least 1 is used.
@@ -70,15 +71,15 @@ pub enum WriteCommand {
     StartEpisode(EpisodeStartRow),
     /// Buffer a step, to be written with others.
     Step(StepRow),
-    /// Store something the teacher said.
+    /// Buffer something the teacher said, to be written with the steps.
     Utterance(UtteranceRow),
-    /// End an episode with `Store::finish_episode`, taking the episode's
-    /// buffered steps into the same transaction.
+    /// End an episode with `Store::finish_episode`, taking the session's
+    /// buffered rows into the same transaction.
     FinishEpisode {
         /// The episode's summary.
         end: EpisodeEndRow,
-        /// The session's whole state table, in id order from 0.
-        states: Vec<StateRow>,
+        /// What the end changes in the session's state table.
+        states: StateTableChange,
         /// Told whether the episode's end committed.
         done: oneshot::Sender<Result<(), StoreError>>,
     },
@@ -90,9 +91,9 @@ pub enum WriteCommand {
         /// Told how many episodes were marked.
         done: oneshot::Sender<Result<u64, StoreError>>,
     },
-    /// Write the buffered steps now.
+    /// Write the buffered rows now.
     Flush {
-        /// Told whether every buffered step committed.
+        /// Told whether every buffered row committed.
         done: oneshot::Sender<Result<(), StoreError>>,
     },
 }
@@ -155,7 +156,7 @@ impl WriterHandle {
     pub async fn finish_episode(
         &self,
         end: EpisodeEndRow,
-        states: Vec<StateRow>,
+        states: StateTableChange,
     ) -> Result<(), StoreError> {
         let (done, answer) = oneshot::channel();
         self.send(WriteCommand::FinishEpisode { end, states, done })
@@ -195,7 +196,7 @@ impl WriterHandle {
         answer.await.map_err(|_| StoreError::WriterClosed)?
     }
 
-    /// Writes every step queued so far and waits until they have committed.
+    /// Writes every row queued so far and waits until they have committed.
     pub async fn flush(&self) -> Result<(), StoreError> {
         let (done, answer) = oneshot::channel();
         self.send(WriteCommand::Flush { done }).await?;
@@ -223,16 +224,16 @@ impl WriterHandle {
     }
 }
 
-/// Steps waiting to be written, and when they must be.
-struct StepBuffer {
-    rows: Vec<StepRow>,
+/// Log rows waiting to be written, and when they must be.
+struct LogBuffer {
+    rows: Vec<LogRow>,
     /// When the first buffered row has waited `max_delay`; `None` when empty.
     deadline: Option<Instant>,
 }
 
-impl StepBuffer {
+impl LogBuffer {
     /// Adds a row, starting the clock if it is the first.
-    fn push(&mut self, row: StepRow, max_delay: Duration) {
+    fn push(&mut self, row: LogRow, max_delay: Duration) {
         if self.rows.is_empty() {
             self.deadline = Some(Instant::now() + max_delay);
         }
@@ -240,7 +241,7 @@ impl StepBuffer {
     }
 
     /// Empties the buffer, returning its rows.
-    fn take(&mut self) -> Vec<StepRow> {
+    fn take(&mut self) -> Vec<LogRow> {
         self.deadline = None;
         std::mem::take(&mut self.rows)
     }
@@ -325,7 +326,7 @@ async fn run_writer(
     health: Health,
 ) {
     let max_batch_rows = params.max_batch_rows.max(1);
-    let mut buffer = StepBuffer {
+    let mut buffer = LogBuffer {
         rows: Vec::with_capacity(max_batch_rows),
         deadline: None,
     };
@@ -337,7 +338,7 @@ async fn run_writer(
                 // hold buffered steps back past it.
                 biased;
                 () = tokio::time::sleep_until(deadline) => {
-                    let _ = write_steps(&store, &health, &buffer.take()).await;
+                    let _ = write_log(&store, &health, &buffer.take()).await;
                     continue;
                 }
                 command = commands.recv() => command,
@@ -346,13 +347,19 @@ async fn run_writer(
         let Some(command) = next else { break };
         match command {
             WriteCommand::Step(row) => {
-                buffer.push(row, params.max_delay);
+                buffer.push(LogRow::Step(row), params.max_delay);
                 if buffer.rows.len() >= max_batch_rows {
-                    let _ = write_steps(&store, &health, &buffer.take()).await;
+                    let _ = write_log(&store, &health, &buffer.take()).await;
+                }
+            }
+            WriteCommand::Utterance(row) => {
+                buffer.push(LogRow::Utterance(row), params.max_delay);
+                if buffer.rows.len() >= max_batch_rows {
+                    let _ = write_log(&store, &health, &buffer.take()).await;
                 }
             }
             WriteCommand::StartEpisode(row) => {
-                let _ = write_steps(&store, &health, &buffer.take()).await;
+                let _ = write_log(&store, &health, &buffer.take()).await;
                 let started =
                     until_stored(&health, "start episode", || store.start_episode(&row)).await;
                 if let Err(error) = started {
@@ -361,19 +368,6 @@ async fn run_writer(
                         episode_number = row.number,
                         error = %ErrorChain(&error),
                         "store writer: start episode failed",
-                    );
-                }
-            }
-            WriteCommand::Utterance(row) => {
-                let _ = write_steps(&store, &health, &buffer.take()).await;
-                let inserted =
-                    until_stored(&health, "insert utterance", || store.insert_utterance(&row))
-                        .await;
-                if let Err(error) = inserted {
-                    tracing::error!(
-                        session_id = %row.session_id,
-                        error = %ErrorChain(&error),
-                        "store writer: insert utterance failed",
                     );
                 }
             }
@@ -386,7 +380,7 @@ async fn run_writer(
                 control_step_s,
                 done,
             } => {
-                let _ = write_steps(&store, &health, &buffer.take()).await;
+                let _ = write_log(&store, &health, &buffer.take()).await;
                 let marked = until_stored(&health, "mark running episodes interrupted", || {
                     store.mark_running_episodes_interrupted(control_step_s)
                 })
@@ -394,28 +388,28 @@ async fn run_writer(
                 let _ = done.send(marked);
             }
             WriteCommand::Flush { done } => {
-                let _ = done.send(write_steps(&store, &health, &buffer.take()).await);
+                let _ = done.send(write_log(&store, &health, &buffer.take()).await);
             }
         }
     }
-    let _ = write_steps(&store, &health, &buffer.take()).await;
+    let _ = write_log(&store, &health, &buffer.take()).await;
 }
 
-/// Ends an episode with its buffered steps. Buffered steps of other episodes
-/// (other sessions may share the writer) are written first on their own, so
-/// a bad one cannot fail this episode's end; they were sent earlier, so the
+/// Ends an episode with its session's buffered rows. Buffered rows of other
+/// sessions (they share the writer) are written first on their own, so a
+/// bad one cannot fail this episode's end; they were sent earlier, so the
 /// order is kept.
 async fn finish_episode(
     store: &Store,
     health: &Health,
     end: &EpisodeEndRow,
-    buffered: Vec<StepRow>,
-    states: &[StateRow],
+    buffered: Vec<LogRow>,
+    states: &StateTableChange,
 ) -> Result<(), StoreError> {
-    let (own, others): (Vec<StepRow>, Vec<StepRow>) = buffered
+    let (own, others): (Vec<LogRow>, Vec<LogRow>) = buffered
         .into_iter()
-        .partition(|row| row.session_id == end.session_id && row.episode_number == end.number);
-    let _ = write_steps(store, health, &others).await;
+        .partition(|row| row.session_id() == end.session_id);
+    let _ = write_log(store, health, &others).await;
     let result = until_stored(health, "finish episode", || {
         store.finish_episode(end, &own, states)
     })
@@ -424,8 +418,8 @@ async fn finish_episode(
         tracing::error!(
             session_id = %end.session_id,
             episode_number = end.number,
-            steps = own.len(),
-            states = states.len(),
+            rows = own.len(),
+            states_changed = states.changed.len(),
             error = %ErrorChain(error),
             "store writer: finish episode failed",
         );
@@ -437,30 +431,38 @@ async fn finish_episode(
 /// If a row breaks a constraint, the batch is retried row by row so that
 /// only the bad rows are lost; each lost row is logged. Returns the first
 /// error, if any row was lost.
-async fn write_steps(store: &Store, health: &Health, rows: &[StepRow]) -> Result<(), StoreError> {
+async fn write_log(store: &Store, health: &Health, rows: &[LogRow]) -> Result<(), StoreError> {
     if rows.is_empty() {
         return Ok(());
     }
-    let Err(batch_error) = until_stored(health, "append steps", || store.append_steps(rows)).await
+    let Err(batch_error) = until_stored(health, "append log", || store.append_log(rows)).await
     else {
         return Ok(());
     };
     if rows.len() == 1 || !breaks_a_constraint(&batch_error) {
-        tracing::error!(rows = rows.len(), error = %ErrorChain(&batch_error), "store writer: steps lost");
+        tracing::error!(rows = rows.len(), error = %ErrorChain(&batch_error), "store writer: log rows lost");
         return Err(batch_error);
     }
     let mut first_error = None;
     for row in rows {
         let one = std::slice::from_ref(row);
-        if let Err(error) = until_stored(health, "append a step", || store.append_steps(one)).await
+        if let Err(error) = until_stored(health, "append a log row", || store.append_log(one)).await
         {
-            tracing::error!(
-                session_id = %row.session_id,
-                episode_number = row.episode_number,
-                step_idx = row.step_idx,
-                error = %ErrorChain(&error),
-                "store writer: step lost",
-            );
+            match row {
+                LogRow::Step(step) => tracing::error!(
+                    session_id = %step.session_id,
+                    episode_number = step.episode_number,
+                    step_idx = step.step_idx,
+                    error = %ErrorChain(&error),
+                    "store writer: step lost",
+                ),
+                LogRow::Utterance(utterance) => tracing::error!(
+                    session_id = %utterance.session_id,
+                    episode_number = ?utterance.episode_number,
+                    error = %ErrorChain(&error),
+                    "store writer: utterance lost",
+                ),
+            }
             first_error.get_or_insert(error);
         }
     }
@@ -640,7 +642,7 @@ mod tests {
             .unwrap();
         let (done, first_end) = oneshot::channel();
         let end = episode_end("s1", 1);
-        let states = state_rows("s1", 3, 0.5);
+        let states = StateTableChange::whole(state_rows("s1", 3, 0.5));
         writer
             .send(WriteCommand::FinishEpisode { end, states, done })
             .await
@@ -671,11 +673,18 @@ mod tests {
         // Episode 1 is already ended when the writer gets to it, so its end
         // fails and its buffered steps go with it.
         store
-            .finish_episode(&episode_end("s1", 1), &[], &[])
+            .finish_episode(
+                &episode_end("s1", 1),
+                &[],
+                &StateTableChange::whole(Vec::new()),
+            )
             .await
             .unwrap();
         let error = writer
-            .finish_episode(episode_end("s1", 1), state_rows("s1", 2, 1.0))
+            .finish_episode(
+                episode_end("s1", 1),
+                StateTableChange::whole(state_rows("s1", 2, 1.0)),
+            )
             .await
             .unwrap_err();
         assert_refused_whole_as_not_running(&store, error).await;
@@ -698,7 +707,10 @@ mod tests {
             .unwrap();
         send_step(&writer, "s1", 1, 2).await;
         writer
-            .finish_episode(episode_end("s1", 1), state_rows("s1", 1, 1.0))
+            .finish_episode(
+                episode_end("s1", 1),
+                StateTableChange::whole(state_rows("s1", 1, 1.0)),
+            )
             .await
             .unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 3);
@@ -713,7 +725,10 @@ mod tests {
         // Session s2 has no episode 1.
         send_step(&writer, "s2", 1, 0).await;
         writer
-            .finish_episode(episode_end("s1", 1), state_rows("s1", 2, 1.0))
+            .finish_episode(
+                episode_end("s1", 1),
+                StateTableChange::whole(state_rows("s1", 2, 1.0)),
+            )
             .await
             .unwrap();
         assert_eq!(store.steps("s1", 1).await.unwrap().len(), 1);

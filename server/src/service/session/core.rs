@@ -31,7 +31,9 @@ use crate::experiment::run::fnv1a;
 use crate::interpret::{Phase, Vocabulary};
 use crate::learn::{FeedbackTiming, Learner, TeachingEvent};
 use crate::service::clock::rfc3339_from_unix_ms;
-use crate::service::convert::{end_reason_name, state_rows, state_wire, state_wires};
+use crate::service::convert::{
+    end_reason_name, state_marks, state_table_change, state_wire, state_wires, StoredStateMark,
+};
 use crate::service::error::ApiError;
 use crate::service::metrics::Metrics;
 use crate::service::params::SessionParams;
@@ -91,6 +93,9 @@ pub(crate) struct SessionCore {
     vocabulary: Arc<Vocabulary>,
     learner: Learner,
     state_created_in: Vec<i64>,
+    /// The state table as the store holds it, as far as this session knows
+    /// (see `StoredStateMark`): an episode's end writes only what differs.
+    stored_states: Vec<StoredStateMark>,
     episodes_started: i64,
     metrics: Arc<Metrics>,
     voice: Option<String>,
@@ -108,7 +113,11 @@ impl SessionCore {
         let rng_seed = setup.params.seed
             ^ fnv1a(&setup.row.id)
             ^ (setup.episodes_started as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        // The learner was rebuilt from the stored table (or is new, as the
+        // empty table is), so what it holds is what the store holds.
+        let stored_states = state_marks(&setup.learner, &setup.state_created_in);
         SessionCore {
+            stored_states,
             row: setup.row,
             world: setup.world,
             params: setup.params,
@@ -122,6 +131,13 @@ impl SessionCore {
             running: None,
             announced_fault: None,
         }
+    }
+
+    /// An episode's end did not commit (refused for its data: a storage
+    /// fault is retried until it commits). The store may hold less than
+    /// `stored_states` says, so the next end writes the whole table.
+    pub(crate) fn end_not_committed(&mut self) {
+        self.stored_states.clear();
     }
 
     /// The session's id.
@@ -344,7 +360,12 @@ impl SessionCore {
         if let Some(row) = running.pending_row.take() {
             effects.write(Write::Step(row));
         }
-        let states = state_rows(&self.row.id, &self.learner, &self.state_created_in);
+        let states = state_table_change(
+            &self.row.id,
+            &self.learner,
+            &self.state_created_in,
+            &mut self.stored_states,
+        );
         effects.commit_end(EndCommit::new(end, states, summary.clone()));
         Ok(summary)
     }

@@ -13,7 +13,9 @@ use std::time::Instant;
 
 use crate::service::error::ApiError;
 use crate::service::wire::{EpisodeSummary, InterpretationWire, LiveStep, ServerMessage};
-use crate::store::{EpisodeEndRow, EpisodeStartRow, StateRow, StepRow, StorageFault, UtteranceRow};
+use crate::store::{
+    EpisodeEndRow, EpisodeStartRow, StateTableChange, StepRow, StorageFault, UtteranceRow,
+};
 
 /// What the shell sees around the core, read just before it calls the core:
 /// the core reads no clock and asks nobody, so a test can set every input.
@@ -102,21 +104,25 @@ pub(crate) enum Effect {
     Broadcast(Broadcast),
 }
 
-/// An ended episode to commit in one transaction: its summary row and the
-/// session's whole state table, with its `episode_ended` announcement held
+/// An ended episode to commit in one transaction: its summary row and what
+/// it changed in the session's state table, with its `episode_ended` announcement held
 /// back until the commit succeeds. The episode's last step row comes before
 /// it among the outcome's effects, so the writer takes it into the same
 /// transaction.
 #[derive(Debug)]
 pub(crate) struct EndCommit {
     end: EpisodeEndRow,
-    states: Vec<StateRow>,
+    states: StateTableChange,
     held: HeldEnd,
 }
 
 impl EndCommit {
     /// The commit of `end` and `states`; `summary` is announced once it holds.
-    pub(super) fn new(end: EpisodeEndRow, states: Vec<StateRow>, summary: EpisodeSummary) -> Self {
+    pub(super) fn new(
+        end: EpisodeEndRow,
+        states: StateTableChange,
+        summary: EpisodeSummary,
+    ) -> Self {
         EndCommit {
             end,
             states,
@@ -130,15 +136,15 @@ impl EndCommit {
         &self.end
     }
 
-    /// The session's state table as it is committed.
+    /// What the end changes in the session's state table.
     #[cfg(test)]
-    pub(crate) fn states(&self) -> &[StateRow] {
+    pub(crate) fn states(&self) -> &StateTableChange {
         &self.states
     }
 
     /// The rows for the writer, and the announcement that waits for their
     /// commit.
-    pub(crate) fn into_parts(self) -> (EpisodeEndRow, Vec<StateRow>, HeldEnd) {
+    pub(crate) fn into_parts(self) -> (EpisodeEndRow, StateTableChange, HeldEnd) {
         (self.end, self.states, self.held)
     }
 }

@@ -51,13 +51,13 @@ impl SessionTask {
         }
     }
 
-    /// Commits an episode's end (its steps, summary and the state table in
-    /// one transaction) and announces it once committed. If the storage
+    /// Commits an episode's end (its steps, summary and the states it changed
+    /// in one transaction) and announces it once committed. If the storage
     /// fails first the answer is a 503 at once: the writer keeps the end and
     /// stores it when it can, and only then is `episode_ended` broadcast.
     async fn commit_end(&mut self, end: EndCommit) -> Result<(), ApiError> {
         let (end, states, held) = end.into_parts();
-        let states_len = states.len();
+        let states_changed = states.changed.len();
         let (done, mut committed) = oneshot::channel();
         self.writer
             .send(WriteCommand::FinishEpisode { end, states, done })
@@ -72,6 +72,9 @@ impl SessionTask {
         let committed = match outcome {
             Ok(committed) => committed,
             Err(fault) => {
+                // Whether it commits is told to the announcing task alone, so
+                // the next end writes the whole table, whatever this one does.
+                self.core.end_not_committed();
                 let number = held.summary().number;
                 self.announce_when_stored(committed, held);
                 return Err(ApiError::StorageUnavailable(format!(
@@ -86,6 +89,9 @@ impl SessionTask {
             Ok(Err(error)) => Err(ApiError::Internal(format!("finish episode: {error}"))),
             Err(_) => Err(ApiError::Internal("writer dropped an episode".into())),
         };
+        if committed.is_err() {
+            self.core.end_not_committed();
+        }
         let summary = held.summary();
         let (session, number, steps) = (self.core.id(), summary.number, summary.steps);
         let end_reason = summary.end_reason.clone().unwrap_or_default();
@@ -95,7 +101,7 @@ impl SessionTask {
             number,
             steps,
             end = end_reason,
-            states = states_len,
+            states_changed,
             "episode ended"
         );
         broadcast_to(&self.events, announcement);

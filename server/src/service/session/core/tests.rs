@@ -13,6 +13,7 @@ use super::{CoreSetup, SessionCore};
 use crate::episode::EpisodeMode;
 use crate::interpret::{HeardWord, Vocabulary};
 use crate::learn::{Action, Learner, TeachingEvent};
+use crate::service::convert::state_rows;
 use crate::service::error::ApiError;
 use crate::service::metrics::Metrics;
 use crate::service::params::session_params_from_json;
@@ -20,7 +21,7 @@ use crate::service::session::effect::{Broadcast, Effect, EndCommit, Outcome, Out
 use crate::service::session::{HeardUtterance, UtteranceSource, TEACHER_LOST_GRACE};
 use crate::service::wire::{InterpretationWire, LiveStep, ServerMessage};
 use crate::sim::Pose;
-use crate::store::{SessionRow, StepRow, StorageFault};
+use crate::store::{SessionRow, StateRow, StepRow, StorageFault};
 use crate::teacher::{plan_route, trace_utterance, TeacherMemory, TeacherParams};
 use crate::worlds::builtin_world;
 
@@ -332,8 +333,69 @@ fn a_trace_taught_in_words_reaches_the_goal_with_every_step_written_before_its_e
         (0..steps).collect::<Vec<_>>(),
         "every step is written once, in order, before its episode's end"
     );
-    assert_eq!(end.states().len(), bench.core.status().states);
+    // The first end: every state is new, so every one is sent.
+    let states = end.states();
+    assert_eq!(states.n_states as usize, bench.core.status().states);
+    assert_eq!(states.changed.len(), bench.core.status().states);
     assert_eq!(bench.core.status().phase, "idle");
+}
+
+/// Runs a learning episode of `steps` steps at speed 0 and returns its end.
+fn learn_until_the_step_limit(bench: &mut Bench, steps: u32) -> EndCommit {
+    bench.start(EpisodeMode::Learn, 0.0, steps);
+    loop {
+        if let Some(end) = bench.step().end {
+            return end;
+        }
+    }
+}
+
+#[test]
+fn each_end_sends_only_the_states_it_changed_and_together_they_make_the_table() {
+    let mut bench = Bench::new("en");
+    // The store's table as the ends' changes leave it.
+    let mut stored: Vec<StateRow> = Vec::new();
+    let mut partial_ends = 0;
+    for _ in 0..8 {
+        let end = learn_until_the_step_limit(&mut bench, 60);
+        let change = end.states().clone();
+        if change.changed.len() < change.n_states as usize {
+            partial_ends += 1;
+        }
+        for row in change.changed {
+            let id = row.state_id as usize;
+            if id < stored.len() {
+                stored[id] = row;
+            } else {
+                assert_eq!(
+                    id,
+                    stored.len(),
+                    "a new state is sent with the ids before it"
+                );
+                stored.push(row);
+            }
+        }
+        stored.truncate(change.n_states as usize);
+        let whole = state_rows(
+            bench.core.id(),
+            &bench.core.learner,
+            &bench.core.state_created_in,
+        );
+        assert_eq!(stored, whole, "the changes make the learner's whole table");
+    }
+    assert!(
+        partial_ends > 0,
+        "some end left states untouched and did not send them"
+    );
+
+    // An end that did not commit: the next one sends the whole table.
+    bench.core.end_not_committed();
+    let end = learn_until_the_step_limit(&mut bench, 5);
+    assert_eq!(
+        end.states().changed.len(),
+        end.states().n_states as usize,
+        "after a failed end every state is sent"
+    );
 }
 
 /// A short trace on `bench`, ended by the teacher's "fin" after two steps.
