@@ -1,10 +1,10 @@
 //! The `episodes` table: each episode's start, status and summary, and the
-//! transaction that ends an episode.
+//! transaction that ends an episode (a group, `group.rs`).
 
 use sqlx::any::AnyRow;
-use sqlx::Row;
+use sqlx::{AnyConnection, Row};
 
-use super::states::{apply_state_change, check_state_change};
+use super::group::GroupWrite;
 use super::{
     EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, LogRow, StateTableChange, Store,
     StoreError,
@@ -14,27 +14,7 @@ impl Store {
     /// Stores the start of an episode, with status running. Fails if the
     /// session is unknown or the episode number is taken.
     pub async fn start_episode(&self, row: &EpisodeStartRow) -> Result<(), StoreError> {
-        let mut tx = self.begin_write("begin start episode").await?;
-        self.check_fence(&mut tx, &row.session_id).await?;
-        sqlx::query(
-            "INSERT INTO episodes (session_id, number, mode, speed, max_steps, started_at, status, \
-             lease_epoch) VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
-        )
-        .bind(&row.session_id)
-        .bind(row.number)
-        .bind(&row.mode)
-        .bind(row.speed)
-        .bind(row.max_steps)
-        .bind(&row.started_at)
-        .bind(EpisodeStatus::Running.as_str())
-        .bind(self.fence_epoch(&row.session_id))
-        .execute(&mut *tx)
-        .await
-        .map_err(StoreError::sql("start episode"))?;
-        tx.commit()
-            .await
-            .map_err(StoreError::sql("commit start episode"))?;
-        Ok(())
+        self.commit_group(&[GroupWrite::Start(row)]).await
     }
 
     /// Ends an episode atomically: the remaining log rows, the episode's
@@ -45,56 +25,16 @@ impl Store {
     /// Either all of it commits or none: after a crash the Q-table on disk is
     /// that of the last ended episode. The episode must be running. The
     /// changed states must belong to the episode's session and be given in
-    /// increasing id order; `remaining` may belong to any episode (the writer
-    /// passes the rows it has buffered of this session).
+    /// increasing id order; `remaining` may belong to any episode.
     pub async fn finish_episode(
         &self,
         end: &EpisodeEndRow,
         remaining: &[LogRow],
         states: &StateTableChange,
     ) -> Result<(), StoreError> {
-        check_state_change(&end.session_id, states)?;
-        let mut tx = self.begin_write("begin finish episode").await?;
-        self.check_fence(&mut tx, &end.session_id).await?;
-        // Inside one transaction the order of the writes does not matter to
-        // what commits; the summary goes first so a finished or unknown
-        // episode is refused before anything else is written.
-        let ended = sqlx::query(
-            "UPDATE episodes SET status = $1, steps = $2, total_reward = $3, user_reward = $4, \
-             reached_goal = $5, collided = $6, end_reason = $7, sim_seconds = $8, path_length_m = $9, \
-             feedback_events = $10, states_created = $11, ended_at = $12 \
-             WHERE session_id = $13 AND number = $14 AND status = $15",
-        )
-        .bind(EpisodeStatus::Ended.as_str())
-        .bind(end.steps)
-        .bind(end.total_reward)
-        .bind(end.user_reward)
-        .bind(i64::from(end.reached_goal))
-        .bind(i64::from(end.collided))
-        .bind(&end.end_reason)
-        .bind(end.sim_seconds)
-        .bind(end.path_length_m)
-        .bind(end.feedback_events)
-        .bind(end.states_created)
-        .bind(&end.ended_at)
-        .bind(&end.session_id)
-        .bind(end.number)
-        .bind(EpisodeStatus::Running.as_str())
-        .execute(&mut *tx)
-        .await
-        .map_err(StoreError::sql("end episode"))?;
-        if ended.rows_affected() == 0 {
-            return Err(StoreError::EpisodeNotRunning {
-                session_id: end.session_id.clone(),
-                number: end.number,
-            });
-        }
-        apply_state_change(&mut tx, &end.session_id, states).await?;
-        self.insert_fenced_log(&mut tx, remaining).await?;
-        tx.commit()
-            .await
-            .map_err(StoreError::sql("commit finish episode"))?;
-        Ok(())
+        let mut writes: Vec<GroupWrite<'_>> = remaining.iter().map(GroupWrite::Log).collect();
+        writes.push(GroupWrite::End(end, states));
+        self.commit_group(&writes).await
     }
 
     /// Marks every running episode interrupted and returns how many there
@@ -156,6 +96,72 @@ impl Store {
 
 /// The `end_reason` of an episode a stopped process left running.
 pub const INTERRUPTED_END_REASON: &str = "interrupted";
+
+/// Inserts `rows` with status running, on `conn` inside the caller's
+/// transaction, each with the lease epoch `store`'s fence holds for it.
+pub(super) async fn start_episodes_in(
+    conn: &mut AnyConnection,
+    store: &Store,
+    rows: &[&EpisodeStartRow],
+) -> Result<(), StoreError> {
+    for row in rows {
+        sqlx::query(
+            "INSERT INTO episodes (session_id, number, mode, speed, max_steps, started_at, status, \
+             lease_epoch) VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
+        )
+        .bind(&row.session_id)
+        .bind(row.number)
+        .bind(&row.mode)
+        .bind(row.speed)
+        .bind(row.max_steps)
+        .bind(&row.started_at)
+        .bind(EpisodeStatus::Running.as_str())
+        .bind(store.fence_epoch(&row.session_id))
+        .execute(&mut *conn)
+        .await
+        .map_err(StoreError::sql("start episode"))?;
+    }
+    Ok(())
+}
+
+/// Writes an episode's summary with status ended, on `conn` inside the
+/// caller's transaction; refuses an episode that is not running.
+pub(super) async fn end_episode_in(
+    conn: &mut AnyConnection,
+    end: &EpisodeEndRow,
+) -> Result<(), StoreError> {
+    let ended = sqlx::query(
+        "UPDATE episodes SET status = $1, steps = $2, total_reward = $3, user_reward = $4, \
+         reached_goal = $5, collided = $6, end_reason = $7, sim_seconds = $8, path_length_m = $9, \
+         feedback_events = $10, states_created = $11, ended_at = $12 \
+         WHERE session_id = $13 AND number = $14 AND status = $15",
+    )
+    .bind(EpisodeStatus::Ended.as_str())
+    .bind(end.steps)
+    .bind(end.total_reward)
+    .bind(end.user_reward)
+    .bind(i64::from(end.reached_goal))
+    .bind(i64::from(end.collided))
+    .bind(&end.end_reason)
+    .bind(end.sim_seconds)
+    .bind(end.path_length_m)
+    .bind(end.feedback_events)
+    .bind(end.states_created)
+    .bind(&end.ended_at)
+    .bind(&end.session_id)
+    .bind(end.number)
+    .bind(EpisodeStatus::Running.as_str())
+    .execute(&mut *conn)
+    .await
+    .map_err(StoreError::sql("end episode"))?;
+    if ended.rows_affected() == 0 {
+        return Err(StoreError::EpisodeNotRunning {
+            session_id: end.session_id.clone(),
+            number: end.number,
+        });
+    }
+    Ok(())
+}
 
 /// Interrupts the running episodes of `session_id` in `tx`, as
 /// [`Store::mark_running_episodes_interrupted`] does those of every session:

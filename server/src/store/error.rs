@@ -88,6 +88,13 @@ pub enum StoreError {
         /// The id of the state.
         state_id: i64,
     },
+    /// Some writes queued before a flush could not be stored (each is said
+    /// in the log with its reason); the others were.
+    #[error("{lost} writes could not be stored; the log says which and why")]
+    WritesLost {
+        /// How many.
+        lost: usize,
+    },
     /// The states given with an episode's end are not in increasing id
     /// order below the table's new length.
     #[error(

@@ -34,8 +34,8 @@ mod episodes;
 mod error;
 #[cfg(test)]
 mod fixtures;
+mod group;
 pub mod leases;
-mod log;
 mod readings;
 pub mod rows;
 mod sessions;

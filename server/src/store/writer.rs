@@ -24,11 +24,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use sqlx::error::ErrorKind;
 use tokio::sync::mpsc::error::TrySendError;
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::Instant;
 
+use super::group::GroupWrite;
 use super::{
     EpisodeEndRow, EpisodeStartRow, LogRow, StateTableChange, StepRow, StorageFault, Store,
     StoreError, UtteranceRow,
@@ -224,26 +224,71 @@ impl WriterHandle {
     }
 }
 
-/// Log rows waiting to be written, and when they must be.
-struct LogBuffer {
-    rows: Vec<LogRow>,
-    /// When the first buffered row has waited `max_delay`; `None` when empty.
-    deadline: Option<Instant>,
+/// A write waiting in the writer's group.
+enum Pending {
+    Start(EpisodeStartRow),
+    Log(LogRow),
+    End {
+        end: EpisodeEndRow,
+        states: StateTableChange,
+        /// Told whether the end committed.
+        done: oneshot::Sender<Result<(), StoreError>>,
+    },
 }
 
-impl LogBuffer {
-    /// Adds a row, starting the clock if it is the first.
-    fn push(&mut self, row: LogRow, max_delay: Duration) {
-        if self.rows.is_empty() {
-            self.deadline = Some(Instant::now() + max_delay);
+impl Pending {
+    fn as_group_write(&self) -> GroupWrite<'_> {
+        match self {
+            Pending::Start(row) => GroupWrite::Start(row),
+            Pending::Log(row) => GroupWrite::Log(row),
+            Pending::End { end, states, .. } => GroupWrite::End(end, states),
         }
-        self.rows.push(row);
+    }
+}
+
+/// The writes waiting to be committed together, and when they must be.
+#[derive(Default)]
+struct PendingGroup {
+    writes: Vec<Pending>,
+    /// Told once every write before them has committed or been lost.
+    flushes: Vec<oneshot::Sender<Result<(), StoreError>>>,
+    /// When the first log row has waited `max_delay`; `None` when none waits.
+    deadline: Option<Instant>,
+    /// A start, an end or a flush waits: commit without waiting for more.
+    due_now: bool,
+}
+
+impl PendingGroup {
+    /// Adds a write or a flush. Log rows wait for more (up to the delay);
+    /// anything else makes the group due at once.
+    fn add(&mut self, command: WriteCommand, max_delay: Duration) {
+        let pending = match command {
+            WriteCommand::Step(row) => Pending::Log(LogRow::Step(row)),
+            WriteCommand::Utterance(row) => Pending::Log(LogRow::Utterance(row)),
+            WriteCommand::StartEpisode(row) => Pending::Start(row),
+            WriteCommand::FinishEpisode { end, states, done } => Pending::End { end, states, done },
+            WriteCommand::Flush { done } => {
+                self.flushes.push(done);
+                self.due_now = true;
+                return;
+            }
+            WriteCommand::MarkRunningEpisodesInterrupted { .. } => {
+                unreachable!("the writer runs the marking on its own, never in a group")
+            }
+        };
+        match pending {
+            Pending::Log(_) if self.deadline.is_none() => {
+                self.deadline = Some(Instant::now() + max_delay);
+            }
+            Pending::Log(_) => {}
+            _ => self.due_now = true,
+        }
+        self.writes.push(pending);
     }
 
-    /// Empties the buffer, returning its rows.
-    fn take(&mut self) -> Vec<LogRow> {
-        self.deadline = None;
-        std::mem::take(&mut self.rows)
+    /// Empties the group, returning its writes and flushes.
+    fn take(&mut self) -> PendingGroup {
+        std::mem::take(self)
     }
 }
 
@@ -319,6 +364,12 @@ where
 }
 
 /// The writer task: processes commands in order until every handle is gone.
+///
+/// Group commit: log rows wait up to `max_delay` for others; a start, an
+/// end or a flush is committed at once, together with everything queued by
+/// then (taken without waiting, up to `max_batch_rows` writes a group). So
+/// under load one transaction carries many sessions' rows, starts and ends,
+/// and when idle a start or an end is stored as soon as it is sent.
 async fn run_writer(
     store: Store,
     params: WriterParams,
@@ -326,165 +377,245 @@ async fn run_writer(
     health: Health,
 ) {
     let max_batch_rows = params.max_batch_rows.max(1);
-    let mut buffer = LogBuffer {
-        rows: Vec::with_capacity(max_batch_rows),
-        deadline: None,
-    };
+    let mut group = PendingGroup::default();
     loop {
-        let next = match buffer.deadline {
+        let next = match group.deadline {
             None => commands.recv().await,
             Some(deadline) => tokio::select! {
                 // The deadline first, so a steady stream of commands cannot
-                // hold buffered steps back past it.
+                // hold buffered rows back past it.
                 biased;
                 () = tokio::time::sleep_until(deadline) => {
-                    let _ = write_log(&store, &health, &buffer.take()).await;
+                    commit_pending(&store, &health, group.take()).await;
                     continue;
                 }
                 command = commands.recv() => command,
             },
         };
-        let Some(command) = next else { break };
-        match command {
-            WriteCommand::Step(row) => {
-                buffer.push(LogRow::Step(row), params.max_delay);
-                if buffer.rows.len() >= max_batch_rows {
-                    let _ = write_log(&store, &health, &buffer.take()).await;
-                }
-            }
-            WriteCommand::Utterance(row) => {
-                buffer.push(LogRow::Utterance(row), params.max_delay);
-                if buffer.rows.len() >= max_batch_rows {
-                    let _ = write_log(&store, &health, &buffer.take()).await;
-                }
-            }
-            WriteCommand::StartEpisode(row) => {
-                let _ = write_log(&store, &health, &buffer.take()).await;
-                let started =
-                    until_stored(&health, "start episode", || store.start_episode(&row)).await;
-                if let Err(error) = started {
-                    tracing::error!(
-                        session_id = %row.session_id,
-                        episode_number = row.number,
-                        error = %ErrorChain(&error),
-                        "store writer: start episode failed",
-                    );
-                }
-            }
-            WriteCommand::FinishEpisode { end, states, done } => {
-                let result = finish_episode(&store, &health, &end, buffer.take(), &states).await;
-                // The caller may have stopped waiting; the result is logged anyway.
-                let _ = done.send(result);
-            }
-            WriteCommand::MarkRunningEpisodesInterrupted {
+        let Some(mut command) = next else { break };
+        loop {
+            if let WriteCommand::MarkRunningEpisodesInterrupted {
                 control_step_s,
                 done,
-            } => {
-                let _ = write_log(&store, &health, &buffer.take()).await;
+            } = command
+            {
+                commit_pending(&store, &health, group.take()).await;
                 let marked = until_stored(&health, "mark running episodes interrupted", || {
                     store.mark_running_episodes_interrupted(control_step_s)
                 })
                 .await;
                 let _ = done.send(marked);
+            } else {
+                group.add(command, params.max_delay);
             }
-            WriteCommand::Flush { done } => {
-                let _ = done.send(write_log(&store, &health, &buffer.take()).await);
+            if group.writes.len() >= max_batch_rows {
+                commit_pending(&store, &health, group.take()).await;
+            }
+            if !group.due_now {
+                break;
+            }
+            // Due now: take in what else is queued, to commit it all at once.
+            match commands.try_recv() {
+                Ok(queued) => command = queued,
+                Err(_) => {
+                    commit_pending(&store, &health, group.take()).await;
+                    break;
+                }
             }
         }
     }
-    let _ = write_log(&store, &health, &buffer.take()).await;
+    commit_pending(&store, &health, group.take()).await;
 }
 
-/// Ends an episode with its session's buffered rows. Buffered rows of other
-/// sessions (they share the writer) are written first on their own, so a
-/// bad one cannot fail this episode's end; they were sent earlier, so the
-/// order is kept.
-async fn finish_episode(
+/// Commits `group` in one transaction, tried again while the storage fails.
+/// If it is refused for its data (a broken constraint, an end of an episode
+/// not running, a lease lost), its writes are committed again in smaller
+/// transactions (`commit_piece_by_piece`), so that only the bad ones are
+/// lost, each logged; each end is told its own outcome, each flush whether
+/// anything before it was lost.
+async fn commit_pending(store: &Store, health: &Health, group: PendingGroup) {
+    let PendingGroup {
+        writes, flushes, ..
+    } = group;
+    let mut losses = Losses::default();
+    if !writes.is_empty() {
+        let refs: Vec<GroupWrite<'_>> = writes.iter().map(Pending::as_group_write).collect();
+        let committed = until_stored(health, "write group", || store.commit_group(&refs)).await;
+        drop(refs);
+        match committed {
+            Ok(()) => {
+                for write in writes {
+                    if let Pending::End { done, .. } = write {
+                        // The caller may have stopped waiting.
+                        let _ = done.send(Ok(()));
+                    }
+                }
+            }
+            Err(error) => {
+                tracing::debug!(
+                    writes = writes.len(),
+                    error = %ErrorChain(&error),
+                    "store writer: a group was refused; committing it piece by piece",
+                );
+                commit_piece_by_piece(store, health, writes, &mut losses).await;
+            }
+        }
+    }
+    for flush in flushes {
+        let _ = flush.send(losses.answer());
+    }
+}
+
+/// Writes lost in one group: how many, and the first one's error.
+#[derive(Default)]
+struct Losses {
+    lost: usize,
+    first_error: Option<StoreError>,
+}
+
+impl Losses {
+    fn add(&mut self, error: StoreError) {
+        self.lost += 1;
+        self.first_error.get_or_insert(error);
+    }
+
+    /// A flush's answer: the first error for the first flush, a count for
+    /// any later one of the same group.
+    fn answer(&mut self) -> Result<(), StoreError> {
+        match (self.lost, self.first_error.take()) {
+            (0, _) => Ok(()),
+            (_, Some(error)) => Err(error),
+            (lost, None) => Err(StoreError::WritesLost { lost }),
+        }
+    }
+}
+
+/// Commits a refused group's writes in pieces, in their order: each end
+/// with its session's log rows sent before it (as its own transaction
+/// would have taken them, so an end that fails takes its last steps with
+/// it), each start alone, and the other log rows by session, a row at a
+/// time if their session's rows together are refused.
+async fn commit_piece_by_piece(
     store: &Store,
     health: &Health,
-    end: &EpisodeEndRow,
-    buffered: Vec<LogRow>,
-    states: &StateTableChange,
-) -> Result<(), StoreError> {
-    let (own, others): (Vec<LogRow>, Vec<LogRow>) = buffered
-        .into_iter()
-        .partition(|row| row.session_id() == end.session_id);
-    let _ = write_log(store, health, &others).await;
-    let result = until_stored(health, "finish episode", || {
-        store.finish_episode(end, &own, states)
-    })
-    .await;
-    if let Err(error) = &result {
-        tracing::error!(
+    writes: Vec<Pending>,
+    losses: &mut Losses,
+) {
+    // Each session's log rows since its last start or end in the group, in
+    // the order the sessions first sent one.
+    let mut rows_of: Vec<(String, Vec<LogRow>)> = Vec::new();
+    for write in writes {
+        match write {
+            Pending::Log(row) => match rows_of.iter_mut().find(|(id, _)| id == row.session_id()) {
+                Some((_, rows)) => rows.push(row),
+                None => rows_of.push((row.session_id().to_owned(), vec![row])),
+            },
+            Pending::Start(row) => {
+                let before = take_rows_of(&mut rows_of, &row.session_id);
+                commit_log_rows(store, health, before, losses).await;
+                let one = [GroupWrite::Start(&row)];
+                if let Err(error) =
+                    until_stored(health, "start episode", || store.commit_group(&one)).await
+                {
+                    report_lost(&Pending::Start(row.clone()), &error);
+                    losses.add(error);
+                }
+            }
+            Pending::End { end, states, done } => {
+                let own = take_rows_of(&mut rows_of, &end.session_id);
+                let committed = until_stored(health, "finish episode", || {
+                    store.finish_episode(&end, &own, &states)
+                })
+                .await;
+                let answer = match committed {
+                    Ok(()) => Ok(()),
+                    Err(error) => {
+                        tracing::error!(
+                            session_id = %end.session_id,
+                            episode_number = end.number,
+                            rows = own.len(),
+                            states_changed = states.changed.len(),
+                            error = %ErrorChain(&error),
+                            "store writer: finish episode failed, with the rows sent before it",
+                        );
+                        losses.lost += own.len();
+                        Err(error)
+                    }
+                };
+                // The end's caller gets its error; a flush is told of the loss.
+                if answer.is_err() {
+                    losses.lost += 1;
+                }
+                let _ = done.send(answer);
+            }
+        }
+    }
+    for (_, rows) in rows_of {
+        commit_log_rows(store, health, rows, losses).await;
+    }
+}
+
+/// Takes `session_id`'s rows out of `rows_of` (none if it has none there).
+fn take_rows_of(rows_of: &mut Vec<(String, Vec<LogRow>)>, session_id: &str) -> Vec<LogRow> {
+    rows_of
+        .iter()
+        .position(|(id, _)| id == session_id)
+        .map(|index| rows_of.remove(index).1)
+        .unwrap_or_default()
+}
+
+/// Commits one session's log rows in one transaction, or, if that is
+/// refused, a row at a time so that only the bad rows are lost.
+async fn commit_log_rows(store: &Store, health: &Health, rows: Vec<LogRow>, losses: &mut Losses) {
+    if rows.is_empty() {
+        return;
+    }
+    if until_stored(health, "append log", || store.append_log(&rows))
+        .await
+        .is_ok()
+    {
+        return;
+    }
+    for row in rows {
+        let one = std::slice::from_ref(&row);
+        if let Err(error) = until_stored(health, "append a log row", || store.append_log(one)).await
+        {
+            let row = Pending::Log(row);
+            report_lost(&row, &error);
+            losses.add(error);
+        }
+    }
+}
+
+/// Says in the log which write was lost, and why.
+fn report_lost(write: &Pending, error: &StoreError) {
+    match write {
+        Pending::Start(row) => tracing::error!(
+            session_id = %row.session_id,
+            episode_number = row.number,
+            error = %ErrorChain(error),
+            "store writer: start episode failed",
+        ),
+        Pending::Log(LogRow::Step(step)) => tracing::error!(
+            session_id = %step.session_id,
+            episode_number = step.episode_number,
+            step_idx = step.step_idx,
+            error = %ErrorChain(error),
+            "store writer: step lost",
+        ),
+        Pending::Log(LogRow::Utterance(utterance)) => tracing::error!(
+            session_id = %utterance.session_id,
+            episode_number = ?utterance.episode_number,
+            error = %ErrorChain(error),
+            "store writer: utterance lost",
+        ),
+        Pending::End { end, states, .. } => tracing::error!(
             session_id = %end.session_id,
             episode_number = end.number,
-            rows = own.len(),
             states_changed = states.changed.len(),
             error = %ErrorChain(error),
             "store writer: finish episode failed",
-        );
-    }
-    result
-}
-
-/// Writes `rows` in one transaction, tried again while the storage fails.
-/// If a row breaks a constraint, the batch is retried row by row so that
-/// only the bad rows are lost; each lost row is logged. Returns the first
-/// error, if any row was lost.
-async fn write_log(store: &Store, health: &Health, rows: &[LogRow]) -> Result<(), StoreError> {
-    if rows.is_empty() {
-        return Ok(());
-    }
-    let Err(batch_error) = until_stored(health, "append log", || store.append_log(rows)).await
-    else {
-        return Ok(());
-    };
-    if rows.len() == 1 || !breaks_a_constraint(&batch_error) {
-        tracing::error!(rows = rows.len(), error = %ErrorChain(&batch_error), "store writer: log rows lost");
-        return Err(batch_error);
-    }
-    let mut first_error = None;
-    for row in rows {
-        let one = std::slice::from_ref(row);
-        if let Err(error) = until_stored(health, "append a log row", || store.append_log(one)).await
-        {
-            match row {
-                LogRow::Step(step) => tracing::error!(
-                    session_id = %step.session_id,
-                    episode_number = step.episode_number,
-                    step_idx = step.step_idx,
-                    error = %ErrorChain(&error),
-                    "store writer: step lost",
-                ),
-                LogRow::Utterance(utterance) => tracing::error!(
-                    session_id = %utterance.session_id,
-                    episode_number = ?utterance.episode_number,
-                    error = %ErrorChain(&error),
-                    "store writer: utterance lost",
-                ),
-            }
-            first_error.get_or_insert(error);
-        }
-    }
-    first_error.map_or(Ok(()), Err)
-}
-
-/// Whether `error` is a constraint that some row broke, rather than a
-/// failure of the database as a whole (locked, full, closed), for which a
-/// retry row by row would only fail again, as many times.
-fn breaks_a_constraint(error: &StoreError) -> bool {
-    match error {
-        StoreError::Sql {
-            source: sqlx::Error::Database(database_error),
-            ..
-        } => matches!(
-            database_error.kind(),
-            ErrorKind::UniqueViolation
-                | ErrorKind::ForeignKeyViolation
-                | ErrorKind::NotNullViolation
-                | ErrorKind::CheckViolation
         ),
-        _ => false,
     }
 }
 
