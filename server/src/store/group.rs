@@ -91,7 +91,7 @@ impl Store {
         for write in writes {
             if let GroupWrite::End(end, states) = write {
                 end_episode_in(&mut tx, end).await?;
-                apply_state_change(&mut tx, &end.session_id, states).await?;
+                apply_state_change(&mut tx, self.backend(), &end.session_id, states).await?;
             }
         }
         tx.commit()

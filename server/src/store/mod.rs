@@ -422,10 +422,17 @@ fn query_with_missing_reals(
     sqlx::query(statement).persistent(backend == Backend::Sqlite)
 }
 
-/// `"($1, $2, $3), ($4, $5, $6)"`: placeholders for `rows` rows of `columns`
-/// values, numbered from `$1`. sqlx's query builder cannot make them for the
-/// `Any` driver (it writes `?`, which PostgreSQL does not read).
-fn values_placeholders(rows: usize, columns: usize) -> String {
+/// Placeholders for `rows` rows of `columns` values: on PostgreSQL
+/// `"($1, $2, $3), ($4, $5, $6)"`, numbered from `$1` (sqlx's query builder
+/// cannot make them for the `Any` driver: it writes `?`, which PostgreSQL
+/// does not read); on SQLite `"(?, ?, ?), (?, ?, ?)"`, bound in order.
+///
+/// Why not `$N` on SQLite too: sqlx binds each parameter after asking
+/// SQLite its name, and SQLite finds a numbered parameter's name by a scan
+/// of the statement's names, so a statement of 1,024 parameters took a
+/// million steps to bind; that was a tenth of the server's time at 2,000
+/// sessions (docs/performance.md). Anonymous `?` have no names to scan.
+fn values_placeholders(backend: Backend, rows: usize, columns: usize) -> String {
     let mut text = String::with_capacity(rows * columns * 5);
     for row in 0..rows {
         if row > 0 {
@@ -436,8 +443,13 @@ fn values_placeholders(rows: usize, columns: usize) -> String {
             if column > 0 {
                 text.push_str(", ");
             }
-            text.push('$');
-            text.push_str(&(row * columns + column + 1).to_string());
+            match backend {
+                Backend::Sqlite => text.push('?'),
+                Backend::Postgres => {
+                    text.push('$');
+                    text.push_str(&(row * columns + column + 1).to_string());
+                }
+            }
         }
         text.push(')');
     }

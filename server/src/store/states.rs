@@ -6,7 +6,7 @@ use sqlx::AnyConnection;
 use sqlx::Row;
 
 use super::readings::{decode_readings, encode_readings};
-use super::{values_placeholders, StateRow, StateTableChange, Store, StoreError};
+use super::{values_placeholders, Backend, StateRow, StateTableChange, Store, StoreError};
 
 impl Store {
     /// The states of a session, by id.
@@ -65,6 +65,7 @@ const STATE_ROWS_PER_STATEMENT: usize = 64;
 /// loaded from.
 pub(super) async fn apply_state_change(
     conn: &mut AnyConnection,
+    backend: Backend,
     session_id: &str,
     change: &StateTableChange,
 ) -> Result<(), StoreError> {
@@ -79,7 +80,7 @@ pub(super) async fn apply_state_change(
              count = excluded.count, q_forward = excluded.q_forward, \
              q_backward = excluded.q_backward, q_left = excluded.q_left, \
              q_right = excluded.q_right, created_in_episode = excluded.created_in_episode",
-            values_placeholders(chunk.len(), 11)
+            values_placeholders(backend, chunk.len(), 11)
         );
         let mut upsert = sqlx::query(&statement);
         for state in chunk {

@@ -64,7 +64,7 @@ pub(super) async fn insert_steps(
             "INSERT INTO steps (session_id, episode_number, step_idx, x_m, y_m, heading_rad, \
              state_id, state_is_new, first_action, first_weight, second_action, second_weight, \
              linear_m_s, angular_rad_s, reward, user_reward) VALUES {}",
-            values_placeholders(chunk.len(), 16)
+            values_placeholders(backend, chunk.len(), 16)
         );
         let mut insert = query_with_missing_reals(backend, &statement);
         for row in chunk {

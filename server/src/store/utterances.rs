@@ -53,7 +53,7 @@ pub(super) async fn insert_utterances(
         let statement = format!(
             "INSERT INTO utterances (session_id, episode_number, step_idx, text, source, kind, \
              words_json, action, reward, created_at) VALUES {}",
-            values_placeholders(chunk.len(), 10)
+            values_placeholders(backend, chunk.len(), 10)
         );
         let mut insert = query_with_missing_reals(backend, &statement);
         for row in chunk {
