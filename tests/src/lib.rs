@@ -16,6 +16,7 @@ use anyhow::Context;
 pub mod browser;
 pub mod floorplans;
 pub mod listen;
+pub mod nginx;
 pub mod server;
 pub mod speech;
 

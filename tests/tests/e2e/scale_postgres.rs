@@ -15,6 +15,7 @@ use anyhow::{bail, Context};
 use reqwest::Method;
 use serde_json::{json, Value};
 use sqlx::{Connection, PgConnection};
+use teachbot_e2e::nginx::{free_port, Nginx};
 use teachbot_e2e::server::{TestClient, TestServer, TestSession};
 use throwaway_postgres::Cluster;
 
@@ -392,14 +393,14 @@ async fn three_instances_behind_nginx_survive_twenty_kills_at_random_moments() -
     let mut addrs = Vec::new();
     let mut instances = Vec::new();
     for _ in 0..INSTANCES {
-        let addr = format!("127.0.0.1:{}", super::proxy_nginx::free_port()?);
+        let addr = format!("127.0.0.1:{}", free_port()?);
         instances.push(Some(
             TestServer::start_on_database_at(&database_url, &addr, &[]).await?,
         ));
         addrs.push(addr);
     }
     let upstreams: Vec<&str> = addrs.iter().map(String::as_str).collect();
-    let nginx = super::proxy_nginx::Nginx::start(&upstreams).await?;
+    let nginx = Nginx::start(&upstreams).await?;
     let proxy = nginx.base_url.clone();
     let http = reqwest::Client::builder()
         .redirect(reqwest::redirect::Policy::none())
