@@ -711,9 +711,21 @@ impl WsClient {
         endpoint: &str,
         query: &str,
     ) -> anyhow::Result<WsClient> {
+        WsClient::connect_at(&server.ws_base(), session_id, endpoint, query).await
+    }
+
+    /// Connects to `/api/sessions/{id}/{endpoint}` with `query` on whatever
+    /// answers at `ws_base` (`ws://HOST:PORT`): a proxy in front of
+    /// servers, say, as [`TestClient::new`] does for REST.
+    pub async fn connect_at(
+        ws_base: &str,
+        session_id: &str,
+        endpoint: &str,
+        query: &str,
+    ) -> anyhow::Result<WsClient> {
         let url = format!(
             "{}/api/sessions/{session_id}/{endpoint}?{query}",
-            server.ws_base()
+            ws_base.trim_end_matches('/')
         );
         let (socket, _) = tokio_tungstenite::connect_async(url)
             .await
