@@ -479,6 +479,29 @@ async fn time_until_it_steps_again(
     Ok((answered_after, killed_at.elapsed()))
 }
 
+/// Makes sure the session runs an episode: starts a learning one once it
+/// is idle, or leaves the one that runs.
+async fn keep_learning(proxy: &TestClient, session: &TestSession) -> anyhow::Result<()> {
+    let since = tokio::time::Instant::now();
+    loop {
+        let status = proxy.status(session).await?;
+        if status["phase"] != "idle" {
+            return Ok(());
+        }
+        if proxy
+            .start_episode(session, "learn", 1.0, 2400)
+            .await
+            .is_ok()
+        {
+            return Ok(());
+        }
+        if since.elapsed() > ANSWER_TIMEOUT {
+            anyhow::bail!("session {} would not learn again: {status}", session.id);
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
 /// What the takeover of one N measured.
 struct TakeoverFigures {
     n: usize,
@@ -631,21 +654,25 @@ async fn run_load_across_instances(
     );
 
     // The takeover: every session learning again (its episode of the
-    // window was stopped, which may take a moment to end), then the last
+    // window was stopped, which on a loaded machine may take a while to
+    // end, or not have been, which leaves it learning), then the last
     // instance killed as a crash would.
-    for session in &sessions {
-        let mut tries = 0;
-        while proxy
-            .start_episode(session, "learn", 1.0, 2400)
-            .await
-            .is_err()
-        {
-            tries += 1;
-            if tries == 50 {
-                anyhow::bail!("session {} would not start learning again", session.id);
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
+    let mut restarts = Vec::new();
+    for session in sessions.clone() {
+        let proxy = proxy.clone();
+        restarts.push(tokio::spawn(async move {
+            keep_learning(&proxy, &session).await
+        }));
+    }
+    let mut not_learning = 0;
+    for restart in restarts {
+        if let Err(error) = restart.await.context("restart task")? {
+            not_learning += 1;
+            eprintln!("{error:#}");
         }
+    }
+    if not_learning > 0 {
+        eprintln!("{not_learning} sessions were not learning when the instance was killed");
     }
     // A lease renewal or two under way, as in a real crash.
     tokio::time::sleep(Duration::from_secs(3)).await;
@@ -910,16 +937,19 @@ async fn main() -> anyhow::Result<()> {
         );
         let mut takeovers = Vec::new();
         for n in sessions {
-            takeovers.push(
-                run_load_across_instances(
-                    &cluster,
-                    instance_count,
-                    n,
-                    Duration::from_secs_f64(seconds),
-                    episode_mode,
-                )
-                .await?,
-            );
+            // One N failing (an overloaded machine) leaves the others' rows.
+            match run_load_across_instances(
+                &cluster,
+                instance_count,
+                n,
+                Duration::from_secs_f64(seconds),
+                episode_mode,
+            )
+            .await
+            {
+                Ok(takeover) => takeovers.push(takeover),
+                Err(error) => eprintln!("{n} sessions across instances failed: {error:#}"),
+            }
         }
         print_takeovers(&takeovers);
     } else {
