@@ -5,9 +5,9 @@
 //! `kill -9` mid-learning, the running instance's sessions are taken over by
 //! the other once their lease expired (within 10 s), from the last committed
 //! state, and go on learning; the database shows one owner an epoch and no
-//! step lost or added. And PostgreSQL stopped under a learning session and
-//! started again: the instance waits it out and recovers by itself, with
-//! every step stored.
+//! step lost or added. And PostgreSQL stopped under two instances' learning
+//! sessions and started again: the instances wait it out and recover by
+//! themselves, with every step stored.
 
 use std::time::{Duration, Instant};
 
@@ -252,78 +252,114 @@ async fn a_killed_instances_session_goes_on_on_another_from_what_it_committed() 
     Ok(())
 }
 
+/// Sessions each instance runs while PostgreSQL restarts.
+const RESTART_SESSIONS_EACH: usize = 4;
+
+/// Waits until `client`'s `/healthz` says the database is `reachable` (and
+/// no storage fault) or unreachable with the fault `unreachable`.
+async fn wait_for_database(client: &TestClient, reachable: bool) -> anyhow::Result<()> {
+    let deadline = Instant::now() + WAIT;
+    loop {
+        let health = client
+            .expect(Method::GET, "/healthz", None, None, 200)
+            .await?;
+        let database = &health["database"];
+        let as_expected = if reachable {
+            database["reachable"] == true && database["storage_fault"].is_null()
+        } else {
+            database["reachable"] == false && database["storage_fault"] == "unreachable"
+        };
+        if as_expected {
+            return Ok(());
+        }
+        if Instant::now() > deadline {
+            bail!("the database never became reachable={reachable}: {health}");
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn postgres_restarted_under_a_learning_session_loses_nothing() -> anyhow::Result<()> {
+async fn postgres_restarted_under_load_loses_nothing_and_both_instances_recover(
+) -> anyhow::Result<()> {
     let cluster = Cluster::start().map_err(anyhow::Error::msg)?;
     let database_url = cluster.create_database().map_err(anyhow::Error::msg)?;
-    let server = TestServer::start_on_database(&database_url, &[]).await?;
-    let client = server.client();
-    let session = client
-        .create_session(json!({"world": "t1", "language": "en"}))
-        .await?;
-    client.start_episode(&session, "learn", 0.0, 300).await?;
-    client.wait_until_idle(&session, WAIT).await?;
-    client.start_episode(&session, "learn", 4.0, 2400).await?;
+    let instances = [
+        TestServer::start_on_database(&database_url, &[]).await?,
+        TestServer::start_on_database(&database_url, &[]).await?,
+    ];
+    // Each instance runs its own sessions, created on it: one quick episode
+    // each, then learning at four times real time through the outage.
+    let mut sessions: Vec<(usize, TestSession)> = Vec::new();
+    for (index, instance) in instances.iter().enumerate() {
+        let client = instance.client();
+        for _ in 0..RESTART_SESSIONS_EACH {
+            let session = client
+                .create_session(json!({"world": "t1", "language": "en"}))
+                .await?;
+            client.start_episode(&session, "learn", 0.0, 300).await?;
+            sessions.push((index, session));
+        }
+    }
+    for (index, session) in &sessions {
+        let client = instances[*index].client();
+        client.wait_until_idle(session, WAIT).await?;
+        client.start_episode(session, "learn", 4.0, 2400).await?;
+    }
     tokio::time::sleep(Duration::from_secs(1)).await;
 
     cluster.stop().map_err(anyhow::Error::msg)?;
-    // The instance says the database is gone and holds its writes.
-    let deadline = Instant::now() + WAIT;
-    loop {
-        let health = client
-            .expect(Method::GET, "/healthz", None, None, 200)
+    // Both instances say the database is gone and hold their writes, and
+    // refuse new work meanwhile, in words.
+    for instance in &instances {
+        let client = instance.client();
+        wait_for_database(&client, false).await?;
+        let refused = client
+            .send(
+                Method::POST,
+                "/api/sessions",
+                None,
+                Some(json!({"world": "t1", "language": "en"})),
+            )
             .await?;
-        if health["database"]["reachable"] == false
-            && health["database"]["storage_fault"] == "unreachable"
-        {
-            break;
-        }
-        if Instant::now() > deadline {
-            bail!("the fault was never reported: {health}");
-        }
-        tokio::time::sleep(Duration::from_millis(200)).await;
+        assert_eq!(refused.status, 503, "{:?}", refused.body);
     }
-    // New work is refused meanwhile, in words.
-    let refused = client
-        .send(
-            Method::POST,
-            "/api/sessions",
-            None,
-            Some(json!({"world": "t1", "language": "en"})),
-        )
-        .await?;
-    assert_eq!(refused.status, 503, "{:?}", refused.body);
     tokio::time::sleep(Duration::from_secs(2)).await;
 
     cluster.restart().map_err(anyhow::Error::msg)?;
-    // It recovers by itself: the episode goes on and ends, all of it stored.
-    let deadline = Instant::now() + WAIT;
-    loop {
-        let health = client
-            .expect(Method::GET, "/healthz", None, None, 200)
-            .await?;
-        if health["database"]["reachable"] == true && health["database"]["storage_fault"].is_null()
-        {
-            break;
-        }
-        if Instant::now() > deadline {
-            bail!("never recovered: {health}");
-        }
-        tokio::time::sleep(Duration::from_millis(200)).await;
+    // They recover by themselves: each session's episode went on, ends, and
+    // a new one runs, all of it stored, on the instance that ran it before.
+    for instance in &instances {
+        wait_for_database(&instance.client(), true).await?;
     }
-    client.stop_episode(&session).await?;
-    client.wait_until_idle(&session, WAIT).await?;
-    client.start_episode(&session, "learn", 0.0, 300).await?;
-    client.wait_until_idle(&session, WAIT).await?;
-    let stored = check_the_database(&database_url, &session.id).await?;
-    let statuses: Vec<&str> = stored.iter().map(|episode| episode.1.as_str()).collect();
-    assert_eq!(statuses, ["ended", "ended", "ended"], "{stored:?}");
-    let episodes = client.episodes(&session).await?;
-    assert!(
-        episodes[1]["steps"].as_i64().unwrap_or(0) > 4,
-        "the episode went on through the outage: {}",
-        episodes[1]
-    );
+    for (index, session) in &sessions {
+        let client = instances[*index].client();
+        client.stop_episode(session).await?;
+        client.wait_until_idle(session, WAIT).await?;
+        client.start_episode(session, "learn", 0.0, 300).await?;
+    }
+    for (index, session) in &sessions {
+        let client = instances[*index].client();
+        client.wait_until_idle(session, WAIT).await?;
+        let stored = check_the_database(&database_url, &session.id).await?;
+        let statuses: Vec<&str> = stored.iter().map(|episode| episode.1.as_str()).collect();
+        assert_eq!(
+            statuses,
+            ["ended", "ended", "ended"],
+            "{}: {stored:?}",
+            session.id
+        );
+        let episodes = client.episodes(session).await?;
+        assert!(
+            episodes[1]["steps"].as_i64().unwrap_or(0) > 4,
+            "the episode went on through the outage: {}",
+            episodes[1]
+        );
+        // No session moved: every grant of its lease went to its instance.
+        let mut owners = lease_owners(&database_url, &session.id).await?;
+        owners.dedup();
+        assert_eq!(owners.len(), 1, "{}: {owners:?}", session.id);
+    }
     Ok(())
 }
 
