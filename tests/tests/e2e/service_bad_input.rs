@@ -575,6 +575,29 @@ async fn every_route_of_the_server_is_covered() {
     );
 }
 
+/// The database once everything sent so far is stored: the writer keeps
+/// log rows (steps and utterances) up to `max_delay` to batch them, so an
+/// utterance answered a moment ago, or a bad row wrongly taken, may not be
+/// in the file yet. Two dumps that far apart and equal show nothing was
+/// still waiting.
+async fn settled_dump(server: &TestServer) -> Vec<String> {
+    let apart = teachbot::store::WriterParams::default().max_delay * 2;
+    let deadline = tokio::time::Instant::now() + WAIT;
+    let mut last = server.database_dump().await.expect("dump");
+    loop {
+        tokio::time::sleep(apart).await;
+        let dump = server.database_dump().await.expect("dump");
+        if dump == last {
+            return dump;
+        }
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "the database never settled"
+        );
+        last = dump;
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_input_to_every_route_gets_a_json_4xx_and_changes_nothing() {
     // Session a (Spanish) has an episode, states and utterances stored;
@@ -595,7 +618,7 @@ async fn bad_input_to_every_route_gets_a_json_4xx_and_changes_nothing() {
     client.wait_until_idle(&a, WAIT).await.expect("idle");
     client.say(&a, "muy bien").await.expect("an utterance");
     client.wait_until_idle(&b, WAIT).await.expect("idle");
-    let before = server.database_dump().await.expect("dump");
+    let before = settled_dump(&server).await;
     assert!(
         before.iter().any(|line| line.starts_with("steps: ")),
         "the fixture stored steps"
@@ -620,7 +643,7 @@ async fn bad_input_to_every_route_gets_a_json_4xx_and_changes_nothing() {
     // Nothing the barrage sent was stored.
     client.wait_until_idle(&a, WAIT).await.expect("idle");
     client.wait_until_idle(&b, WAIT).await.expect("idle");
-    let after = server.database_dump().await.expect("dump");
+    let after = settled_dump(&server).await;
     let removed: Vec<&String> = before.iter().filter(|line| !after.contains(line)).collect();
     let added: Vec<&String> = after.iter().filter(|line| !before.contains(line)).collect();
     assert!(
