@@ -757,14 +757,39 @@ back_ns="$(date +%s%N)"
 podman start "$KILLED_CONTAINER" >/dev/null
 require "teachbot-1 passes its health check again within 120 s of its start" wait_until 120 healthy "$KILLED_CONTAINER"
 INSTANCE_OF_ADDRESS["$(address_of "$KILLED_CONTAINER"):8080"]=teachbot-1
+# nginx resolves the upstreams' names at the reload, so teachbot-1's must
+# resolve again first. On this machine the network's DNS sometimes answers
+# "not found" for up to a minute after a restarted container is back (seen:
+# at once in some runs, 60 s in others), so the name is waited for, and the
+# wait is a figure.
+resolves_in_nginx() { podman exec "$NGINX_CONTAINER" getent hosts "$1"; }
+check "teachbot-1's name resolves in nginx's container within 120 s of its start" \
+    wait_until 120 resolves_in_nginx teachbot-1
+figure "teachbot-1 back: its name resolves in nginx's container after $(seconds_since "$back_ns") s"
 reload_nginx() { podman exec "$NGINX_CONTAINER" nginx -s reload; }
 check "nginx reloads once teachbot-1 is back" reload_nginx
 check "/healthz answers through nginx again" wait_until 30 healthz_through_nginx
 figure "teachbot-1 back and nginx reloaded: $(seconds_since "$back_ns") s"
+# A session teachbot-2 took over is still held there when nginx's hash
+# sends its requests to teachbot-1 again: teachbot-1 answers 307 to its
+# holder and notes that it is wanted, and the holder gives an idle session
+# up at its next lease renewal (docs/operations.md, "Handback"). So each
+# session is asked as a client told "retry in 2 s" would: again every 2 s
+# while it answers 307, for up to 20 s.
 sessions_back=0
 declare -A ANSWER_BACK=()
 for id in "${TAUGHT_SESSIONS[@]}"; do
+    asked_ns="$(date +%s%N)"
+    redirects=0
     http GET "/api/sessions/$id/episodes" "" "${TOKEN_OF[$id]}"
+    while status_is 307 && [ "$redirects" -lt 10 ]; do
+        redirects=$((redirects + 1))
+        sleep 2
+        http GET "/api/sessions/$id/episodes" "" "${TOKEN_OF[$id]}"
+    done
+    if [ "$redirects" -gt 0 ]; then
+        figure "after the recovery, session ${id:0:8} (served by ${INSTANCE_OF_SESSION[$id]} before the kill): $redirects x 307, then $HTTP_STATUS, $(seconds_since "$asked_ns") s after it was first asked"
+    fi
     if status_is 200; then
         ANSWER_BACK["$id"]="200 [$(jq -r '[.[] | "\(.number):\(.mode):\(.status)"] | join(",")' <<<"$HTTP_BODY" 2>/dev/null || true)]"
     else
@@ -777,12 +802,14 @@ for id in "${TAUGHT_SESSIONS[@]}"; do
 done
 check "with both instances back, every session taught answers through nginx with its episodes ($sessions_back of ${#TAUGHT_SESSIONS[@]})" \
     test "$sessions_back" -eq "${#TAUGHT_SESSIONS[@]}"
-# The episode that ran on teachbot-1 at the kill, as the store kept it.
+# The episode that ran on teachbot-1 at the kill, as the store kept it,
+# asked through nginx (the session is back on teachbot-1 by now, so
+# teachbot-2 would answer 307).
 for id in "${SESSIONS_AT_KILL[@]}"; do
     if [ "${INSTANCE_OF_SESSION[$id]}" = teachbot-1 ]; then
-        figure "session ${id:0:8}'s episode 3, running on teachbot-1 at the kill, asked of teachbot-2: $(podman exec "$survivor" curl -sS --max-time 10 \
-            -H "authorization: Bearer ${TOKEN_OF[$id]}" "http://127.0.0.1:8080/api/sessions/$id/episodes" |
-            jq -r '.[2] | "\(.status) after \(.steps) steps"' 2>/dev/null || true)"
+        http GET "/api/sessions/$id/episodes" "" "${TOKEN_OF[$id]}"
+        figure "session ${id:0:8}'s episode 3, running on teachbot-1 at the kill, asked through nginx after the recovery: $(
+            jq -r '.[2] | "\(.status) after \(.steps) steps"' <<<"$HTTP_BODY" 2>/dev/null || printf '%s %s' "$HTTP_STATUS" "$HTTP_BODY")"
     fi
 done
 
