@@ -5,7 +5,8 @@
 //!   grammar: it hears a command spoken alone well, but maps every sound to
 //!   some phrase ("ten of clubs" comes out as "enough awesome");
 //! - the *dictation* decoder, with Debian's general English trigram model
-//!   (`en-us.lm.bin`) and the whole dictionary: it hears what was really
+//!   (`en-us.lm.bin`) over its 20,000 most frequent words and the stream's
+//!   phrase words ([`ENGLISH_DICTATION_WORDS`]): it hears what was really
 //!   said, with real word posteriors, in which the interpreter then looks
 //!   for words of interest (the paper's design).
 //!
@@ -45,7 +46,7 @@ mod spanish;
 mod tests;
 
 use std::borrow::Cow;
-use std::collections::VecDeque;
+use std::collections::{HashSet, VecDeque};
 use std::path::{Path, PathBuf};
 
 use self::dictionary::{base_word, phrase_words, Dictionary, TemporaryModelFile};
@@ -79,6 +80,18 @@ const DICTIONARY_FILE_NAME: &str = "cmudict-en-us.dict";
 /// The general English trigram model inside the model folder, which the
 /// dictation decoder searches with.
 const LANGUAGE_MODEL_FILE_NAME: &str = "en-us.lm.bin";
+
+/// How many of the general model's most frequent words the English
+/// dictation decoder searches, of its 72,547 (the dictionary has 134,723
+/// entries). Its search over every word was the cost of English decoding
+/// (real-time factor 0.28, against 0.04 for the grammar): microphone streams
+/// fell behind from four at once on two cores. Measured at 3abd887
+/// (`teachbot speech-report --language en --limit 20`, docs/speech.md): at
+/// 20,000 the report's phrases alone, embedded commands and false events are
+/// the same as with every word, for 55% of its CPU time; 10,000 and 5,000
+/// lose embedded commands (55% and 50% of them with the button held,
+/// against 60%).
+const ENGLISH_DICTATION_WORDS: usize = 20_000;
 
 /// The scale of [`grammar_confidence`]: by how much, per 10 ms frame, the
 /// grammar's path may score below free speech's before its confidence falls
@@ -187,8 +200,14 @@ pub struct PocketSphinxEngine {
     acoustic_model_dir: String,
     /// Every word the model can recognize, with its pronunciations.
     dictionary: Dictionary,
-    /// The whole dictionary's file, which the dictation decoder loads.
-    dictionary_path: String,
+    /// The dictation decoder's dictionary file: English's most frequent
+    /// words ([`ENGLISH_DICTATION_WORDS`]), Spanish's background words.
+    dictation_dictionary_path: String,
+    /// English: the words of that file, to which a stream adds the words of
+    /// its phrases it lacks (so a command inside a sentence can still be
+    /// transcribed: the general model knows them). `None` for Spanish, whose
+    /// background language model knows only its own words.
+    dictation_words: Option<DictationVocabulary>,
     /// The general language model's file.
     language_model_path: String,
     /// Spanish: the background's dictionary and language model, made at
@@ -305,14 +324,27 @@ impl PocketSphinxEngine {
                 ),
             ));
         }
+        let language_model = utf8_path(&language_model_path)?.to_owned();
+        let unigrams = ffi::unigram_scores(&language_model)
+            .map_err(|reason| model_load_error(&language_model_path, reason))?;
+        let vocabulary =
+            DictationVocabulary::most_frequent(&dictionary, unigrams, ENGLISH_DICTATION_WORDS);
+        let dictation_file =
+            TemporaryModelFile::write(&vocabulary.text, "dict").map_err(|error| {
+                model_load_error(
+                    &std::env::temp_dir(),
+                    format!("cannot write the dictation dictionary: {error}"),
+                )
+            })?;
         let engine = PocketSphinxEngine {
             language: LANGUAGE,
             pronunciations: Pronunciations::Dictionary,
             acoustic_model_dir: utf8_path(&acoustic_model_dir)?.to_owned(),
             dictionary,
-            dictionary_path: utf8_path(&dictionary_path)?.to_owned(),
-            language_model_path: utf8_path(&language_model_path)?.to_owned(),
-            _generated_files: Vec::new(),
+            dictation_dictionary_path: utf8_path(dictation_file.path())?.to_owned(),
+            dictation_words: Some(vocabulary),
+            language_model_path: language_model,
+            _generated_files: vec![dictation_file],
         };
         engine.probe(model_dir)?;
         Ok(engine)
@@ -346,7 +378,8 @@ impl PocketSphinxEngine {
             pronunciations: Pronunciations::SpanishRules,
             acoustic_model_dir: utf8_path(&acoustic_model_dir)?.to_owned(),
             dictionary,
-            dictionary_path: utf8_path(dictionary_file.path())?.to_owned(),
+            dictation_dictionary_path: utf8_path(dictionary_file.path())?.to_owned(),
+            dictation_words: None,
             language_model_path: utf8_path(language_model_file.path())?.to_owned(),
             _generated_files: vec![dictionary_file, language_model_file],
         };
@@ -359,7 +392,7 @@ impl PocketSphinxEngine {
     fn probe(&self, model_dir: &Path) -> Result<(), SpeechError> {
         let probe_phrase = self.dictionary.probe_word().ok_or_else(|| {
             model_load_error(
-                Path::new(&self.dictionary_path),
+                Path::new(&self.dictation_dictionary_path),
                 "the dictionary has no plain word",
             )
         })?;
@@ -440,6 +473,62 @@ impl Engine for PocketSphinxEngine {
     }
 }
 
+/// The words the English dictation decoder searches: the general model's
+/// most frequent that the dictionary can pronounce, and their dictionary
+/// lines.
+#[derive(Debug)]
+struct DictationVocabulary {
+    words: HashSet<String>,
+    /// The dictionary lines of `words`, every pronunciation.
+    text: String,
+}
+
+impl DictationVocabulary {
+    /// The `n_words` words of highest unigram score (ties by spelling, so
+    /// the choice is the same every start) among `unigrams` that
+    /// `dictionary` holds; the model's sentence marks and unknown word are
+    /// no words to say.
+    fn most_frequent(
+        dictionary: &Dictionary,
+        mut unigrams: Vec<(String, i32)>,
+        n_words: usize,
+    ) -> DictationVocabulary {
+        unigrams.retain(|(word, _)| dictionary.contains(word) && is_spoken_word(word));
+        unigrams.sort_by(|(word_a, score_a), (word_b, score_b)| {
+            score_b.cmp(score_a).then_with(|| word_a.cmp(word_b))
+        });
+        unigrams.truncate(n_words);
+        let mut words: Vec<String> = unigrams.into_iter().map(|(word, _)| word).collect();
+        words.sort_unstable();
+        let text = dictionary.entries_of(words.iter().map(String::as_str));
+        DictationVocabulary {
+            words: words.into_iter().collect(),
+            text,
+        }
+    }
+
+    /// The dictionary text of this vocabulary and the spoken words of
+    /// `phrases` it lacks, or `None` when it lacks none.
+    fn with_missing_words(
+        &self,
+        dictionary: &Dictionary,
+        phrases: &[Vec<String>],
+    ) -> Option<String> {
+        let mut missing: Vec<&str> = phrases
+            .iter()
+            .flatten()
+            .map(String::as_str)
+            .filter(|word| is_spoken_word(word) && !self.words.contains(*word))
+            .collect();
+        if missing.is_empty() {
+            return None;
+        }
+        missing.sort_unstable();
+        missing.dedup();
+        Some(format!("{}{}", self.text, dictionary.entries_of(missing)))
+    }
+}
+
 /// One stream's two decoders and where they are in the stream.
 struct PocketSphinxRecognizer {
     /// The command decoder: the session's phrases only.
@@ -490,12 +579,32 @@ impl PocketSphinxRecognizer {
                 engine: ENGINE_NAME,
                 reason,
             })?;
+        // A stream whose phrases hold words the dictation vocabulary lacks
+        // gets a dictionary of its own: the vocabulary and those words.
+        let stream_dictation_file = match engine
+            .dictation_words
+            .as_ref()
+            .and_then(|vocabulary| vocabulary.with_missing_words(dictionary, phrases))
+        {
+            Some(text) => Some(TemporaryModelFile::write(&text, "dict").map_err(|error| {
+                model_load_error(
+                    &std::env::temp_dir(),
+                    format!("cannot write the stream's dictation dictionary: {error}"),
+                )
+            })?),
+            None => None,
+        };
+        let dictation_dictionary = match &stream_dictation_file {
+            Some(file) => utf8_path(file.path())?,
+            None => engine.dictation_dictionary_path.as_str(),
+        };
         let mut dictation = Decoder::new(&DecoderSettings {
             acoustic_model_dir: &engine.acoustic_model_dir,
-            dictionary: &engine.dictionary_path,
+            dictionary: dictation_dictionary,
             arguments: &DICTATION_DECODER_ARGUMENTS,
         })
-        .map_err(|reason| model_load_error(&PathBuf::from(&engine.dictionary_path), reason))?;
+        .map_err(|reason| model_load_error(&PathBuf::from(dictation_dictionary), reason))?;
+        drop(stream_dictation_file);
         dictation
             .set_language_model(&engine.language_model_path)
             .map_err(|reason| {

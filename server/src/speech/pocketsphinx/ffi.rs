@@ -48,6 +48,10 @@ opaque_c_type!(
     /// `ps_seg_t`, an iterator over the words of a hypothesis.
     PsSeg
 );
+opaque_c_type!(
+    /// `ngram_model_t`, an n-gram language model.
+    NgramModel
+);
 
 // Signatures copied from pocketsphinx.h, ps_search.h, cmd_ln.h, logmath.h and
 // err.h of 0.8+5prealpha: `int32` is `int`, `int16` is `short`, `uint8` is
@@ -100,6 +104,69 @@ extern "C" {
     ) -> i32;
 
     fn logmath_exp(lmath: *mut LogMath, logb_p: c_int) -> f64;
+    fn logmath_init(base: f64, shift: c_int, use_table: c_int) -> *mut LogMath;
+
+    // ngram_model.h. `file_type` 0 is NGRAM_AUTO.
+    fn ngram_model_read(
+        config: *mut CmdLn,
+        file_name: *const c_char,
+        file_type: c_int,
+        lmath: *mut LogMath,
+    ) -> *mut NgramModel;
+    fn ngram_model_free(model: *mut NgramModel) -> c_int;
+    fn ngram_model_get_counts(model: *mut NgramModel) -> *const u32;
+    fn ngram_word(model: *mut NgramModel, wid: i32) -> *const c_char;
+    fn ngram_ng_score(
+        model: *mut NgramModel,
+        wid: i32,
+        history: *mut i32,
+        n_hist: i32,
+        n_used: *mut i32,
+    ) -> i32;
+}
+
+/// The words of the language model at `path` (any format PocketSphinx
+/// reads), each with its unigram log probability in the model's integer log
+/// base (higher is more frequent), in the model's order. The engine ranks
+/// them to choose the dictation decoder's vocabulary.
+pub(super) fn unigram_scores(path: &str) -> Result<Vec<(String, i32)>, String> {
+    silence_logging();
+    let path_c = c_string(path, "the language model path")?;
+    // The base PocketSphinx's decoder uses (-logbase 1.0001); only the order
+    // of the scores is used, so any base would do.
+    // SAFETY: plain constructor; the model takes ownership of it below (the
+    // header says so: it must not be freed separately).
+    let logmath = unsafe { logmath_init(1.0001, 0, 0) };
+    if logmath.is_null() {
+        return Err("cannot set up PocketSphinx's log arithmetic".into());
+    }
+    // SAFETY: a null configuration is accepted (the weights then stay at
+    // their defaults); the path is a valid C string for the call; `logmath`
+    // is owned by the model from here on (on failure its few bytes are left:
+    // the engine then fails to load).
+    let model = unsafe { ngram_model_read(ptr::null_mut(), path_c.as_ptr(), 0, logmath) };
+    if model.is_null() {
+        return Err(format!(
+            "PocketSphinx cannot read the language model {path}"
+        ));
+    }
+    // SAFETY: `model` is non-null and ours until `ngram_model_free` below;
+    // the counts array lives as long as the model, and its first entry is the
+    // number of unigrams, whose ids run from 0.
+    let words = unsafe {
+        let n_unigrams = *ngram_model_get_counts(model);
+        let mut words = Vec::with_capacity(n_unigrams as usize);
+        for wid in 0..n_unigrams as i32 {
+            let mut n_used: i32 = 0;
+            let score = ngram_ng_score(model, wid, ptr::null_mut(), 0, &mut n_used);
+            if let Some(word) = copy_c_string(ngram_word(model, wid)) {
+                words.push((word, score));
+            }
+        }
+        ngram_model_free(model);
+        words
+    };
+    Ok(words)
 }
 
 /// The search name the grammar is registered under.

@@ -441,3 +441,61 @@ fn two_phrases_with_a_real_pause_between_them_are_heard_as_one_utterance_of_both
         decoded.text()
     );
 }
+
+#[test]
+fn the_dictation_vocabulary_keeps_the_most_frequent_pronounceable_words_and_adds_a_streams_missing_ones(
+) {
+    let dictionary = Dictionary::parse(
+        "the DH AH\nthe(2) DH IY\nof AH V\nrobot R OW B AA T\nleft L EH F T\nzebra Z IY B R AH\n",
+    );
+    let unigrams = vec![
+        ("<s>".to_owned(), 0),
+        ("of".to_owned(), -20),
+        ("the".to_owned(), -10),
+        ("unpronounceable".to_owned(), -5),
+        ("zebra".to_owned(), -90),
+        ("robot".to_owned(), -50),
+        ("left".to_owned(), -50),
+    ];
+    let vocabulary = DictationVocabulary::most_frequent(&dictionary, unigrams, 3);
+    // "the" and "of" by score; "left" beats "robot" at the same score by
+    // spelling; "<s>" is no word and "unpronounceable" has no entry.
+    let mut kept: Vec<&str> = vocabulary.words.iter().map(String::as_str).collect();
+    kept.sort_unstable();
+    assert_eq!(kept, ["left", "of", "the"]);
+    assert_eq!(
+        vocabulary.text,
+        "left L EH F T\nof AH V\nthe DH AH\nthe(2) DH IY\n"
+    );
+
+    let known = [vec!["the".to_owned(), "left".to_owned()]];
+    assert_eq!(vocabulary.with_missing_words(&dictionary, &known), None);
+    let with_robot = [
+        vec!["turn".to_owned(), "left".to_owned()],
+        vec![
+            "robot".to_owned(),
+            PAUSE_WORD.word.to_owned(),
+            "robot".to_owned(),
+        ],
+    ];
+    // "robot" is added once; "turn", which the dictionary lacks, and the
+    // grammar's pause are not.
+    assert_eq!(
+        vocabulary
+            .with_missing_words(&dictionary, &with_robot)
+            .as_deref(),
+        Some("left L EH F T\nof AH V\nthe DH AH\nthe(2) DH IY\nrobot R OW B AA T\n")
+    );
+}
+
+#[test]
+fn the_english_dictation_vocabulary_holds_the_chosen_number_of_the_models_words() {
+    let vocabulary = engine()
+        .dictation_words
+        .as_ref()
+        .expect("English has a dictation vocabulary");
+    assert_eq!(vocabulary.words.len(), ENGLISH_DICTATION_WORDS);
+    for common in ["the", "and", "robot", "coffee", "left", "stop"] {
+        assert!(vocabulary.words.contains(common), "{common} is kept");
+    }
+}
