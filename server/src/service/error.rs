@@ -267,25 +267,12 @@ impl From<crate::store::StoreError> for ApiError {
                 // The client's message names the fault only; the operator
                 // needs what the driver said (a pool that timed out, a
                 // refused connection) to tell a dead server from a slow one.
-                tracing::warn!(cause = %error_chain(&error), "store error: storage unavailable");
+                tracing::warn!(cause = %crate::store::ErrorChain(&error), "store error: storage unavailable");
                 ApiError::storage_unavailable(fault)
             }
-            None => ApiError::Internal(format!("store: {}", error_chain(&error))),
+            None => ApiError::Internal(format!("store: {}", crate::store::ErrorChain(&error))),
         }
     }
-}
-
-/// `error` and each of its sources, joined by ": ": a `StoreError`'s own
-/// text names the operation, its source what the driver said.
-fn error_chain(error: &dyn std::error::Error) -> String {
-    let mut text = error.to_string();
-    let mut source = error.source();
-    while let Some(cause) = source {
-        text.push_str(": ");
-        text.push_str(&cause.to_string());
-        source = cause.source();
-    }
-    text
 }
 
 impl ApiError {

@@ -55,7 +55,7 @@ use sqlx::migrate::Migrator;
 use sqlx::sqlite::SqliteConnectOptions;
 use sqlx::{AnyPool, ConnectOptions, Connection, Executor};
 
-pub use error::{StorageFault, StoreError};
+pub use error::{ErrorChain, StorageFault, StoreError};
 pub use leases::{HeldLeases, LeaseAcquire};
 pub use rows::{
     EpisodeEndRow, EpisodeRow, EpisodeStartRow, EpisodeStatus, LogRow, SessionRow, StateRow,

@@ -18,7 +18,6 @@
 //! log says once that the storage failed and once that it is back. When
 //! every handle is gone the task writes what it holds and exits.
 
-use std::fmt;
 use std::future::Future;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -30,8 +29,8 @@ use tokio::time::Instant;
 
 use super::group::GroupWrite;
 use super::{
-    EpisodeEndRow, EpisodeStartRow, LogRow, StateTableChange, StepRow, StorageFault, Store,
-    StoreError, UtteranceRow,
+    EpisodeEndRow, EpisodeStartRow, ErrorChain, LogRow, StateTableChange, StepRow, StorageFault,
+    Store, StoreError, UtteranceRow,
 };
 
 /// The first pause before a write that failed for the storage is tried again.
@@ -616,21 +615,6 @@ fn report_lost(write: &Pending, error: &StoreError) {
             error = %ErrorChain(error),
             "store writer: finish episode failed",
         ),
-    }
-}
-
-/// Shows an error with its sources, `outer: inner: innermost`, for the log.
-struct ErrorChain<'a>(&'a (dyn std::error::Error + 'static));
-
-impl fmt::Display for ErrorChain<'_> {
-    fn fmt(&self, formatter: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(formatter, "{}", self.0)?;
-        let mut source = self.0.source();
-        while let Some(error) = source {
-            write!(formatter, ": {error}")?;
-            source = error.source();
-        }
-        Ok(())
     }
 }
 
