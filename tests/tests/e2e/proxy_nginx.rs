@@ -122,10 +122,13 @@ async fn the_shipped_nginx_config_keeps_each_session_on_one_instance_and_logs_no
     }
     let mut answers: BTreeMap<String, Vec<u16>> = BTreeMap::new();
     for (id, (_, session)) in &owners {
+        // The episodes request last: nginx logs a request after answering
+        // it, so the wait below for the last session's episodes line is a
+        // wait for the last line of all.
         for path in [
             format!("/api/sessions/{id}"),
-            format!("/api/sessions/{id}/episodes"),
             format!("/api/sessions/{id}"),
+            format!("/api/sessions/{id}/episodes"),
         ] {
             let answer = proxy
                 .send(Method::GET, &path, Some(&session.token), None)
